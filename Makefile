@@ -1,0 +1,40 @@
+# Every target that runs code first makes sure the virtual environment is current.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+
+.PHONY: help install test train lint bench summary clean
+
+help:  ## list the targets
+	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	# CPU torch first (DEVELOPERS.md): a bare `torch` requirement would pull a multi-GB CUDA build.
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev tools)
+
+test: $(STAMP)  ## run the test suite (what CI runs)
+	$(BIN)/python -m pytest
+
+train: $(STAMP)  ## main job: build the synthetic corpus and train on it
+	$(BIN)/python -m addressee.data summary data=synthetic
+
+lint: $(STAMP)  ## ruff check + format check
+	$(BIN)/ruff check addressee tests benchmarks train.py
+	$(BIN)/ruff format --check addressee tests benchmarks train.py
+
+bench: $(STAMP)  ## data-layer throughput and start-up benchmark (prints its figures)
+	$(BIN)/python benchmarks/bench_data.py
+
+summary: $(STAMP)  ## per-slot / per-class counts of the default corpus
+	$(BIN)/python -m addressee.data summary
+
+clean:  ## remove generated outputs (keeps .venv)
+	rm -rf outputs/* .pytest_cache
+	touch outputs/.gitkeep
