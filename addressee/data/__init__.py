@@ -1,0 +1,1 @@
+"""Data layer: sequence store, corpus readers, synthetic corpus, augmentation, folds, datamodule."""

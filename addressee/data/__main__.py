@@ -1,0 +1,82 @@
+"""`python -m addressee.data summary [Hydra overrides]` and `python -m addressee.data import-reference SRC DEST`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+
+from addressee.config import compose
+from addressee.errors import exit_on_error
+from addressee.labels import ADDRESSEES
+
+
+def summary_table(store) -> pd.DataFrame:
+    """Per-slot counts: sequences per addressee (after flipping), flipped copies, utterances, speakers,
+    and the share of the speaker's keypoints that were not detected."""
+    seq = store.sequences
+    counts = pd.crosstab(seq["slot_name"], seq["addressee"]).reindex(columns=list(ADDRESSEES), fill_value=0)
+    counts.insert(0, "sequences", counts.sum(axis=1))
+    grouped = seq.groupby("slot_name")
+    counts["flipped"] = grouped["flipped"].sum()
+    counts["utterances"] = grouped.apply(lambda g: g[["utterance", "flipped"]].drop_duplicates().shape[0], include_groups=False)
+    counts["speakers"] = grouped["speaker"].nunique()
+    counts["missing_keypoints"] = [float((slot.poses[..., 2] == 0).mean()) for slot in store.slots]
+    return counts.reindex(store.slot_names)
+
+
+@exit_on_error
+def summary(overrides: list[str]) -> None:
+    from addressee.data.datamodule import resolve_store
+    from addressee.data.store import SequenceStore
+
+    cfg = compose(overrides)
+    data = cfg.data
+    start = time.perf_counter()
+    root = resolve_store(data.source, data.path, data.get("synthetic"), data.get("flip"))
+    store = SequenceStore(root)
+    opened = time.perf_counter() - start
+    table = summary_table(store)
+    frames = sum(len(s.frames) for s in store.slots)
+    missing = float(np.mean(np.concatenate([(s.poses[..., 2] == 0).ravel() for s in store.slots])))
+    with pd.option_context("display.width", 160, "display.max_columns", 20, "display.float_format", "{:.3f}".format):
+        print(f"store {root}  ({store.meta.get('kind', '?')}, {len(store.slot_names)} slots, {frames} frames, ready in {opened:.1f} s)")
+        print(table.to_string())
+    print(f"missing keypoints (speaker pose, confidence 0): {missing:.1%}")
+    totals = table[list(ADDRESSEES)].sum()
+    print(f"sequences {int(totals.sum())} " + " ".join(f"{name} {int(totals[name])}" for name in ADDRESSEES))
+
+
+@exit_on_error
+def import_reference_command(args: argparse.Namespace) -> None:
+    from addressee.data.reference import import_reference
+
+    reports = import_reference(args.source, args.dest, args.labels, swap_keypoints=not args.no_swap)
+    for slot, report in reports.items():
+        print(f"{slot}: {report['sequences_in_file']} sequences in the label file "
+              f"({report['flipped_in_file']} already flipped) -> {report['sequences']} in the store")
+    print(f"wrote {args.dest}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m addressee.data", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("summary", help="per-slot and per-class sequence counts of the configured corpus")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. data=synthetic data.synthetic.scale=0.1")
+    p = sub.add_parser("import-reference", help="convert the reference implementation's dataset_slots/ into a store")
+    p.add_argument("source", help="the dataset_slots/ folder")
+    p.add_argument("dest", help="the store directory to write")
+    p.add_argument("--labels", default="lstm_label_no_doubles.csv", help="label file name in each slot folder")
+    p.add_argument("--no-swap", action="store_true", help="flip without swapping left/right keypoints (the reference's flip)")
+    args = parser.parse_args(argv)
+    if args.command == "summary":
+        summary(args.overrides)
+    else:
+        import_reference_command(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,22 @@
+# The embedded synthetic corpus (SPEC §11), generated on first use and cached under outputs/cache.
+_target_: addressee.data.datamodule.AddresseeDataModule
+source: synthetic
+path: null  # cache directory; null = outputs/cache
+synthetic:
+  seed: 0  # the corpus's own seed: training seeds do not change the data
+  scale: 1.0  # 1.0 ≈ the paper's corpus (≈1,800 sequences after flipping); 0.05 for tests
+  n_slots: 10
+flip:
+  swap_keypoints: true  # SPEC §5 project default; false = the reference's flip
+labeling: three_class  # three_class | binary (SPEC §1)
+fold: ${fold}
+seed: ${seed}
+val_per_class: 30  # SPEC §7
+batch_size: 10  # sequences (= 100 frames)
+num_workers: 0
+image_size: 160
+augment:  # SPEC §5, training only
+  pose_shift: true
+  invert_p: 0.1
+  sharpness_p: 0.2
+  sharpness_factor: 2.0
