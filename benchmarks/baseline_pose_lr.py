@@ -42,8 +42,10 @@ def main(overrides: list[str]) -> None:
         predicted = model.predict(features(test.poses.numpy(), centred))
         f1 = f1_score(test.labels.numpy(), predicted, average="weighted")
         name = "neck-centred" if centred else "raw"
-        print(f"fold {dm.fold} {dm.labeling}: logistic regression on mean pose ({name}): weighted F1 {f1:.3f} "
-              f"on {len(test)} test sequences")
+        print(
+            f"fold {dm.fold} {dm.labeling}: logistic regression on mean pose ({name}): weighted F1 {f1:.3f} "
+            f"on {len(test)} test sequences"
+        )
 
 
 if __name__ == "__main__":

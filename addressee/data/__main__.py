@@ -22,7 +22,9 @@ def summary_table(store) -> pd.DataFrame:
     counts.insert(0, "sequences", counts.sum(axis=1))
     grouped = seq.groupby("slot_name")
     counts["flipped"] = grouped["flipped"].sum()
-    counts["utterances"] = grouped.apply(lambda g: g[["utterance", "flipped"]].drop_duplicates().shape[0], include_groups=False)
+    counts["utterances"] = grouped.apply(
+        lambda g: g[["utterance", "flipped"]].drop_duplicates().shape[0], include_groups=False
+    )
     counts["speakers"] = grouped["speaker"].nunique()
     counts["missing_keypoints"] = [float((slot.poses[..., 2] == 0).mean()) for slot in store.slots]
     return counts.reindex(store.slot_names)
@@ -43,7 +45,8 @@ def summary(overrides: list[str]) -> None:
     frames = sum(len(s.frames) for s in store.slots)
     missing = float(np.mean(np.concatenate([(s.poses[..., 2] == 0).ravel() for s in store.slots])))
     with pd.option_context("display.width", 160, "display.max_columns", 20, "display.float_format", "{:.3f}".format):
-        print(f"store {root}  ({store.meta.get('kind', '?')}, {len(store.slot_names)} slots, {frames} frames, ready in {opened:.1f} s)")
+        kind = store.meta.get("kind", "?")
+        print(f"store {root}  ({kind}, {len(store.slot_names)} slots, {frames} frames, ready in {opened:.1f} s)")
         print(table.to_string())
     print(f"missing keypoints (speaker pose, confidence 0): {missing:.1%}")
     totals = table[list(ADDRESSEES)].sum()
@@ -56,8 +59,10 @@ def import_reference_command(args: argparse.Namespace) -> None:
 
     reports = import_reference(args.source, args.dest, args.labels, swap_keypoints=not args.no_swap)
     for slot, report in reports.items():
-        print(f"{slot}: {report['sequences_in_file']} sequences in the label file "
-              f"({report['flipped_in_file']} already flipped) -> {report['sequences']} in the store")
+        print(
+            f"{slot}: {report['sequences_in_file']} sequences in the label file "
+            f"({report['flipped_in_file']} already flipped) -> {report['sequences']} in the store"
+        )
     print(f"wrote {args.dest}")
 
 
@@ -70,7 +75,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("source", help="the dataset_slots/ folder")
     p.add_argument("dest", help="the store directory to write")
     p.add_argument("--labels", default="lstm_label_no_doubles.csv", help="label file name in each slot folder")
-    p.add_argument("--no-swap", action="store_true", help="flip without swapping left/right keypoints (the reference's flip)")
+    p.add_argument(
+        "--no-swap", action="store_true", help="flip without swapping left/right keypoints (the reference's flip)"
+    )
     args = parser.parse_args(argv)
     if args.command == "summary":
         summary(args.overrides)

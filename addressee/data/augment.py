@@ -43,19 +43,21 @@ def add_flipped(slot: SlotData, swap_keypoints: bool = True) -> SlotData:
     """SPEC §5: append a mirrored copy of every LEFT/RIGHT sequence, label swapped, in the same slot.
 
     The copy gets new sequence and utterance ids (so its sequences vote among themselves, §8) and
-    `flipped=True`. ROBOT and GROUP sequences are not flipped.
+    `flipped=True`. ROBOT and GROUP sequences are not flipped. A slot that already holds flipped
+    copies is returned as it is.
     """
     frames = slot.frames
-    chosen = frames["addressee"].isin(["LEFT", "RIGHT"]).to_numpy() & ~frames["flipped"].to_numpy()
+    if frames["flipped"].any():  # already augmented: flipping again would duplicate every copy
+        return slot
+    chosen = frames["addressee"].isin(["LEFT", "RIGHT"]).to_numpy()
     if not chosen.any():
         return slot
     copy = frames[chosen].copy()
     copy["addressee"] = copy["addressee"].map(MIRRORED).astype("string")
     copy["flipped"] = True
     copy["sequence"] = copy["sequence"] + (int(frames["sequence"].max()) + 1)
-    utterance_ids, utterance_index = np.unique(copy["utterance"].to_numpy(), return_inverse=True)
+    _, utterance_index = np.unique(copy["utterance"].to_numpy(), return_inverse=True)
     copy["utterance"] = (int(frames["utterance"].max()) + 1 + utterance_index).astype(np.int32)
-    del utterance_ids
     return SlotData(
         slot.name,
         np.concatenate([slot.faces, flip_faces(slot.faces[chosen])]),

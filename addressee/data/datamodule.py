@@ -49,7 +49,9 @@ def _batch_as_is(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return batch  # `__getitems__` already built the batch
 
 
-def resolve_store(source: str, path: str | None, synthetic: dict | None, flip: dict | None, quiet: bool = False) -> Path:
+def resolve_store(
+    source: str, path: str | None, synthetic: dict | None, flip: dict | None, quiet: bool = False
+) -> Path:
     """The store a `data` config names: the cached synthetic corpus, or an existing store directory."""
     if source == "synthetic":
         config = SyntheticConfig(**(synthetic or {}), swap_keypoints=bool((flip or {}).get("swap_keypoints", True)))
@@ -82,7 +84,13 @@ class AddresseeDataModule(L.LightningDataModule):
         self.source, self.path, self.synthetic, self.flip = source, path, synthetic, flip
         self.labeling, self.fold, self.val_per_class, self.seed = labeling, int(fold), int(val_per_class), int(seed)
         self.batch_size, self.num_workers, self.image_size = int(batch_size), int(num_workers), int(image_size)
-        self.augment = {"pose_shift": True, "invert_p": 0.1, "sharpness_p": 0.2, "sharpness_factor": 2.0, **(augment or {})}
+        self.augment = {
+            "pose_shift": True,
+            "invert_p": 0.1,
+            "sharpness_p": 0.2,
+            "sharpness_factor": 2.0,
+            **(augment or {}),
+        }
         self.quiet = quiet
         self.classes = class_names(labeling)
         self.store: SequenceStore | None = None

@@ -30,7 +30,9 @@ def split_fold(
     slots = sequences["slot"].to_numpy()
     n_slots = int(sequences["slot"].max()) + 1
     if not 0 <= fold < n_slots:
-        raise AddresseeError(where, f"fold {fold} does not exist: the store has {n_slots} slots (folds 0–{n_slots - 1})")
+        raise AddresseeError(
+            where, f"fold {fold} does not exist: the store has {n_slots} slots (folds 0–{n_slots - 1})"
+        )
     test = np.flatnonzero(slots == fold)
     if len(test) == 0:
         raise AddresseeError(where, f"slot {fold} has no sequences for this task, so fold {fold} has no test set")

@@ -111,7 +111,10 @@ def import_slot(slot_dir: Path, label_file: str, swap_keypoints: bool) -> tuple[
         raise AddresseeError(labels_path, "holds no sequences")
     frames = pd.DataFrame(rows, columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
     slot = SlotData(name, np.stack(faces), np.stack(poses), frames)
-    report = {"sequences_in_file": slot.n_sequences, "flipped_in_file": int(flipped_in_file.sum()) // FRAMES_PER_SEQUENCE}
+    report = {
+        "sequences_in_file": slot.n_sequences,
+        "flipped_in_file": int(flipped_in_file.sum()) // FRAMES_PER_SEQUENCE,
+    }
     if not flipped_in_file.any():
         slot = add_flipped(slot, swap_keypoints)
     report["sequences"] = slot.n_sequences
@@ -119,7 +122,11 @@ def import_slot(slot_dir: Path, label_file: str, swap_keypoints: bool) -> tuple[
 
 
 def import_reference(
-    source: str | Path, dest: str | Path, label_file: str = DEFAULT_LABEL_FILE, swap_keypoints: bool = True, quiet: bool = False
+    source: str | Path,
+    dest: str | Path,
+    label_file: str = DEFAULT_LABEL_FILE,
+    swap_keypoints: bool = True,
+    quiet: bool = False,
 ) -> dict[str, dict]:
     """Convert a reference `dataset_slots/` folder into a store at `dest` (written atomically)."""
     source = Path(source)
@@ -135,6 +142,11 @@ def import_reference(
             slot, reports[slot_dir.name] = import_slot(slot_dir, label_file, swap_keypoints)
             yield slot
 
-    meta = {"kind": "reference", "source": str(source.resolve()), "label_file": label_file, "swap_keypoints": swap_keypoints}
+    meta = {
+        "kind": "reference",
+        "source": str(source.resolve()),
+        "label_file": label_file,
+        "swap_keypoints": swap_keypoints,
+    }
     write_store(dest, slots(), meta)
     return reports

@@ -25,6 +25,9 @@ def sequence_frames(n_frames: int, length: int = FRAMES_PER_SEQUENCE, min_frames
             chunks.append(np.arange(n_frames - length, n_frames))
         else:
             period = 2 * (n_frames - 1) if n_frames > 1 else 1
-            reflected = [(n_frames - 1) - abs(((n_frames - 1 + k) % period) - (n_frames - 1)) for k in range(1, length - n_frames + 1)]
+            reflected = [
+                (n_frames - 1) - abs(((n_frames - 1 + k) % period) - (n_frames - 1))
+                for k in range(1, length - n_frames + 1)
+            ]
             chunks.append(np.concatenate([np.arange(n_frames), np.array(reflected)]))
     return chunks

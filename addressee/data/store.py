@@ -154,7 +154,7 @@ def _open_npy(path: Path) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------- writing
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write_bytes(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_bytes(data)
     os.replace(tmp, path)
@@ -203,7 +203,7 @@ class StoreWriter:
             if not self.has_slot(name):
                 raise AddresseeError(self.root / "slots" / name, "slot was never written")
         manifest = {"format": FORMAT, "slots": names, "meta": meta or {}}
-        _atomic_write_bytes(self.root / "store.json", json.dumps(manifest, indent=2, sort_keys=True).encode())
+        atomic_write_bytes(self.root / "store.json", json.dumps(manifest, indent=2, sort_keys=True).encode())
         return self.root
 
 

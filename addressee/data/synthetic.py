@@ -28,7 +28,7 @@ from tqdm import tqdm
 from addressee.data.augment import add_flipped
 from addressee.data.frames import crop_face, normalise_keypoints, order_people
 from addressee.data.sequences import sequence_frames
-from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
+from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
 from addressee.paths import cache_dir
 
 GENERATOR_VERSION = 1  # bump when the generator's output changes: invalidates every cache
@@ -181,7 +181,14 @@ def _script_utterance(
         if gesture and gesture_start <= i < gesture_start + 6:
             arm = float(np.sin(np.pi * (i - gesture_start + 1) / 7))
         frames.append(
-            {"yaw": state.yaw, "pitch": state.pitch, "body": state.body, "eyes": eyes, "arm": arm, "arm_dir": gesture_dir}
+            {
+                "yaw": state.yaw,
+                "pitch": state.pitch,
+                "body": state.body,
+                "eyes": eyes,
+                "arm": arm,
+                "arm_dir": gesture_dir,
+            }
         )
     return frames
 
@@ -253,11 +260,18 @@ def _draw_person(img: np.ndarray, person: Speaker, f: dict, kp: np.ndarray, head
     neck = kp[1, :2] if kp[1, 2] > 0 else head + [0, 50 * s]
     cb = np.cos(f["body"])
     torso = np.array(
-        [neck + [-52 * s * cb, 4 * s], neck + [52 * s * cb, 4 * s], neck + [34 * s * cb, 180 * s], neck + [-34 * s * cb, 180 * s]]
+        [
+            neck + [-52 * s * cb, 4 * s],
+            neck + [52 * s * cb, 4 * s],
+            neck + [34 * s * cb, 180 * s],
+            neck + [-34 * s * cb, 180 * s],
+        ]
     )
     trousers = tuple(int(v * 0.4) for v in person.shirt)
     for hip in (8, 11):
-        cv2.line(img, pt(kp[hip] if kp[hip, 2] > 0 else neck + [0, 175 * s]), pt(neck + [0, 420 * s]), trousers, int(22 * s))
+        cv2.line(
+            img, pt(kp[hip] if kp[hip, 2] > 0 else neck + [0, 175 * s]), pt(neck + [0, 420 * s]), trousers, int(22 * s)
+        )
     cv2.fillConvexPoly(img, torso.round().astype(np.int32), person.shirt, lineType=cv2.LINE_AA)
     for a, b in ((2, 3), (3, 4), (5, 6), (6, 7)):
         if kp[a, 2] > 0 and kp[b, 2] > 0:
@@ -268,8 +282,8 @@ def _draw_person(img: np.ndarray, person: Speaker, f: dict, kp: np.ndarray, head
     cv2.ellipse(img, pt(head), axes, 0, 0, 360, person.skin, -1, cv2.LINE_AA)
     hair_c = head + [-10 * s * np.sin(yaw), -12 * s - 6 * s * np.sin(pitch)]
     cv2.ellipse(img, pt(hair_c), (int(22 * s), int(16 * s)), 0, 180, 360, person.hair, -1, cv2.LINE_AA)
-    for index, point in ((16, _HEAD_POINTS[16]), (17, _HEAD_POINTS[17])):
-        p = _rotate(np.array(point, float), yaw, pitch)
+    for ear in (16, 17):
+        p = _rotate(np.array(_HEAD_POINTS[ear], float), yaw, pitch)
         if p[2] > -12 and abs(np.sin(yaw)) > 0.15:
             cv2.ellipse(img, pt(head + s * p[:2]), (int(4 * s), int(7 * s)), 0, 0, 360, person.skin, -1, cv2.LINE_AA)
     dark = tuple(int(v * 0.35) for v in person.skin)
@@ -284,7 +298,9 @@ def _draw_person(img: np.ndarray, person: Speaker, f: dict, kp: np.ndarray, head
     bridge = head + s * _rotate(np.array([0, -3, 19.0]), yaw, pitch)[:2]
     cv2.line(img, pt(bridge), pt(nose), dark, max(1, int(2 * s)), cv2.LINE_AA)
     mouth = head + s * _rotate(np.array([0, 13, 18.0]), yaw, pitch)[:2]
-    cv2.ellipse(img, pt(mouth), (int(7 * s * abs(np.cos(yaw)) + 2), int(1 + 4 * s * talking)), 0, 0, 360, (60, 30, 40), -1)
+    cv2.ellipse(
+        img, pt(mouth), (int(7 * s * abs(np.cos(yaw)) + 2), int(1 + 4 * s * talking)), 0, 0, 360, (60, 30, 40), -1
+    )
 
 
 def _render(scene: Scene, frames: list[dict], camera: np.ndarray, blur: int, light: float, rng, talk: list[float]):
@@ -392,13 +408,27 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
                 faces.append(np.stack([utter_faces[i] for i in chunk]))
                 poses.append(np.stack([utter_poses[i] for i in chunk]))
                 for k, i in enumerate(chunk):
-                    rows.append((name, speaker.name, utterance_id, sequence_id, position, k, now_ms + i * FRAME_MS, addressee, False))
+                    rows.append(
+                        (
+                            name,
+                            speaker.name,
+                            utterance_id,
+                            sequence_id,
+                            position,
+                            k,
+                            now_ms + i * FRAME_MS,
+                            addressee,
+                            False,
+                        )
+                    )
                 sequence_id += 1
         now_ms += n * FRAME_MS
         if progress is not None:
             progress.update(n)
     frames = pd.DataFrame(rows, columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
-    slot = SlotData(name, np.concatenate(faces).reshape(-1, 50, 50, 3), np.concatenate(poses).reshape(-1, 18, 3), frames)
+    slot = SlotData(
+        name, np.concatenate(faces).reshape(-1, 50, 50, 3), np.concatenate(poses).reshape(-1, 18, 3), frames
+    )
     return add_flipped(slot, config.swap_keypoints), report
 
 
@@ -437,11 +467,12 @@ def synthetic_store(config: SyntheticConfig, cache: str | Path | None = None, qu
     path = root / f"synthetic-{config.key()}"
     if not (path / "store.json").is_file():
         totals = generate(config, path, quiet=quiet)
-        (path / "generation.json").write_text(json.dumps(totals, indent=2))
+        atomic_write_bytes(path / "generation.json", json.dumps(totals, indent=2).encode())
         if not quiet:
             print(
                 f"generated {path} in {totals['seconds']} s: {totals['utterances']} utterances, "
                 f"dropped {totals['dropped_short']} shorter than 5 frames, "
-                f"{totals['dropped_missing_face']} with a missing face, {totals['dropped_missing_pose']} with a missing pose"
+                f"{totals['dropped_missing_face']} with a missing face, "
+                f"{totals['dropped_missing_pose']} with a missing pose"
             )
     return path

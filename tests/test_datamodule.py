@@ -1,0 +1,63 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from addressee.config import compose, datamodule_kwargs
+from addressee.data.datamodule import AddresseeDataModule
+
+
+@pytest.mark.parametrize(("labeling", "classes"), [("three_class", 3), ("binary", 2)])
+def test_batches_reach_the_model_in_shape(tiny_data_overrides, labeling, classes):
+    cfg = compose([*tiny_data_overrides, f"data.labeling={labeling}", "fold=1"])
+    dm = AddresseeDataModule(**datamodule_kwargs(cfg.data))
+    dm.setup("fit")
+    raw = next(iter(dm.train_dataloader()))
+    assert raw["faces"].dtype == torch.uint8 and raw["faces"].shape == (10, 10, 50, 50, 3)
+    assert raw["poses"].shape == (10, 10, 18, 3)
+    for train in (True, False):
+        batch = dm.device_transform(raw, train=train)
+        assert batch["faces"].shape == (10, 10, 3, 160, 160) and batch["faces"].dtype == torch.float32
+        assert batch["poses"].shape == (10, 10, 1, 18, 3) and batch["poses"].dtype == torch.float32
+        assert batch["label"].shape == (10,) and batch["label"].dtype == torch.int64
+        for key in ("slot", "speaker", "utterance", "position"):
+            assert batch[key].shape == (10,)
+    test = next(iter(dm.test_dataloader()))
+    assert (test["slot"] == 1).all()
+    labels = torch.cat([b["label"] for b in dm.train_dataloader()])
+    assert set(labels.tolist()) == set(range(classes))
+    assert dm.classes == (("ROBOT", "LEFT", "RIGHT") if classes == 3 else ("ADDRESSED", "NOT_ADDRESSED"))
+
+
+def test_eval_transform_does_not_shift_poses(tiny_data_overrides):
+    dm = AddresseeDataModule(**datamodule_kwargs(compose(tiny_data_overrides).data))
+    dm.setup()
+    raw = next(iter(dm.val_dataloader()))
+    assert torch.equal(dm.device_transform(raw, train=False)["poses"][:, :, 0], raw["poses"])
+    assert not torch.equal(dm.device_transform(raw, train=True)["poses"][:, :, 0], raw["poses"])
+
+
+def test_same_seed_same_order(tiny_data_overrides):
+    def first_labels(seed):
+        dm = AddresseeDataModule(**datamodule_kwargs(compose([*tiny_data_overrides, f"seed={seed}"]).data))
+        dm.setup()
+        return torch.cat([b["utterance"] for b in dm.train_dataloader()])
+
+    assert torch.equal(first_labels(0), first_labels(0))
+    assert not torch.equal(first_labels(0), first_labels(1))
+
+
+def test_summary_last_line(tiny_store):
+    result = subprocess.run(
+        [sys.executable, "-m", "addressee.data", "summary", "data=store", f"data.path={tiny_store}"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    last = result.stdout.strip().splitlines()[-1].split()
+    assert last[0] == "sequences" and last[2::2] == ["ROBOT", "LEFT", "RIGHT", "GROUP"]
+    assert int(last[1]) == sum(int(v) for v in last[3::2])
+    assert "missing keypoints" in result.stdout and "slot02" in result.stdout
