@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: help install test train lint bench summary clean
+.PHONY: help install test train lint bench summary figure baseline clean
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
@@ -26,8 +26,8 @@ train: $(STAMP)  ## main job: build the synthetic corpus and train on it
 	$(BIN)/python -m addressee.data summary data=synthetic
 
 lint: $(STAMP)  ## ruff check + format check
-	$(BIN)/ruff check addressee tests benchmarks train.py
-	$(BIN)/ruff format --check addressee tests benchmarks train.py
+	$(BIN)/ruff check addressee tests benchmarks docs
+	$(BIN)/ruff format --check addressee tests benchmarks docs
 
 bench: $(STAMP)  ## data-layer throughput and start-up benchmark (prints its figures)
 	$(BIN)/python benchmarks/bench_data.py
@@ -38,3 +38,9 @@ summary: $(STAMP)  ## per-slot / per-class counts of the default corpus
 clean:  ## remove generated outputs (keeps .venv)
 	rm -rf outputs/* .pytest_cache
 	touch outputs/.gitkeep
+
+figure: $(STAMP)  ## redraw docs/synthetic_corpus.png
+	$(BIN)/python docs/make_corpus_figure.py
+
+baseline: $(STAMP)  ## difficulty check: logistic regression on mean pose, fold 0
+	$(BIN)/python benchmarks/baseline_pose_lr.py fold=0

@@ -102,3 +102,21 @@ def test_transform_faces_train_inverts_some_images():
     out = transform_faces(faces, train=True, invert_p=0.1, sharpness_p=0.0)
     inverted = out[:, :, 0, 80, 80] > 0  # an inverted black image is white
     assert 0.05 < inverted.float().mean() < 0.15  # p = 0.1, per image
+
+
+def test_fast_face_transform_equals_the_spec_order():
+    """resize → invert → sharpen → normalise, done naively, must equal the reordered implementation."""
+    import torch.nn.functional as F
+
+    from addressee.data.augment import _sharpen
+
+    faces = torch.randint(0, 256, (4, 10, 50, 50, 3), dtype=torch.uint8)
+    fast = transform_faces(faces, True, invert_p=0.5, sharpness_p=0.5, generator=torch.Generator().manual_seed(3))
+    draw = torch.rand(2, 40, generator=torch.Generator().manual_seed(3))
+    images = faces.reshape(40, 50, 50, 3).permute(0, 3, 1, 2).float() / 255
+    images = F.interpolate(images, size=(160, 160), mode="bilinear", align_corners=False)
+    images = torch.where((draw[0] < 0.5)[:, None, None, None], 1 - images, images)
+    images = torch.where((draw[1] < 0.5)[:, None, None, None], _sharpen(images, 2.0), images)
+    mean, std = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
+    torch.testing.assert_close(fast, ((images - mean) / std).reshape(4, 10, 3, 160, 160), atol=1e-5, rtol=0)
+    assert (draw[1] < 0.5).any() and (draw[0] < 0.5).any()  # both paths were exercised

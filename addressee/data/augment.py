@@ -110,20 +110,24 @@ def transform_faces(
     """uint8 faces [B, T, 50, 50, 3] → normalised float [B, T, 3, size, size] (SPEC §5).
 
     Resize (bilinear); training only: random invert and random sharpness, drawn per image; then
-    ImageNet normalisation. Everything is batched tensor work on whatever device `faces` is on.
+    ImageNet normalisation. Batched tensor work on whatever device `faces` is on.
+
+    Same result as the spec's order, computed cheaply: bilinear weights sum to one, so resizing
+    commutes with the per-channel affine steps (invert, normalise) and those run on the 50×50 images;
+    only the images drawn for sharpening (a clamped, resolution-dependent filter) are resized first.
     """
     b, t, h, w, c = faces.shape
-    images = faces.reshape(b * t, h, w, c).permute(0, 3, 1, 2).float().div_(255.0)
-    images = F.interpolate(images, size=(size, size), mode="bilinear", align_corners=False).clamp_(0.0, 1.0)
-    if train:
-        n = images.shape[0]
-        draw = torch.rand(2, n, device=images.device, generator=generator)
-        invert = (draw[0] < invert_p)[:, None, None, None]
-        images = torch.where(invert, 1.0 - images, images)
-        sharpen = (draw[1] < sharpness_p)[:, None, None, None]
-        if sharpen.any():
-            images = torch.where(sharpen, _sharpen(images, sharpness_factor), images)
+    images = faces.reshape(b * t, h, w, c).permute(0, 3, 1, 2).float().div_(255.0).contiguous()
     mean = torch.tensor(IMAGENET_MEAN, device=images.device).view(1, 3, 1, 1)
     std = torch.tensor(IMAGENET_STD, device=images.device).view(1, 3, 1, 1)
-    images = (images - mean) / std
-    return images.reshape(b, t, c, size, size)
+    sharpen = torch.zeros(images.shape[0], dtype=torch.bool, device=images.device)
+    if train:
+        draw = torch.rand(2, images.shape[0], device=images.device, generator=generator)
+        invert = draw[0] < invert_p
+        images = torch.where(invert[:, None, None, None], 1.0 - images, images)
+        sharpen = draw[1] < sharpness_p
+    out = F.interpolate((images - mean) / std, size=(size, size), mode="bilinear", align_corners=False)
+    if sharpen.any():
+        chosen = F.interpolate(images[sharpen], size=(size, size), mode="bilinear", align_corners=False)
+        out[sharpen] = (_sharpen(chosen, sharpness_factor) - mean) / std
+    return out.reshape(b, t, c, size, size)

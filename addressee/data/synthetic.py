@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -353,8 +354,14 @@ class SlotReport:
     frames_rendered: int = 0
 
 
-def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = None) -> tuple[SlotData, SlotReport]:
-    """Simulate, render and preprocess one slot; returns it with flipped copies added."""
+def render_slot(
+    config: SyntheticConfig, index: int, progress: tqdm | None = None, on_frame: Callable[..., None] | None = None
+) -> tuple[SlotData, SlotReport]:
+    """Simulate, render and preprocess one slot; returns it with flipped copies added.
+
+    `on_frame(image_bgr, detections, speaker, addressee, utterance_id, frame_index, time_ms)` sees every
+    rendered frame before preprocessing (figures, the raw-video corpus of issue 4).
+    """
     name = f"slot{index:02d}"
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, GENERATOR_VERSION]))
     scene = _make_scene(rng, name)
@@ -384,6 +391,8 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
             light = scene.light * (1 + 0.08 * np.sin(now_ms / 3000.0)) + rng.normal(0, 0.02)
             image, detections = _render(scene, per_person, camera, blur, light, rng, talk)
             report.frames_rendered += 1
+            if on_frame is not None:
+                on_frame(image, detections, speaker, addressee, utterance_id, i, now_ms + i * FRAME_MS)
             people = order_people(detections)
             if len(people) < 2:
                 ok, reason = False, "pose"

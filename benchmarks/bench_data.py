@@ -1,0 +1,57 @@
+"""Data-layer benchmark (issue 2): start-up and throughput figures, printed, never asserted.
+
+    python benchmarks/bench_data.py [Hydra overrides]      (make bench)
+
+1. opening a fold's datamodule from the cached store (generation, if the cache is cold, is timed apart);
+2. the loader alone: uint8 crops and raw poses, batches of 10 sequences, as handed to the device;
+3. loader + the on-device transform of a training batch (resize 50→160, invert, sharpness, normalise,
+   pose shift), here on the CPU — on a GPU this part runs there.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import torch
+
+from addressee.config import compose, datamodule_kwargs
+from addressee.data.datamodule import AddresseeDataModule, resolve_store
+
+
+def rate(loader, epochs: int, transform=None) -> tuple[float, int]:
+    n, start = 0, time.perf_counter()
+    for _ in range(epochs):
+        for batch in loader:
+            if transform is not None:
+                batch = transform(batch)
+            n += len(batch["label"])
+    return n / (time.perf_counter() - start), n
+
+
+def main(overrides: list[str]) -> None:
+    cfg = compose(overrides)
+    kwargs = datamodule_kwargs(cfg.data)
+    start = time.perf_counter()
+    root = resolve_store(kwargs["source"], kwargs["path"], kwargs.get("synthetic"), kwargs.get("flip"))
+    print(f"store ready (generated if the cache was cold): {time.perf_counter() - start:.1f} s  [{root}]")
+
+    start = time.perf_counter()
+    dm = AddresseeDataModule(**kwargs, quiet=True)
+    dm.setup("fit")
+    opened = time.perf_counter() - start
+    sizes = {name: len(s) for name, s in dm.sets.items()}
+    print(f"open fold {dm.fold} datamodule from the cached store: {opened:.2f} s  {sizes}")
+
+    loader_rate, n = rate(dm.train_dataloader(), epochs=20)
+    print(f"loader alone:               {loader_rate:10,.0f} sequences/s  ({n} sequences, uint8 crops + raw poses)")
+    aug_rate, n = rate(dm.train_dataloader(), epochs=1, transform=lambda b: dm.device_transform(b, train=True))
+    threads = torch.get_num_threads()
+    print(f"loader + train augmentation:{aug_rate:10,.0f} sequences/s  ({n} sequences, {threads} CPU threads)")
+    eval_rate, n = rate(dm.val_dataloader(), epochs=3, transform=lambda b: dm.device_transform(b, train=False))
+    print(f"loader + eval transform:    {eval_rate:10,.0f} sequences/s  ({n} sequences)")
+    print(f"loader alone / loader + train augmentation: {loader_rate / aug_rate:.0f}x")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
