@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from addressee.errors import AddresseeError
-from addressee.paths import CONF_DIR
+from addressee.paths import CONF_DIR, outputs_dir
+
+# `${outputs_dir:}` in conf/: the project's outputs folder, wherever the command is run from.
+OmegaConf.register_new_resolver("outputs_dir", lambda: str(outputs_dir()), replace=True)
 
 
 def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:

@@ -66,6 +66,7 @@ def resolve_store(
 class AddresseeDataModule(L.LightningDataModule):
     def __init__(
         self,
+        name: str = "synthetic",
         source: str = "synthetic",
         path: str | None = None,
         synthetic: dict | None = None,
@@ -81,6 +82,7 @@ class AddresseeDataModule(L.LightningDataModule):
         quiet: bool = False,
     ):
         super().__init__()
+        self.name = name  # the config's name for this corpus (logged as the `data` param)
         self.source, self.path, self.synthetic, self.flip = source, path, synthetic, flip
         self.labeling, self.fold, self.val_per_class, self.seed = labeling, int(fold), int(val_per_class), int(seed)
         self.batch_size, self.num_workers, self.image_size = int(batch_size), int(num_workers), int(image_size)

@@ -4,5 +4,6 @@ defaults:
   - synthetic
   - _self_
 
+name: store
 source: store
 path: ???  # the store directory

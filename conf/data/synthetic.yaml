@@ -1,5 +1,6 @@
 # The embedded synthetic corpus (SPEC §11), generated on first use and cached under outputs/cache.
 _target_: addressee.data.datamodule.AddresseeDataModule
+name: synthetic  # logged as the `data` param
 source: synthetic
 path: null  # cache directory; null = outputs/cache
 synthetic:
@@ -8,7 +9,7 @@ synthetic:
   n_slots: 10
 flip:
   swap_keypoints: true  # SPEC §5 project default; false = the reference's flip
-labeling: three_class  # three_class | binary (SPEC §1)
+labeling: ${head.name}  # three_class | binary (SPEC §1), set by the head
 fold: ${fold}
 seed: ${seed}
 val_per_class: 30  # SPEC §7

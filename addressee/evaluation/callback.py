@@ -1,0 +1,68 @@
+"""At the end of testing: score the predictions, log the metrics, write and log the artifacts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+import matplotlib
+import numpy as np
+import torch
+
+from addressee.evaluation.metrics import confusion, predictions_table, score, vote
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def plot_confusion(matrices: dict[str, np.ndarray], classes: tuple[str, ...], path: Path, title: str) -> None:
+    fig, axes = plt.subplots(1, len(matrices), figsize=(4.2 * len(matrices), 3.8))
+    for ax, (name, matrix) in zip(np.atleast_1d(axes), matrices.items(), strict=True):
+        totals = matrix.sum(axis=1, keepdims=True).clip(min=1)
+        ax.imshow(matrix / totals, cmap="Blues", vmin=0, vmax=1)
+        for i in range(len(classes)):
+            for j in range(len(classes)):
+                share = matrix[i, j] / totals[i, 0]
+                ax.text(j, i, f"{matrix[i, j]}\n{share:.0%}", ha="center", va="center", color="white" if share > 0.5 else "black")
+        ax.set_xticks(range(len(classes)), classes, fontsize=8)
+        ax.set_yticks(range(len(classes)), classes, fontsize=8)
+        ax.set_xlabel("predicted")
+        ax.set_ylabel("true")
+        ax.set_title(name)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+class TestEvaluation(L.Callback):
+    """Scores the LightningModule's `test_outputs` (SPEC §8), logs them under the SPEC §10 keys and
+    writes `predictions.csv` and `confusion.png` into `out_dir` (logged as artifacts by the experiment)."""
+
+    def __init__(self, out_dir: str | Path):
+        self.out_dir = Path(out_dir)
+        self.scores: dict[str, float] = {}
+        self.artifacts: list[Path] = []
+
+    def on_test_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        outputs = pl_module.test_outputs
+        dm = trainer.datamodule
+        classes = pl_module.net.classes
+        log_probs = torch.cat([o["log_probs"] for o in outputs])
+        info = {k: torch.cat([o[k] for o in outputs]) for k in ("label", "slot", "speaker", "utterance", "position")}
+        table = predictions_table(log_probs, info, classes, dm.store.slot_names, dm.speaker_names)
+        self.scores = score(table, classes)
+        self.table = table
+        pl_module.log_dict(self.scores)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        csv = self.out_dir / "predictions.csv"
+        table.to_csv(csv, index=False, float_format="%.6f")
+        png = self.out_dir / "confusion.png"
+        utterances = vote(table, classes)
+        matrices = {
+            "sequences": confusion(table["label"], table["prediction"], classes),
+            "utterances (vote)": confusion(utterances["label"], utterances["prediction"], classes),
+        }
+        net = pl_module.net
+        plot_confusion(matrices, classes, png, f"{net.fusion_name} fusion, {net.head_name}, fold {dm.fold}")
+        self.artifacts = [csv, png]

@@ -1,0 +1,7 @@
+# @package _global_
+# The paper's architecture on the synthetic corpus, in under 10 minutes on a 2-core CPU.
+seed: 0
+trainer:
+  max_epochs: 2
+stopping:
+  rule: none

@@ -1,0 +1,2 @@
+# Exp. 2: ADDRESSED (ROBOT or GROUP)=0, NOT_ADDRESSED (LEFT or RIGHT)=1
+name: binary

@@ -1,0 +1,13 @@
+# lightning.Trainer arguments
+accelerator: cpu
+devices: 1
+precision: 32-true
+max_epochs: 50  # SPEC §7
+deterministic: true  # same seed + config → same metrics on the CPU
+num_sanity_val_steps: 0
+log_every_n_steps: 10
+enable_progress_bar: true
+enable_model_summary: false
+limit_train_batches: null
+limit_val_batches: null
+limit_test_batches: null

@@ -1,0 +1,8 @@
+# One CUDA GPU, bf16 mixed precision
+defaults:
+  - cpu
+  - _self_
+
+accelerator: gpu
+precision: bf16-mixed
+deterministic: false  # cuDNN LSTMs are not bit-deterministic
