@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: help install test train lint bench summary figure baseline clean
+.PHONY: help install test train ui lint bench summary figure baseline clean
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
@@ -22,15 +22,19 @@ install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev t
 test: $(STAMP)  ## run the test suite (what CI runs)
 	$(BIN)/python -m pytest
 
-train: $(STAMP)  ## main job: build the synthetic corpus and train on it
-	$(BIN)/python -m addressee.data summary data=synthetic
+train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)
+	$(BIN)/python train.py experiment=quickstart fold=0
+
+ui: $(STAMP)  ## open the MLflow UI on the project's runs (outputs/mlflow.db)
+	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/outputs/mlflow.db --port 5000
 
 lint: $(STAMP)  ## ruff check + format check
 	$(BIN)/ruff check addressee tests benchmarks docs
 	$(BIN)/ruff format --check addressee tests benchmarks docs
 
-bench: $(STAMP)  ## data-layer throughput and start-up benchmark (prints its figures)
+bench: $(STAMP)  ## data throughput, then training step/epoch time per fusion (prints its figures)
 	$(BIN)/python benchmarks/bench_data.py
+	$(BIN)/python benchmarks/bench_train.py
 
 summary: $(STAMP)  ## per-slot / per-class counts of the default corpus
 	$(BIN)/python -m addressee.data summary

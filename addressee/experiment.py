@@ -114,6 +114,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     datamodule = AddresseeDataModule(**datamodule_kwargs(cfg.data))
     net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.data.image_size, **cfg.fusion.params)
+    datamodule.needs_faces = net.face_encoder is not None
     module = AddresseeModule(
         net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler)
     )

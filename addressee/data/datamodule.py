@@ -94,6 +94,7 @@ class AddresseeDataModule(L.LightningDataModule):
             **(augment or {}),
         }
         self.quiet = quiet
+        self.needs_faces = True  # a pose-only model sets this False: no face transform on the device
         self.classes = class_names(labeling)
         self.store: SequenceStore | None = None
         self.split: FoldSplit | None = None
@@ -150,9 +151,10 @@ class AddresseeDataModule(L.LightningDataModule):
         """faces uint8 [B,10,50,50,3] → float [B,10,3,160,160]; poses [B,10,18,3] → [B,10,1,18,3]."""
         a = self.augment
         out = dict(batch)
-        out["faces"] = transform_faces(
-            batch["faces"], train, self.image_size, a["invert_p"], a["sharpness_p"], a["sharpness_factor"]
-        )
+        if self.needs_faces:
+            out["faces"] = transform_faces(
+                batch["faces"], train, self.image_size, a["invert_p"], a["sharpness_p"], a["sharpness_factor"]
+            )
         poses = shift_poses(batch["poses"]) if train and a["pose_shift"] else batch["poses"]
         out["poses"] = poses.unsqueeze(2)
         return out

@@ -32,7 +32,7 @@ from addressee.data.sequences import sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
 from addressee.paths import cache_dir
 
-GENERATOR_VERSION = 1  # bump when the generator's output changes: invalidates every cache
+GENERATOR_VERSION = 2  # bump when the generator's output changes: invalidates every cache
 WIDTH, HEIGHT = 640, 480
 FRAME_MS = 80
 #: Sequences per slot before flipping at scale 1, ≈ the paper's 529 ROBOT / 645 LEFT+RIGHT over 10
@@ -109,9 +109,9 @@ def _make_scene(rng: np.random.Generator, slot: str) -> Scene:
                 side=side,
                 base_x=(0.30 if side == 0 else 0.70) * WIDTH + rng.normal(0, 18),
                 base_y=HEIGHT * 0.43 + rng.normal(0, 12),
-                scale=float(rng.uniform(0.9, 1.12)),
-                head_gain=float(rng.uniform(0.3, 1.0)),
-                focus=float(rng.uniform(0.5, 0.8)),
+                scale=float(rng.uniform(1.2, 1.45)),  # heads of 55–75 px, as at 1.5–2 m from Nao's camera
+                head_gain=float(rng.uniform(0.4, 1.0)),
+                focus=float(rng.uniform(0.55, 0.85)),
                 gesture_rate=float(rng.uniform(0.05, 0.35)),
                 body_gain=float(rng.uniform(0.15, 0.45)),
                 skin=tuple(int(v) for v in rng.integers([90, 110, 150], [170, 190, 235])),
@@ -129,8 +129,8 @@ def _directions(speaker: Speaker) -> dict[str, tuple[float, float]]:
     """(yaw, pitch) of the robot and the other person as seen by `speaker`; yaw > 0 = toward image right."""
     toward_other = 1.0 if speaker.side == 0 else -1.0
     return {
-        "ROBOT": (-0.25 * toward_other, -0.3),  # the robot stands in front, between them, and is small
-        "OTHER": (1.1 * toward_other, 0.0),
+        "ROBOT": (0.1 * toward_other, -0.6),  # in front of them, at the camera, and small: people look down
+        "OTHER": (1.2 * toward_other, 0.0),
     }
 
 
@@ -172,7 +172,7 @@ def _script_utterance(
                     target = dirs["ROBOT" if target_name == "OTHER" else "OTHER"]
         fixation_left -= 1
         yaw_goal = speaker.head_gain * target[0]
-        pitch_goal = 0.6 * target[1]
+        pitch_goal = 0.7 * target[1]
         state.yaw += 0.5 * (yaw_goal - state.yaw) + rng.normal(0, 0.04)
         state.pitch += 0.5 * (pitch_goal - state.pitch) + rng.normal(0, 0.03)
         state.body += 0.12 * (speaker.body_gain * dirs[target_name][0] - state.body) + rng.normal(0, 0.01)

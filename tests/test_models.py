@@ -1,0 +1,61 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+from addressee.models import FUSIONS, HEADS, build_model, count_parameters
+
+# SPEC §6, trainable parameters: (3-class, binary)
+EXPECTED = {
+    "intermediate": (91_706_749, 91_706_620),
+    "late": (90_869_373, 90_869_244),
+    "face": (90_512_097, 90_511_968),
+    "pose": (324_767, 324_638),
+}
+
+
+@pytest.mark.parametrize("fusion", list(FUSIONS))
+@pytest.mark.parametrize("head", list(HEADS))
+def test_parameter_counts(fusion, head):
+    net = build_model(fusion, head)
+    assert count_parameters(net) == EXPECTED[fusion][0 if head == "three_class" else 1]
+
+
+def test_encoder_counts():
+    net = build_model("intermediate", "three_class")
+    assert count_parameters(net.face_encoder) == 88_209_630
+    assert count_parameters(net.pose_encoder) == 6_812
+
+
+@pytest.fixture(scope="module")
+def batch():
+    g = torch.Generator().manual_seed(0)
+    return torch.randn(2, 10, 3, 160, 160, generator=g), torch.randn(2, 10, 1, 18, 3, generator=g)
+
+
+@pytest.mark.parametrize("fusion", list(FUSIONS))
+@pytest.mark.parametrize("head", list(HEADS))
+def test_forward_shapes_and_none_modality(fusion, head, batch):
+    torch.manual_seed(0)
+    net = build_model(fusion, head).eval()
+    faces, poses = batch
+    with torch.no_grad():
+        out = net(faces, poses)
+        assert out.shape == (2, HEADS[head])
+        torch.testing.assert_close(out.exp().sum(dim=1), torch.ones(2))  # log-probabilities
+        if fusion == "pose":
+            torch.testing.assert_close(net(None, poses), out)
+        if fusion == "face":
+            torch.testing.assert_close(net(faces, None), out)
+
+
+def test_overrides_reach_the_fusion():
+    net = build_model("intermediate", "three_class", pose_repeat=1, hidden=64)
+    assert net.fusion.temporal.lstm.input_size == 578 + 20 and net.fusion.temporal.lstm.hidden_size == 64
+    small = build_model("face", "binary", image_size=80)  # the flatten size follows the input size
+    assert small(torch.randn(1, 10, 3, 80, 80), None).shape == (1, 2)
+
+
+def test_unknown_fusion():
+    with pytest.raises(ValueError, match="unknown fusion 'attention'"):
+        build_model("attention", "three_class")

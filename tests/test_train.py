@@ -1,0 +1,150 @@
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+from mlflow import MlflowClient
+
+from addressee.config import compose
+from addressee.evaluation.metrics import f1_weighted
+from addressee.experiment import train
+from addressee.models import build_model
+from addressee.models.module import AddresseeModule, PaperEarlyStopping
+from addressee.paths import PROJECT_DIR
+
+SPEC_METRICS = [
+    "test/sequence/f1_weighted",
+    "test/utterance/f1_weighted",
+    "test/first/f1_weighted",
+    "test/incremental/0.8s/f1_weighted",
+    "test/incremental/1.6s/f1_weighted",
+    "test/incremental/2.4s/f1_weighted",
+    "test/incremental/over2.4s/f1_weighted",
+    *[f"test/sequence/{c}/{m}" for c in ("ROBOT", "LEFT", "RIGHT") for m in ("precision", "recall", "f1")],
+    "train/loss",
+    "val/loss",
+    "val/acc",
+]
+FAST = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "checkpoint.save=false"]
+
+
+@pytest.fixture(scope="module")
+def hydra_run(tiny_data_overrides, tmp_path_factory):
+    """Two optimisation steps of the paper's model through the real `python train.py`."""
+    out = tmp_path_factory.mktemp("run")
+    env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{out}/mlflow.db", "ADDRESSEE_OUTPUTS": str(out)}
+    result = subprocess.run(
+        [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *FAST, "fold=1",
+         f"logger.artifact_location={out}/artifacts"],  # fmt: skip
+        capture_output=True, text=True, env=env, cwd=out,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return out, result.stdout
+
+
+def test_hydra_run_prints_results(hydra_run):
+    _, stdout = hydra_run
+    assert "results — intermediate fusion, three_class head, fold 1" in stdout
+    assert "make ui" in stdout
+
+
+def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
+    out, _ = hydra_run
+    client = MlflowClient(f"sqlite:///{out}/mlflow.db")
+    experiment = client.get_experiment_by_name("addressee")
+    (run,) = client.search_runs([experiment.experiment_id])
+    assert run.info.status == "FINISHED"
+    params = run.data.params
+    assert {k: params[k] for k in ("fusion", "head", "fold", "seed", "data")} == {
+        "fusion": "intermediate", "head": "three_class", "fold": "1", "seed": "0", "data": "store",
+    }  # fmt: skip
+    assert params["n_params"] == "91706749" and params["git_commit"]
+    missing = [k for k in SPEC_METRICS if k not in run.data.metrics]
+    assert not missing
+    assert all(0.0 <= run.data.metrics[k] <= 1.0 for k in SPEC_METRICS if k.startswith("test/"))
+    assert run.data.metrics["artifacts/bytes"] > 0
+    path = client.download_artifacts(run.info.run_id, "predictions.csv", str(tmp_path))
+    table = pd.read_csv(path)
+    expected = ["slot", "speaker", "utterance", "position", "label", "prediction", "prob_ROBOT", "prob_LEFT", "prob_RIGHT"]
+    assert table.columns.tolist() == expected
+    assert (table["slot"] == "slot01").all()
+    recomputed = f1_weighted(table["label"], table["prediction"], ("ROBOT", "LEFT", "RIGHT"))
+    assert recomputed == pytest.approx(run.data.metrics["test/sequence/f1_weighted"], abs=1e-6)
+    assert {a.path for a in client.list_artifacts(run.info.run_id)} >= {"predictions.csv", "confusion.png", "config.yaml"}
+
+
+def test_same_seed_same_metrics(tiny_data_overrides, tmp_path):
+    def run(name):
+        cfg = compose([*tiny_data_overrides, *FAST, "trainer.limit_test_batches=2", "logger=none",
+                       f"output_dir={tmp_path / name}", "trainer.enable_progress_bar=false"])  # fmt: skip
+        return train(cfg)
+
+    a, b = run("a"), run("b")
+    keys = [k for k in a if k.startswith("test/")]
+    assert keys and {k: a[k] for k in keys} == {k: b[k] for k in keys}
+    assert a["val/loss"] == b["val/loss"]
+
+
+def test_best_weights_option_tests_a_checkpoint(tiny_data_overrides, tmp_path):
+    cfg = compose([*tiny_data_overrides, "fusion=pose", "head=binary", "trainer.max_epochs=2", "logger=none",
+                   "checkpoint.test_weights=best", f"output_dir={tmp_path}", "trainer.enable_progress_bar=false"])  # fmt: skip
+    scores = train(cfg)
+    assert list((tmp_path / "checkpoints").glob("best*.ckpt"))
+    assert "test/sequence/specificity" in scores and "test/sequence/ADDRESSED/f1" in scores
+    assert (tmp_path / "weights.pt").is_file()  # checkpoint.save defaults to true
+
+
+def test_paper_early_stopping_counts_consecutive_rises():
+    class Trainer:
+        sanity_checking, should_stop, callback_metrics = False, False, {}
+
+    rule, trainer = PaperEarlyStopping(patience=3), Trainer()
+    stopped_at = None
+    for epoch, loss in enumerate([1.0, 0.9, 1.0, 1.1, 0.95, 1.0, 1.05, 1.2, 0.1]):
+        trainer.callback_metrics = {"val/loss": torch.tensor(loss)}
+        rule.on_validation_end(trainer, None)
+        if trainer.should_stop and stopped_at is None:
+            stopped_at = epoch
+    # rises at epochs 2, 3 (then a fall resets), 5, 6, 7 → the third consecutive rise is epoch 7
+    assert stopped_at == 7
+
+
+def test_two_optimisers_split_the_parameters():
+    cfg = compose([])
+    from hydra.utils import instantiate
+
+    def optimisers(fusion):
+        net = build_model(fusion, "three_class")
+        module = AddresseeModule(net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler))
+        opts, schedulers = module.configure_optimizers()
+        return net, opts, schedulers
+
+    net, (sgd, adam), (s1, s2) = optimisers("intermediate")
+    assert isinstance(sgd, torch.optim.SGD) and isinstance(adam, torch.optim.Adam)
+    assert sgd.defaults["momentum"] == 0.9 and sgd.defaults["weight_decay"] == 5e-3 and adam.defaults["lr"] == 1e-3
+    face = {id(p) for p in net.face_encoder.parameters()}
+    assert {id(p) for p in sgd.param_groups[0]["params"]} == face
+    assert not face & {id(p) for p in adam.param_groups[0]["params"]}
+    assert len(sgd.param_groups[0]["params"]) + len(adam.param_groups[0]["params"]) == len(list(net.parameters()))
+    assert s1.step_size == 40 and s1.gamma == 0.1
+    _, opts, _ = optimisers("pose")
+    assert len(opts) == 1 and isinstance(opts[0], torch.optim.Adam)  # no face encoder: Adam only
+
+
+def test_gpu_trainer_composes():
+    cfg = compose(["trainer=gpu", "experiment=paper", "fusion=late", "head=binary", "fold=3"])
+    assert cfg.trainer.accelerator == "gpu" and cfg.trainer.precision == "bf16-mixed"
+    assert cfg.trainer.max_epochs == 50 and cfg.stopping.rule == "paper" and cfg.checkpoint.test_weights == "last"
+    assert cfg.fusion.name == "late" and cfg.head.name == "binary" and cfg.data.labeling == "binary"
+
+
+def test_help_lists_the_groups():
+    result = subprocess.run([sys.executable, str(Path(PROJECT_DIR) / "train.py"), "--help"], capture_output=True, text=True)
+    assert result.returncode == 0
+    for group in ("data:", "fusion:", "head:", "trainer:", "logger:", "experiment:"):
+        assert group in result.stdout
