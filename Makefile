@@ -29,8 +29,8 @@ ui: $(STAMP)  ## open the MLflow UI on the project's runs (outputs/mlflow.db)
 	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/outputs/mlflow.db --port 5000
 
 lint: $(STAMP)  ## ruff check + format check
-	$(BIN)/ruff check addressee tests benchmarks docs
-	$(BIN)/ruff format --check addressee tests benchmarks docs
+	$(BIN)/ruff check addressee tests benchmarks docs train.py
+	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
 
 bench: $(STAMP)  ## data throughput, then training step/epoch time per fusion (prints its figures)
 	$(BIN)/python benchmarks/bench_data.py

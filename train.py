@@ -1,8 +1,8 @@
 """Train and test one Addressee Estimation model on one fold (SPEC §10).
 
-    python train.py fusion=late head=binary fold=3
-    python train.py experiment=quickstart
-    python train.py --help          # groups and options;  --cfg job  prints the composed config
+python train.py fusion=late head=binary fold=3
+python train.py experiment=quickstart
+python train.py --help          # groups and options;  --cfg job  prints the composed config
 """
 
 import hydra

@@ -28,8 +28,13 @@ from addressee.paths import PROJECT_DIR
 def git_commit() -> str:
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_DIR, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_DIR,
-                               capture_output=True, text=True, check=True)  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=PROJECT_DIR,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
@@ -74,8 +79,14 @@ def build_logger(cfg: DictConfig):
         run_name=cfg.logger.run_name,
         tracking_uri=tracking_uri(cfg),
         artifact_location=cfg.logger.artifact_location,
-        tags={"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name,
-              "git_commit": git_commit(), **(cfg.logger.get("tags") or {})},  # fmt: skip
+        tags={
+            "fusion": cfg.fusion.name,
+            "head": cfg.head.name,
+            "fold": str(cfg.fold),
+            "data": cfg.data.name,
+            "git_commit": git_commit(),
+            **(cfg.logger.get("tags") or {}),
+        },
     )
 
 
@@ -94,9 +105,13 @@ def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestE
 
     if cfg.checkpoint.test_weights == "best":
         # weights only: this network has 88 M parameters, optimiser state would triple the file
-        callbacks.append(ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min", save_weights_only=True))
+        callbacks.append(
+            ModelCheckpoint(out / "checkpoints", "best", monitor="val/loss", mode="min", save_weights_only=True)
+        )
     elif cfg.checkpoint.test_weights != "last":
-        raise AddresseeError("checkpoint.test_weights", f"is {cfg.checkpoint.test_weights!r}; expected 'last' or 'best'")
+        raise AddresseeError(
+            "checkpoint.test_weights", f"is {cfg.checkpoint.test_weights!r}; expected 'last' or 'best'"
+        )
     if cfg.checkpoint.full_state:  # to resume: model, optimisers, schedulers, callbacks, every epoch
         callbacks.append(ModelCheckpoint(out / "checkpoints", "last-full", save_top_k=0, save_last=True))
     evaluation = TestEvaluation(out)
@@ -120,17 +135,35 @@ def train(cfg: DictConfig) -> dict[str, float]:
     )
     callbacks, evaluation = build_callbacks(cfg, out)
     logger = build_logger(cfg)
-    trainer = L.Trainer(**OmegaConf.to_container(cfg.trainer, resolve=True), callbacks=callbacks, logger=logger,
-                        default_root_dir=out, enable_checkpointing=True)  # fmt: skip
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    # Only the checkpoints asked for: Lightning's default one would store 88 M parameters plus
+    # optimiser state (≈ 700 MB) every run.
+    checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
+    trainer = L.Trainer(
+        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        callbacks=callbacks,
+        logger=logger,
+        default_root_dir=out,
+        enable_checkpointing=checkpointing,
+    )
     resolved = OmegaConf.to_container(cfg, resolve=True)
     OmegaConf.save(cfg, out / "config.yaml", resolve=True)
     if logger:
-        params = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": cfg.fold, "seed": cfg.seed,
-                  "data": cfg.data.name, "n_params": module.n_params, "git_commit": git_commit()}  # fmt: skip
+        params = {
+            "fusion": cfg.fusion.name,
+            "head": cfg.head.name,
+            "fold": cfg.fold,
+            "seed": cfg.seed,
+            "data": cfg.data.name,
+            "n_params": module.n_params,
+            "git_commit": git_commit(),
+        }
         params.update({k: v for k, v in flatten(resolved).items() if k not in params})
         logger.log_hyperparams(params)
 
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.checkpoint.resume_from)
+    val_loss = float(trainer.callback_metrics.get("val/loss", float("nan")))  # the last epoch's; test() resets them
     tested = "best" if cfg.checkpoint.test_weights == "best" else None
     trainer.test(module, datamodule=datamodule, ckpt_path=tested, verbose=False)  # our table comes below
 
@@ -139,7 +172,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         weights = out / "weights.pt"  # the tested weights, network only (load with build_model + load_state_dict)
         torch.save(module.net.state_dict(), weights)
     scores = dict(evaluation.scores)
-    scores["val/loss"] = float(trainer.callback_metrics.get("val/loss", float("nan")))
+    scores["val/loss"] = val_loss
     scores["epochs"] = float(trainer.current_epoch)
     scores["seconds"] = time.perf_counter() - start
     if logger:
@@ -156,17 +189,24 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
 def print_results(cfg: DictConfig, scores: dict[str, float], classes: tuple[str, ...], out: Path, logged: bool) -> None:
     print()
-    print(f"results — {cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold}, data {cfg.data.name} "
-          f"({scores['epochs']:.0f} epochs, {scores['seconds']:.0f} s)")  # fmt: skip
+    print(
+        f"results — {cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold}, data {cfg.data.name} "
+        f"({scores['epochs']:.0f} epochs, {scores['seconds']:.0f} s)"
+    )
     print(f"  {'weighted F1':<24}{'sequences':>10}{'utterances':>12}{'first seq.':>12}")
-    print(f"  {'':<24}{scores['test/sequence/f1_weighted']:>10.3f}{scores['test/utterance/f1_weighted']:>12.3f}"
-          f"{scores['test/first/f1_weighted']:>12.3f}")  # fmt: skip
+    print(
+        f"  {'':<24}{scores['test/sequence/f1_weighted']:>10.3f}{scores['test/utterance/f1_weighted']:>12.3f}"
+        f"{scores['test/first/f1_weighted']:>12.3f}"
+    )
     print(f"  {'per class (sequences)':<24}{'precision':>10}{'recall':>12}{'F1':>12}")
     for name in classes:
         p, r, f = (scores[f"test/sequence/{name}/{m}"] for m in ("precision", "recall", "f1"))
         print(f"  {name:<24}{p:>10.3f}{r:>12.3f}{f:>12.3f}")
-    buckets = [f"{b} {scores[f'test/incremental/{b}/f1_weighted']:.3f}" for b in ("0.8s", "1.6s", "2.4s", "over2.4s")
-               if f"test/incremental/{b}/f1_weighted" in scores]  # fmt: skip
+    buckets = [
+        f"{b} {scores[f'test/incremental/{b}/f1_weighted']:.3f}"
+        for b in ("0.8s", "1.6s", "2.4s", "over2.4s")
+        if f"test/incremental/{b}/f1_weighted" in scores
+    ]
     print(f"  incremental weighted F1: {', '.join(buckets)}")
     print(f"  artifacts: {out}")
     if logged:

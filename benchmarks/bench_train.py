@@ -37,7 +37,7 @@ def main(argv: list[str]) -> None:
         module = AddresseeModule(net, instantiate(cfg.optim.face), instantiate(cfg.optim.other))
         optimizers = module.configure_optimizers()
 
-        def step(batch):
+        def step(batch, net=net, module=module, optimizers=optimizers):
             batch = dm.device_transform(batch, train=True)
             for opt in optimizers:
                 opt.zero_grad()

@@ -18,8 +18,25 @@ from addressee.data.frames import face_box, order_people  # noqa: E402
 from addressee.data.synthetic import SyntheticConfig, render_slot  # noqa: E402
 
 # COCO-18 limbs, for drawing
-LIMBS = [(1, 2), (2, 3), (3, 4), (1, 5), (5, 6), (6, 7), (1, 8), (8, 9), (9, 10), (1, 11), (11, 12), (12, 13),
-         (1, 0), (0, 14), (14, 16), (0, 15), (15, 17)]  # fmt: skip
+LIMBS = [
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (1, 5),
+    (5, 6),
+    (6, 7),
+    (1, 8),
+    (8, 9),
+    (9, 10),
+    (1, 11),
+    (11, 12),
+    (12, 13),
+    (1, 0),
+    (0, 14),
+    (14, 16),
+    (0, 15),
+    (15, 17),
+]
 OUT = Path(__file__).resolve().parent / "synthetic_corpus.png"
 
 

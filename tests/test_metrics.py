@@ -38,7 +38,12 @@ ROWS = [
 
 def test_utterance_vote_by_hand():
     voted = vote(table(ROWS), CLASSES)
-    assert voted["prediction"].to_dict() == {("s0", 1): "LEFT", ("s0", 2): "ROBOT", ("s0", 3): "RIGHT", ("s1", 1): "LEFT"}
+    assert voted["prediction"].to_dict() == {
+        ("s0", 1): "LEFT",
+        ("s0", 2): "ROBOT",
+        ("s0", 3): "RIGHT",
+        ("s1", 1): "LEFT",
+    }
     assert voted["label"].to_dict()[("s0", 1)] == "ROBOT"
 
 

@@ -39,18 +39,28 @@ def hydra_run(tiny_data_overrides, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{out}/mlflow.db", "ADDRESSEE_OUTPUTS": str(out)}
     result = subprocess.run(
-        [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *FAST, "fold=1",
-         f"logger.artifact_location={out}/artifacts"],  # fmt: skip
-        capture_output=True, text=True, env=env, cwd=out,
+        [
+            sys.executable,
+            str(PROJECT_DIR / "train.py"),
+            *tiny_data_overrides,
+            *FAST,
+            "fold=2",  # slot 2 has utterances of 3+ sequences: every time bucket is scored
+            f"logger.artifact_location={out}/artifacts",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=out,
     )
     assert result.returncode == 0, result.stderr[-3000:]
     return out, result.stdout
 
 
 def test_hydra_run_prints_results(hydra_run):
-    _, stdout = hydra_run
-    assert "results — intermediate fusion, three_class head, fold 1" in stdout
+    out, stdout = hydra_run
+    assert "results — intermediate fusion, three_class head, fold 2" in stdout
     assert "make ui" in stdout
+    assert not list(out.rglob("*.ckpt")) and not list(out.rglob("weights.pt"))  # checkpoint.save=false: no weights
 
 
 def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
@@ -61,8 +71,12 @@ def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
     assert run.info.status == "FINISHED"
     params = run.data.params
     assert {k: params[k] for k in ("fusion", "head", "fold", "seed", "data")} == {
-        "fusion": "intermediate", "head": "three_class", "fold": "1", "seed": "0", "data": "store",
-    }  # fmt: skip
+        "fusion": "intermediate",
+        "head": "three_class",
+        "fold": "2",
+        "seed": "0",
+        "data": "store",
+    }
     assert params["n_params"] == "91706749" and params["git_commit"]
     missing = [k for k in SPEC_METRICS if k not in run.data.metrics]
     assert not missing
@@ -70,18 +84,40 @@ def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
     assert run.data.metrics["artifacts/bytes"] > 0
     path = client.download_artifacts(run.info.run_id, "predictions.csv", str(tmp_path))
     table = pd.read_csv(path)
-    expected = ["slot", "speaker", "utterance", "position", "label", "prediction", "prob_ROBOT", "prob_LEFT", "prob_RIGHT"]
+    expected = [
+        "slot",
+        "speaker",
+        "utterance",
+        "position",
+        "label",
+        "prediction",
+        "prob_ROBOT",
+        "prob_LEFT",
+        "prob_RIGHT",
+    ]
     assert table.columns.tolist() == expected
-    assert (table["slot"] == "slot01").all()
+    assert (table["slot"] == "slot02").all()
     recomputed = f1_weighted(table["label"], table["prediction"], ("ROBOT", "LEFT", "RIGHT"))
     assert recomputed == pytest.approx(run.data.metrics["test/sequence/f1_weighted"], abs=1e-6)
-    assert {a.path for a in client.list_artifacts(run.info.run_id)} >= {"predictions.csv", "confusion.png", "config.yaml"}
+    assert {a.path for a in client.list_artifacts(run.info.run_id)} >= {
+        "predictions.csv",
+        "confusion.png",
+        "config.yaml",
+    }
 
 
 def test_same_seed_same_metrics(tiny_data_overrides, tmp_path):
     def run(name):
-        cfg = compose([*tiny_data_overrides, *FAST, "trainer.limit_test_batches=2", "logger=none",
-                       f"output_dir={tmp_path / name}", "trainer.enable_progress_bar=false"])  # fmt: skip
+        cfg = compose(
+            [
+                *tiny_data_overrides,
+                *FAST,
+                "trainer.limit_test_batches=2",
+                "logger=none",
+                f"output_dir={tmp_path / name}",
+                "trainer.enable_progress_bar=false",
+            ]
+        )
         return train(cfg)
 
     a, b = run("a"), run("b")
@@ -91,8 +127,18 @@ def test_same_seed_same_metrics(tiny_data_overrides, tmp_path):
 
 
 def test_best_weights_option_tests_a_checkpoint(tiny_data_overrides, tmp_path):
-    cfg = compose([*tiny_data_overrides, "fusion=pose", "head=binary", "trainer.max_epochs=2", "logger=none",
-                   "checkpoint.test_weights=best", f"output_dir={tmp_path}", "trainer.enable_progress_bar=false"])  # fmt: skip
+    cfg = compose(
+        [
+            *tiny_data_overrides,
+            "fusion=pose",
+            "head=binary",
+            "trainer.max_epochs=2",
+            "logger=none",
+            "checkpoint.test_weights=best",
+            f"output_dir={tmp_path}",
+            "trainer.enable_progress_bar=false",
+        ]
+    )
     scores = train(cfg)
     assert list((tmp_path / "checkpoints").glob("best*.ckpt"))
     assert "test/sequence/specificity" in scores and "test/sequence/ADDRESSED/f1" in scores
@@ -120,7 +166,9 @@ def test_two_optimisers_split_the_parameters():
 
     def optimisers(fusion):
         net = build_model(fusion, "three_class")
-        module = AddresseeModule(net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler))
+        module = AddresseeModule(
+            net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler)
+        )
         opts, schedulers = module.configure_optimizers()
         return net, opts, schedulers
 
@@ -144,7 +192,9 @@ def test_gpu_trainer_composes():
 
 
 def test_help_lists_the_groups():
-    result = subprocess.run([sys.executable, str(Path(PROJECT_DIR) / "train.py"), "--help"], capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, str(Path(PROJECT_DIR) / "train.py"), "--help"], capture_output=True, text=True
+    )
     assert result.returncode == 0
     for group in ("data:", "fusion:", "head:", "trainer:", "logger:", "experiment:"):
         assert group in result.stdout

@@ -23,7 +23,14 @@ def plot_confusion(matrices: dict[str, np.ndarray], classes: tuple[str, ...], pa
         for i in range(len(classes)):
             for j in range(len(classes)):
                 share = matrix[i, j] / totals[i, 0]
-                ax.text(j, i, f"{matrix[i, j]}\n{share:.0%}", ha="center", va="center", color="white" if share > 0.5 else "black")
+                ax.text(
+                    j,
+                    i,
+                    f"{matrix[i, j]}\n{share:.0%}",
+                    ha="center",
+                    va="center",
+                    color="white" if share > 0.5 else "black",
+                )
         ax.set_xticks(range(len(classes)), classes, fontsize=8)
         ax.set_yticks(range(len(classes)), classes, fontsize=8)
         ax.set_xlabel("predicted")

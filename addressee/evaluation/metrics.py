@@ -43,7 +43,9 @@ def predictions_table(
     return table
 
 
-def vote(table: pd.DataFrame, classes: tuple[str, ...], first: int | None = None, min_sequences: int = 1) -> pd.DataFrame:
+def vote(
+    table: pd.DataFrame, classes: tuple[str, ...], first: int | None = None, min_sequences: int = 1
+) -> pd.DataFrame:
     """SPEC §8 utterance vote: each sequence votes for its arg-max class with weight = its softmax
     confidence; the largest total wins. `first`: vote over the first `first` sequences only;
     `min_sequences`: keep utterances with at least that many sequences. One row per utterance."""
@@ -55,7 +57,10 @@ def vote(table: pd.DataFrame, classes: tuple[str, ...], first: int | None = None
     ballots = pd.DataFrame(ballots, index=voters.index).groupby([voters["slot"], voters["utterance"]]).sum()
     labels = voters.groupby(UTTERANCE_KEY)["label"].first()
     return pd.DataFrame(
-        {"label": labels.to_numpy(), "prediction": np.asarray(classes, dtype=object)[ballots.to_numpy().argmax(axis=1)]},
+        {
+            "label": labels.to_numpy(),
+            "prediction": np.asarray(classes, dtype=object)[ballots.to_numpy().argmax(axis=1)],
+        },
         index=labels.index,
     )
 

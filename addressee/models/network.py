@@ -89,7 +89,9 @@ class IntermediateFusion(nn.Module):
 
     uses = ("face", "pose")
 
-    def __init__(self, face_features: int, pose_features: int, pose_repeat: int = 29, hidden: int = 512, out: int = 128):
+    def __init__(
+        self, face_features: int, pose_features: int, pose_repeat: int = 29, hidden: int = 512, out: int = 128
+    ):
         super().__init__()
         self.pose_repeat, self.out_features = pose_repeat, out
         self.temporal = Temporal(face_features + pose_repeat * pose_features, hidden, out)
