@@ -45,9 +45,15 @@ def main(overrides: list[str]) -> None:
 
     loader_rate, n = rate(dm.train_dataloader(), epochs=20)
     print(f"loader alone:               {loader_rate:10,.0f} sequences/s  ({n} sequences, uint8 crops + raw poses)")
-    aug_rate, n = rate(dm.train_dataloader(), epochs=1, transform=lambda b: dm.device_transform(b, train=True))
+    # three passes, median reported: this shared 2-core machine's speed drifts by tens of percent
+    passes = [rate(dm.train_dataloader(), epochs=1, transform=lambda b: dm.device_transform(b, train=True))
+              for _ in range(3)]  # fmt: skip
+    aug_rate, n = sorted(passes)[1]
+    spread = ", ".join(f"{r:,.0f}" for r, _ in passes)
     threads = torch.get_num_threads()
-    print(f"loader + train augmentation:{aug_rate:10,.0f} sequences/s  ({n} sequences, {threads} CPU threads)")
+    print(
+        f"loader + train augmentation:{aug_rate:10,.0f} sequences/s  ({n} sequences, {threads} CPU threads; passes: {spread})"
+    )
     eval_rate, n = rate(dm.val_dataloader(), epochs=3, transform=lambda b: dm.device_transform(b, train=False))
     print(f"loader + eval transform:    {eval_rate:10,.0f} sequences/s  ({n} sequences)")
     print(f"loader alone / loader + train augmentation: {loader_rate / aug_rate:.0f}x")

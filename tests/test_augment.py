@@ -120,3 +120,16 @@ def test_fast_face_transform_equals_the_spec_order():
     mean, std = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
     torch.testing.assert_close(fast, ((images - mean) / std).reshape(4, 10, 3, 160, 160), atol=1e-5, rtol=0)
     assert (draw[1] < 0.5).any() and (draw[0] < 0.5).any()  # both paths were exercised
+
+
+def test_sharpen_matches_the_torchvision_kernel():
+    import torch.nn.functional as F
+
+    from addressee.data.augment import _sharpen
+
+    images = torch.rand(3, 3, 20, 20, generator=torch.Generator().manual_seed(0))
+    kernel = torch.ones(3, 3)
+    kernel[1, 1] = 5.0
+    smooth = images.clone()
+    smooth[..., 1:-1, 1:-1] = F.conv2d(images, (kernel / 13).expand(3, 1, 3, 3), groups=3)
+    torch.testing.assert_close(_sharpen(images, 2.0), (2 * images - smooth).clamp(0, 1))
