@@ -125,7 +125,6 @@ def train(cfg: DictConfig) -> dict[str, float]:
     out = output_dir(cfg)
     out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
-    torch.use_deterministic_algorithms(bool(cfg.trainer.get("deterministic", False)), warn_only=True)
 
     datamodule = AddresseeDataModule(**datamodule_kwargs(cfg.data))
     net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.data.image_size, **cfg.fusion.params)

@@ -52,7 +52,8 @@ def main(overrides: list[str]) -> None:
     spread = ", ".join(f"{r:,.0f}" for r, _ in passes)
     threads = torch.get_num_threads()
     print(
-        f"loader + train augmentation:{aug_rate:10,.0f} sequences/s  ({n} sequences, {threads} CPU threads; passes: {spread})"
+        f"loader + train augmentation:{aug_rate:10,.0f} sequences/s  "
+        f"({n} sequences, {threads} CPU threads; passes: {spread})"
     )
     eval_rate, n = rate(dm.val_dataloader(), epochs=3, transform=lambda b: dm.device_transform(b, train=False))
     print(f"loader + eval transform:    {eval_rate:10,.0f} sequences/s  ({n} sequences)")

@@ -89,7 +89,7 @@ def _make_scene(rng: np.random.Generator, slot: str) -> Scene:
     floor_y = int(HEIGHT * 0.72) + MARGIN
     bg[floor_y:] = (wall * rng.uniform(0.45, 0.65)).astype(np.uint8)
     paintings = []
-    for k in range(int(rng.integers(3, 6))):
+    for _ in range(int(rng.integers(3, 6))):
         w, h = int(rng.integers(50, 110)), int(rng.integers(40, 80))
         x = int(rng.uniform(0.05, 0.95) * (WIDTH + 2 * MARGIN - w))
         y = int(rng.uniform(0.08, 0.30) * HEIGHT) + MARGIN
@@ -100,7 +100,6 @@ def _make_scene(rng: np.random.Generator, slot: str) -> Scene:
             cv2.circle(bg, (x + int(rng.integers(0, w)), y + int(rng.integers(0, h))), int(rng.integers(5, 20)), c, -1)
         # Paintings hang on the side walls and behind the robot: some sit where the other person stands.
         paintings.append((float(rng.choice([-1, 1]) * rng.uniform(0.35, 1.3)), float(rng.uniform(0.1, 0.35))))
-        del k
     speakers = []
     for side in (0, 1):
         speakers.append(
