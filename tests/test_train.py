@@ -198,3 +198,20 @@ def test_help_lists_the_groups():
     assert result.returncode == 0
     for group in ("data:", "fusion:", "head:", "trainer:", "logger:", "experiment:"):
         assert group in result.stdout
+
+
+def test_full_state_checkpoint_resumes(tiny_data_overrides, tmp_path):
+    common = [*tiny_data_overrides, "fusion=pose", "logger=none", "trainer.enable_progress_bar=false"]
+    train(compose([*common, "trainer.max_epochs=1", "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}"]))
+    (last,) = (tmp_path / "a" / "checkpoints").glob("last*.ckpt")
+    state = torch.load(last, weights_only=False)
+    assert state["optimizer_states"]  # optimiser state is kept when asked for
+    # Resuming a finished 1-epoch run with max_epochs=1 trains nothing more: the tested weights are the
+    # checkpoint's (a run that silently restarted would train a fresh epoch and differ).
+    resumed = train(
+        compose([*common, "trainer.max_epochs=1", f"checkpoint.resume_from={last}", f"output_dir={tmp_path / 'b'}"])
+    )
+    weights = torch.load(tmp_path / "b" / "weights.pt")
+    for name, value in weights.items():
+        assert torch.equal(value, state["state_dict"][f"net.{name}"])
+    assert resumed["epochs"] == 1
