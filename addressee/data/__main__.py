@@ -66,6 +66,15 @@ def import_reference_command(args: argparse.Namespace) -> None:
     print(f"wrote {args.dest}")
 
 
+@exit_on_error
+def raw_synthetic_command(args: argparse.Namespace) -> None:
+    from addressee.data.synthetic import SyntheticConfig
+    from addressee.data.synthetic_raw import write_raw_corpus
+
+    config = SyntheticConfig(seed=args.seed, scale=args.scale, n_slots=args.n_slots)
+    print(f"wrote {write_raw_corpus(config, args.dest)}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m addressee.data", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -78,11 +87,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--no-swap", action="store_true", help="flip without swapping left/right keypoints (the reference's flip)"
     )
+    p = sub.add_parser("raw-synthetic", help="write the synthetic corpus as videos + OpenPose JSON + annotations")
+    p.add_argument("dest", help="the corpus folder to write (one folder per slot)")
+    p.add_argument("--scale", type=float, default=1.0)
+    p.add_argument("--n-slots", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    if args.command == "summary":
-        summary(args.overrides)
-    else:
-        import_reference_command(args)
+    commands = {
+        "summary": lambda: summary(args.overrides),
+        "import-reference": lambda: import_reference_command(args),
+        "raw-synthetic": lambda: raw_synthetic_command(args),
+    }
+    commands[args.command]()
 
 
 if __name__ == "__main__":

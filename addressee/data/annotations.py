@@ -136,6 +136,41 @@ def read_utterance_csv(path: str | Path, mapping: dict[str, str] | None = None) 
     return utterances, drops
 
 
+def read_elan(
+    path: str | Path, tiers: dict[str, str], mapping: dict[str, str] | None = None
+) -> tuple[list[Utterance], Counter]:
+    """An ELAN `.eaf` file: one tier per speaker (`tiers`: speaker → tier name), each annotation an
+    utterance whose value is its addressee."""
+    from pympi.Elan import Eaf
+
+    path = Path(path)
+    mapping = DEFAULT_MAPPING if mapping is None else mapping
+    if not path.is_file():
+        raise AddresseeError(path, "ELAN file is missing")
+    try:
+        eaf = Eaf(str(path))
+    except Exception as err:  # pympi raises bare exceptions for malformed files
+        raise AddresseeError(path, f"is not a readable ELAN file ({type(err).__name__}: {err})") from None
+    drops: Counter = Counter()
+    utterances = []
+    for speaker, tier in tiers.items():
+        if tier not in eaf.tiers:
+            raise AddresseeError(path, f"has no tier {tier!r} (for speaker {speaker!r}); tiers: {sorted(eaf.tiers)}")
+        for start, end, value, *_ in eaf.get_annotation_data_for_tier(tier):
+            name = (value or "").strip()
+            if name.upper() in SILENCE:
+                continue
+            if end - start < FRAME_MS:
+                drops["too short"] += 1
+            elif name not in mapping:
+                drops["unknown label"] += 1
+                drops[f"unknown label {name!r}"] += 1
+            else:
+                utterances.append(Utterance(speaker, int(start), _round_up(int(start), int(end)), mapping[name]))
+    check_overlaps(utterances, path)
+    return utterances, drops
+
+
 def check_overlaps(utterances: list[Utterance], where: str | Path) -> None:
     """One speaker cannot say two things at once: overlapping utterances are an annotation error."""
     by_speaker: dict[str, list[Utterance]] = {}

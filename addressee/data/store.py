@@ -185,7 +185,8 @@ class StoreWriter:
     def has_slot(self, name: str) -> bool:
         return all((self.root / "slots" / name / f).is_file() for f in _FILES)
 
-    def write_slot(self, slot: SlotData) -> None:
+    def write_slot(self, slot: SlotData, report: dict | None = None) -> None:
+        """Write one slot atomically; `report` (how it was made) lands beside it as report.json."""
         final = self.root / "slots" / slot.name
         slot = check_slot(slot, final)  # a writer bug must not produce a store the reader rejects
         tmp = final.with_name(f".{slot.name}.tmp-{os.getpid()}")
@@ -195,7 +196,13 @@ class StoreWriter:
         np.save(tmp / "faces.npy", np.ascontiguousarray(slot.faces))
         np.save(tmp / "poses.npy", np.ascontiguousarray(slot.poses))
         slot.frames.to_parquet(tmp / "frames.parquet", index=False)
+        if report is not None:
+            (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
         _replace_dir(tmp, final)
+
+    def slot_report(self, name: str) -> dict | None:
+        path = self.root / "slots" / name / "report.json"
+        return json.loads(path.read_text()) if path.is_file() else None
 
     def finish(self, slot_names: Iterable[str], meta: dict | None = None) -> Path:
         names = list(slot_names)

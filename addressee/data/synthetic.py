@@ -32,7 +32,7 @@ from addressee.data.sequences import sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
 from addressee.paths import cache_dir
 
-GENERATOR_VERSION = 2  # bump when the generator's output changes: invalidates every cache
+GENERATOR_VERSION = 3  # bump when the generator's output changes: invalidates every cache
 WIDTH, HEIGHT = 640, 480
 FRAME_MS = 80
 #: Sequences per slot before flipping at scale 1, ≈ the paper's 529 ROBOT / 645 LEFT+RIGHT over 10
@@ -369,11 +369,13 @@ def render_slot(
     states = [HeadState(), HeadState()]
     camera = np.zeros(2)
     drift = np.zeros(2)
-    now_ms = 1000
+    now_ms = 0
     faces, poses, rows = [], [], []
     sequence_id = 0
     for utterance_id, (side, addressee, n) in enumerate(plan):
-        now_ms += int(rng.integers(300, 2500))  # pauses, the robot's turns
+        # pauses, the robot's turns; utterances start on the 80 ms grid that the raw-video corpus
+        # (issue 4) samples, and each frame stands for the centre of its 80 ms window
+        now_ms += FRAME_MS * int(rng.integers(4, 32))
         speaker, listener = scene.speakers[side], scene.speakers[1 - side]
         script = _script_utterance(rng, scene, speaker, addressee, n, states[side])
         blur = int(rng.choice([0, 0, 0, 0, 3, 5]))
@@ -391,7 +393,7 @@ def render_slot(
             image, detections = _render(scene, per_person, camera, blur, light, rng, talk)
             report.frames_rendered += 1
             if on_frame is not None:
-                on_frame(image, detections, speaker, addressee, utterance_id, i, now_ms + i * FRAME_MS)
+                on_frame(image, detections, speaker, addressee, utterance_id, i, now_ms + FRAME_MS // 2 + i * FRAME_MS)
             people = order_people(detections)
             if len(people) < 2:
                 ok, reason = False, "pose"
@@ -424,7 +426,7 @@ def render_slot(
                             sequence_id,
                             position,
                             k,
-                            now_ms + i * FRAME_MS,
+                            now_ms + FRAME_MS // 2 + i * FRAME_MS,
                             addressee,
                             False,
                         )

@@ -1,0 +1,111 @@
+"""The synthetic corpus as a *recording* (issue 4): per slot a lossless video, OpenPose JSON per frame
+and the addressee annotations in three formats — what `python -m addressee.preprocess` reads.
+
+The frames are the ones `render_slot` renders for the direct path (12.5 fps: one frame per 80 ms
+window; between utterances the last rendered frame is held), so preprocessing this corpus must give
+exactly the sequences of `synthetic_store` (a test checks it).
+
+    <root>/slot00/naovideo.avi                      FFV1 (lossless), 640×480, 12.5 fps
+    <root>/slot00/openpose/naovideo_<frame:012d>_keypoints.json   COCO-18, pixels
+    <root>/slot00/annotations_person{1,2}.xml       Vernissage-style 40 ms entries
+    <root>/slot00/utterances.csv                    speaker,start_ms,end_ms,addressee
+    <root>/slot00/annotations.eaf                   ELAN, one tier per speaker
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from xml.sax.saxutils import escape
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from addressee.data.synthetic import FRAME_MS, HEIGHT, WIDTH, SyntheticConfig, render_slot
+from addressee.labels import REFERENCE_NAMES
+
+_TO_REFERENCE = {v: k for k, v in REFERENCE_NAMES.items()}  # ROBOT → NAO, as Vernissage writes it
+
+
+def _speaker(name: str) -> str:
+    return name.rsplit("-", 1)[1]  # "slot03-person1" → "person1"
+
+
+def write_raw_slot(config: SyntheticConfig, index: int, slot_dir: Path, progress: tqdm | None = None) -> list[tuple]:
+    """Render slot `index` into `slot_dir` (written under a temporary name, renamed when complete)."""
+    tmp = slot_dir.with_name(f".{slot_dir.name}.tmp-{os.getpid()}")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    (tmp / "openpose").mkdir(parents=True)
+    writer = cv2.VideoWriter(
+        str(tmp / "naovideo.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 1000 / FRAME_MS, (WIDTH, HEIGHT)
+    )
+    if not writer.isOpened():
+        raise RuntimeError("OpenCV cannot write FFV1 video here")
+    state = {"next": 0}
+    utterances: dict[int, list] = {}
+
+    def on_frame(image, detections, speaker, addressee, utterance_id, frame, time_ms):
+        k = (time_ms - FRAME_MS // 2) // FRAME_MS
+        people = {
+            "version": 1.3,
+            "people": [{"pose_keypoints_2d": d.astype(float).ravel().tolist()} for d in detections],
+        }
+        text = json.dumps(people)
+        while state["next"] <= k:  # hold this frame over the pause before it
+            writer.write(image)
+            (tmp / "openpose" / f"naovideo_{state['next']:012d}_keypoints.json").write_text(text)
+            state["next"] += 1
+        entry = utterances.setdefault(utterance_id, [_speaker(speaker.name), time_ms - FRAME_MS // 2, 0, addressee])
+        entry[2] = time_ms + FRAME_MS // 2
+        if progress is not None:
+            progress.update(1)
+
+    render_slot(config, index, on_frame=on_frame)
+    writer.release()
+    rows = [tuple(utterances[k]) for k in sorted(utterances)]
+    _write_annotations(tmp, rows, end_ms=state["next"] * FRAME_MS)
+    if slot_dir.exists():
+        shutil.rmtree(slot_dir)
+    os.replace(tmp, slot_dir)
+    return rows
+
+
+def _write_annotations(folder: Path, rows: list[tuple], end_ms: int) -> None:
+    with open(folder / "utterances.csv", "w") as f:
+        f.write("speaker,start_ms,end_ms,addressee\n")
+        for speaker, start, end, addressee in rows:
+            f.write(f"{speaker},{start},{end},{addressee}\n")
+    for person in ("person1", "person2"):
+        labels = np.full(end_ms // 40, "NOLABEL", dtype=object)
+        for speaker, start, end, addressee in rows:
+            if speaker == person:
+                labels[start // 40 : end // 40] = _TO_REFERENCE[addressee]
+        entries = "".join(
+            f"<frame><timestamp>{i}</timestamp><milliseconds>{40 * i}</milliseconds>"
+            f"<speech><utterance>{'' if a == 'NOLABEL' else 'synthetic'}</utterance>"
+            f"<addressee>{escape(a)}</addressee></speech></frame>\n"
+            for i, a in enumerate(labels)
+        )
+        (folder / f"annotations_{person}.xml").write_text(f"<annotations>\n{entries}</annotations>\n")
+    from pympi.Elan import Eaf
+
+    eaf = Eaf(author="addressee synthetic corpus")
+    for person in ("person1", "person2"):
+        eaf.add_tier(person)
+    for speaker, start, end, addressee in rows:
+        eaf.add_annotation(speaker, int(start), int(end), addressee)
+    eaf.remove_tier("default")
+    eaf.to_file(str(folder / "annotations.eaf"))
+
+
+def write_raw_corpus(config: SyntheticConfig, root: str | Path, quiet: bool = False) -> Path:
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    with tqdm(desc="raw synthetic corpus", unit="frame", disable=quiet) as bar:
+        for index in range(config.n_slots):
+            write_raw_slot(config, index, root / f"slot{index:02d}", bar)
+    return root

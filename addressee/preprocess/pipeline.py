@@ -1,0 +1,222 @@
+"""SPEC §3 end to end, one slot at a time, into a `StoreWriter` (resumable: finished slots are skipped,
+an interrupted slot is redone — it only ever exists under a temporary name until complete).
+
+Per slot: utterances from the annotations → one frame every 80 ms from the video → the people's
+poses (OpenPose JSON) → who is who (§3.4) → the speaker's face crop (§3.5) → missing-data exclusion
+(§3.6) → sequences (§3.7) → flip (§5). Everything dropped is counted with its reason.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from addressee.data.annotations import (
+    DEFAULT_MAPPING,
+    Utterance,
+    check_overlaps,
+    read_elan,
+    read_utterance_csv,
+    read_vernissage_xml,
+    utterances_from_entries,
+)
+from addressee.data.augment import add_flipped
+from addressee.data.frames import crop_face, normalise_keypoints, order_people
+from addressee.data.openpose import read_openpose_json
+from addressee.data.sequences import sequence_frames
+from addressee.data.store import FRAME_COLUMNS, FRAMES_PER_SEQUENCE, SlotData, StoreWriter, atomic_write_bytes
+from addressee.data.video import VideoReader
+from addressee.errors import AddresseeError
+from addressee.labels import ADDRESSEES
+
+DROP_REASONS = ("too short", "missing face", "missing pose", "unknown label", "outside the video")
+_FRAME_NUMBER = re.compile(r"(\d+)_keypoints\.json$")
+SIDES = {"left": 0, "right": 1}
+
+
+def read_utterances(slot_dir: Path, cfg: DictConfig) -> tuple[list[Utterance], Counter]:
+    """The slot's utterances in time order, from the configured annotation format."""
+    mapping = {**DEFAULT_MAPPING, **OmegaConf.to_container(cfg.addressee_map, resolve=True)}
+    ann = cfg.annotations
+    drops: Counter = Counter()
+    if ann.format == "vernissage_xml":
+        utterances = []
+        for speaker, file in ann.vernissage_xml.items():
+            times, labels = read_vernissage_xml(slot_dir / file)
+            found, dropped = utterances_from_entries(speaker, times, labels, mapping)
+            utterances += found
+            drops += dropped
+        check_overlaps(utterances, slot_dir)
+    elif ann.format == "csv":
+        utterances, drops = read_utterance_csv(slot_dir / ann.csv, mapping)
+    elif ann.format == "elan":
+        utterances, drops = read_elan(slot_dir / ann.elan.file, dict(ann.elan.tiers), mapping)
+    else:
+        raise AddresseeError("annotations.format", f"is {ann.format!r}; expected vernissage_xml, csv or elan")
+    return sorted(utterances, key=lambda u: (u.start_ms, u.speaker)), drops
+
+
+def index_openpose(folder: Path) -> dict[int, Path]:
+    """OpenPose's `<video>_<frame number>_keypoints.json` files, by frame number."""
+    if not folder.is_dir():
+        raise AddresseeError(folder, "OpenPose folder is missing")
+    index = {}
+    for path in folder.iterdir():
+        match = _FRAME_NUMBER.search(path.name)
+        if match:
+            index[int(match.group(1))] = path
+    if not index:
+        raise AddresseeError(folder, "holds no *_keypoints.json files")
+    return index
+
+
+def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) -> tuple[SlotData, dict]:
+    """One slot → its SlotData (flipped copies added) and a report of what was kept and dropped."""
+    name = slot_dir.name
+    utterances, drops = read_utterances(slot_dir, cfg)
+    dropped_reading = sum(drops.values()) - sum(v for k, v in drops.items() if k.startswith("unknown label '"))
+    if not utterances:
+        raise AddresseeError(slot_dir, "is an empty slot: its annotations hold no utterance")
+    sides = {speaker: SIDES[str(side)] if str(side) in SIDES else int(side) for speaker, side in cfg.speakers.items()}
+    video = VideoReader(slot_dir / cfg.corpus.video)
+    poses_at = index_openpose(slot_dir / cfg.pose.dir)
+    faces, poses, rows = [], [], []
+    sequence_id = 0
+    frames_read = 0
+    for utterance_id, utterance in enumerate(utterances):
+        if utterance.speaker not in sides:
+            raise AddresseeError(slot_dir, f"speaker {utterance.speaker!r} is not in `speakers` ({sorted(sides)})")
+        side = sides[utterance.speaker]
+        times = utterance.frame_times()
+        indices = [video.index(t) for t in times]
+        if progress is not None:
+            progress.update(len(times))
+        chunks = sequence_frames(len(times))
+        if not chunks:
+            drops["too short"] += 1
+            continue
+        if indices[-1] >= video.frame_count:
+            drops["outside the video"] += 1
+            continue
+        utter_faces, utter_poses, reason = [], [], None
+        for k in indices:
+            if k not in poses_at:
+                reason = "missing pose"
+                break
+            people = order_people(read_openpose_json(poses_at[k], video.width, video.height, cfg.pose.normalised))
+            if len(people) < 2:  # who is who needs both people (SPEC §3.4)
+                reason = "missing pose"
+                break
+            image = video.frame(k)
+            frames_read += 1
+            face = crop_face(cv2.cvtColor(image, cv2.COLOR_BGR2RGB), people[side])
+            if face is None:
+                reason = "missing face"
+                break
+            utter_faces.append(face)
+            utter_poses.append(normalise_keypoints(people[side], video.width, video.height))
+        if reason is not None:  # SPEC §3.6: the whole utterance goes
+            drops[reason] += 1
+            continue
+        for position, chunk in enumerate(chunks):
+            faces.append(np.stack([utter_faces[i] for i in chunk]))
+            poses.append(np.stack([utter_poses[i] for i in chunk]))
+            for k, i in enumerate(chunk):
+                rows.append(
+                    (
+                        name,
+                        f"{name}-{utterance.speaker}",
+                        utterance_id,
+                        sequence_id,
+                        position,
+                        k,
+                        int(times[i]),
+                        utterance.addressee,
+                        False,
+                    )
+                )
+            sequence_id += 1
+    video.close()
+    if not rows:
+        raise AddresseeError(
+            slot_dir, f"no sequence is left: all {len(utterances)} utterances were dropped ({dict(drops)})"
+        )
+    frames = pd.DataFrame(rows, columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
+    slot = SlotData(name, np.concatenate(faces), np.concatenate(poses), frames)
+    slot = add_flipped(slot, bool(cfg.flip.swap_keypoints))
+    counts = slot.frames.iloc[::FRAMES_PER_SEQUENCE]["addressee"].value_counts()
+    report = {
+        "utterances": len(utterances) + dropped_reading,
+        "utterances_kept": int(slot.frames[~slot.frames["flipped"]]["utterance"].nunique()),
+        "frames_read": frames_read,
+        "sequences": {a: int(counts.get(a, 0)) for a in ADDRESSEES},
+        "dropped": {r: int(drops.get(r, 0)) for r in DROP_REASONS},
+        "unknown_labels": {
+            k.removeprefix("unknown label "): v for k, v in drops.items() if k.startswith("unknown label '")
+        },
+    }
+    return slot, report
+
+
+def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
+    """All slots of `cfg.corpus.root` into the store at `cfg.output`; returns (and saves) the summary."""
+    root = Path(cfg.corpus.root)
+    if not root.is_dir():
+        raise AddresseeError(root, "corpus folder is missing")
+    names = list(cfg.corpus.slots) if cfg.corpus.slots else sorted(d.name for d in root.iterdir() if d.is_dir())
+    if not names:
+        raise AddresseeError(root, "holds no slot folders")
+    writer = StoreWriter(cfg.output)
+    reports: dict[str, dict] = {}
+    start = time.perf_counter()
+    for name in names:
+        if writer.has_slot(name) and writer.slot_report(name) is not None:
+            reports[name] = writer.slot_report(name)
+            if not quiet:
+                print(f"{name}: already in the store, skipped")
+            continue
+        with tqdm(desc=name, unit="frame", disable=quiet) as bar:
+            slot, report = process_slot(root / name, cfg, bar)
+        slot_start = time.perf_counter()
+        writer.write_slot(slot, report)
+        report["seconds_writing"] = round(time.perf_counter() - slot_start, 3)
+        reports[name] = report
+    meta = {"kind": "preprocessed", "source": str(root.resolve()), "config": OmegaConf.to_container(cfg, resolve=True)}
+    writer.finish(names, meta)
+    summary = {
+        "slots": reports,
+        "total": {
+            "utterances": sum(r["utterances"] for r in reports.values()),
+            "frames_read": sum(r["frames_read"] for r in reports.values()),
+            "sequences": {a: sum(r["sequences"][a] for r in reports.values()) for a in ADDRESSEES},
+            "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
+        },
+        "seconds": round(time.perf_counter() - start, 2),
+    }
+    atomic_write_bytes(Path(cfg.output) / "preprocess_summary.json", json.dumps(summary, indent=2).encode())
+    return summary
+
+
+def print_summary(summary: dict, output: str) -> None:
+    total = summary["total"]
+    print(
+        f"\nstore {output}: {len(summary['slots'])} slots, {total['utterances']} utterances, "
+        f"{total['frames_read']} frames read, {summary['seconds']} s"
+    )
+    print("  sequences (after flipping): " + ", ".join(f"{a} {n}" for a, n in total["sequences"].items()))
+    print("  dropped utterances: " + ", ".join(f"{r} {n}" for r, n in total["dropped"].items()))
+    unknown = Counter()
+    for report in summary["slots"].values():
+        unknown.update(report.get("unknown_labels", {}))
+    if unknown:
+        print("  unknown labels: " + ", ".join(f"{k} ×{v}" for k, v in unknown.most_common()))
+    print(f"  summary saved as {Path(output) / 'preprocess_summary.json'}")
