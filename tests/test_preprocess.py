@@ -1,0 +1,152 @@
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from addressee.config import compose
+from addressee.data.store import SequenceStore
+from addressee.data.synthetic import SyntheticConfig, synthetic_store
+from addressee.data.synthetic_raw import write_raw_corpus
+from addressee.errors import AddresseeError
+from addressee.preprocess.pipeline import preprocess
+
+RAW = SyntheticConfig(seed=0, scale=0.15, n_slots=2)
+
+
+@pytest.fixture(scope="session")
+def raw_corpus(tmp_path_factory):
+    return write_raw_corpus(RAW, tmp_path_factory.mktemp("raw") / "corpus", quiet=True)
+
+
+def config(root, output, *overrides):
+    return compose([f"corpus.root={root}", f"output={output}", *overrides], config_name="preprocess")
+
+
+@pytest.mark.parametrize("fmt", ["vernissage_xml", "csv", "elan"])
+def test_same_sequences_as_the_direct_path(raw_corpus, tmp_path, fmt):
+    summary = preprocess(config(raw_corpus, tmp_path / "store", f"annotations.format={fmt}"), quiet=True)
+    direct = SequenceStore(synthetic_store(RAW, cache=tmp_path / "cache", quiet=True))
+    store = SequenceStore(tmp_path / "store")
+    assert store.slot_names == direct.slot_names
+    for a, b in zip(direct.slots, store.slots, strict=True):
+        np.testing.assert_array_equal(a.faces, b.faces)
+        np.testing.assert_array_equal(a.poses, b.poses)
+        pd.testing.assert_frame_equal(a.frames, b.frames)
+    saved = json.loads((tmp_path / "store" / "preprocess_summary.json").read_text())
+    assert saved["total"] == summary["total"] and summary["total"]["dropped"]["too short"] > 0
+
+
+def one_slot(raw_corpus, tmp_path):
+    root = tmp_path / "corpus"
+    shutil.copytree(raw_corpus / "slot00", root / "slot00")
+    return root, root / "slot00"
+
+
+def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
+    root, slot = one_slot(raw_corpus, tmp_path)
+    table = pd.read_csv(slot / "utterances.csv")
+    long = table[(table["end_ms"] - table["start_ms"]) >= 800].index
+    a, b, c = long[:3]
+    table.loc[a, "addressee"] = "PAINTING"  # unknown label
+    # missing pose: the JSON of one frame of utterance b is gone
+    (slot / "openpose" / f"naovideo_{table.loc[b, 'start_ms'] // 80 + 2:012d}_keypoints.json").unlink()
+    # missing face: the speaker's nose is undetected in one frame of utterance c
+    path = slot / "openpose" / f"naovideo_{table.loc[c, 'start_ms'] // 80 + 1:012d}_keypoints.json"
+    people = json.loads(path.read_text())
+    side = 0 if table.loc[c, "speaker"] == "person1" else 1
+    xs = [p["pose_keypoints_2d"][3] for p in people["people"][:2]]  # neck x (index 1) orders them
+    speaker = int(np.argsort(xs)[side]) if len(people["people"]) == 2 else None
+    if speaker is None:
+        pytest.skip("a ghost detection in this frame")
+    people["people"][speaker]["pose_keypoints_2d"][2] = 0.0
+    path.write_text(json.dumps(people))
+    end = int(table["end_ms"].max())
+    extra = pd.DataFrame(
+        [
+            {
+                "speaker": "person1",
+                "start_ms": end + 10_000,
+                "end_ms": end + 11_000,
+                "addressee": "ROBOT",
+            },  # past the end
+            {"speaker": "person2", "start_ms": end + 400, "end_ms": end + 640, "addressee": "ROBOT"},  # 3 frames
+        ]
+    )
+    pd.concat([table, extra]).to_csv(slot / "utterances.csv", index=False)
+    summary = preprocess(config(root, tmp_path / "store", "annotations.format=csv"), quiet=True)
+    dropped = summary["total"]["dropped"]
+    assert dropped["unknown label"] == 1 and dropped["missing pose"] == 1 and dropped["missing face"] == 1
+    assert dropped["outside the video"] == 1
+    assert summary["slots"]["slot00"]["unknown_labels"] == {"'PAINTING'": 1}
+
+
+def test_rerun_skips_finished_slots_and_redoes_interrupted(raw_corpus, tmp_path, capsys):
+    cfg = config(raw_corpus, tmp_path / "store", "annotations.format=csv")
+    preprocess(cfg, quiet=True)
+    kept = (tmp_path / "store" / "slots" / "slot00" / "faces.npy").stat().st_mtime_ns
+    shutil.rmtree(tmp_path / "store" / "slots" / "slot01")  # as if interrupted before slot01 landed
+    (tmp_path / "store" / "slots" / ".slot01.tmp-999").mkdir()  # and a half-written leftover
+    preprocess(cfg)
+    out = capsys.readouterr().out
+    assert "slot00: already in the store, skipped" in out and "slot01: already" not in out
+    assert (tmp_path / "store" / "slots" / "slot00" / "faces.npy").stat().st_mtime_ns == kept
+    assert len(SequenceStore(tmp_path / "store").slot_names) == 2
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (lambda s, k: (s / "naovideo.avi").write_bytes(b"not a video"), "naovideo.avi: is not a readable video"),
+        (lambda s, k: (s / "naovideo.avi").unlink(), "naovideo.avi: video file is missing"),
+        (
+            lambda s, k: (s / "openpose" / f"naovideo_{k:012d}_keypoints.json").write_text("{oops"),
+            "is not readable JSON",
+        ),
+        (
+            lambda s, k: (s / "openpose" / f"naovideo_{k:012d}_keypoints.json").write_text(
+                json.dumps({"people": [{"pose_keypoints_2d": [1.0] * 30}] * 2})
+            ),
+            "a person has 10 keypoints",
+        ),
+        (
+            lambda s, k: (s / "utterances.csv").write_text(
+                "speaker,start_ms,end_ms,addressee\nperson1,0,800,ROBOT\nperson1,400,1200,ROBOT\n"
+            ),
+            "utterances of speaker 'person1' overlap",
+        ),
+        (lambda s, k: (s / "utterances.csv").write_text("speaker,start_ms,end_ms,addressee\n"), "is an empty slot"),
+    ],
+)
+def test_bad_input_is_one_line_naming_the_file(raw_corpus, tmp_path, damage, message):
+    root, slot = one_slot(raw_corpus, tmp_path)
+    table = pd.read_csv(slot / "utterances.csv")
+    long = table[(table["end_ms"] - table["start_ms"]) >= 400].iloc[0]
+    damage(slot, int(long["start_ms"]) // 80 + 1)  # a frame the preprocessing reads
+    with pytest.raises(AddresseeError, match=message) as info:
+        preprocess(config(root, tmp_path / "store", "annotations.format=csv"), quiet=True)
+    assert "\n" not in str(info.value) and str(root) in str(info.value)
+    assert not (tmp_path / "store" / "store.json").exists()  # nothing that looks complete
+
+
+def test_cli_help_and_error_exit(raw_corpus, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "addressee.preprocess", "--help"], capture_output=True, text=True)
+    assert result.returncode == 0 and "annotations" in result.stdout and "corpus" in result.stdout
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "addressee.preprocess",
+            f"corpus.root={tmp_path / 'nowhere'}",
+            f"output={tmp_path / 's'}",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1] == f"error: {tmp_path / 'nowhere'}: corpus folder is missing"
