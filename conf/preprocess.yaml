@@ -32,6 +32,7 @@ flip:
   swap_keypoints: true  # SPEC §5
 
 output: ???  # the store directory
+jobs: 1  # slots processed in parallel processes (video decoding is the bottleneck)
 
 hydra:
   run:

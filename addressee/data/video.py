@@ -13,7 +13,8 @@ from addressee.errors import AddresseeError
 class VideoReader:
     """Frame `k` covers [k/fps, (k+1)/fps); `index(t_ms)` is the frame shown at time t.
 
-    Reading moves forward by grabbing (no decode of skipped frames' pixels) and seeks only to go back.
+    Reading moves forward by grabbing and seeks only to go back: OpenCV's seek re-decodes from a key
+    frame (≈ 40 ms here), while grabbing through a pause costs ≈ 2 ms a frame.
     """
 
     def __init__(self, path: str | Path):
@@ -28,7 +29,7 @@ class VideoReader:
         if not self.capture.isOpened() or self.fps <= 0 or self.frame_count <= 0:
             raise AddresseeError(self.path, "is not a readable video (corrupt, empty or an unknown codec)")
         self.position = 0  # index of the next frame `read` would return
-        self.frames_read = 0
+        self.frames_read = self.frames_grabbed = 0
 
     @property
     def duration_ms(self) -> float:
@@ -50,6 +51,7 @@ class VideoReader:
                     self.path, f"ends early: frame {self.position} of {self.frame_count} is unreadable"
                 )
             self.position += 1
+            self.frames_grabbed += 1
         ok, image = self.capture.read()
         if not ok:
             raise AddresseeError(self.path, f"frame {k} of {self.frame_count} is unreadable (a corrupt file?)")

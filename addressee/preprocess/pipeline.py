@@ -158,6 +158,7 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
         "utterances": len(utterances) + dropped_reading,
         "utterances_kept": int(slot.frames[~slot.frames["flipped"]]["utterance"].nunique()),
         "frames_read": frames_read,
+        "frames_decoded": video.frames_read + video.frames_grabbed,
         "sequences": {a: int(counts.get(a, 0)) for a in ADDRESSEES},
         "dropped": {r: int(drops.get(r, 0)) for r in DROP_REASONS},
         "unknown_labels": {
@@ -167,8 +168,21 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
     return slot, report
 
 
+def _process_and_write(slot_dir: str, cfg_container: dict, quiet: bool, position: int) -> tuple[str, dict]:
+    """One slot, processed and written atomically (in a worker process when `jobs` > 1)."""
+    cfg = OmegaConf.create(cfg_container)
+    slot_dir = Path(slot_dir)
+    with tqdm(desc=slot_dir.name, unit="frame", disable=quiet, position=position, leave=True) as bar:
+        slot, report = process_slot(slot_dir, cfg, bar)
+    StoreWriter(cfg.output).write_slot(slot, report)
+    return slot_dir.name, report
+
+
 def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
-    """All slots of `cfg.corpus.root` into the store at `cfg.output`; returns (and saves) the summary."""
+    """All slots of `cfg.corpus.root` into the store at `cfg.output`; returns (and saves) the summary.
+
+    Slots already in the store are skipped (a rerun resumes); `jobs` > 1 processes slots in parallel
+    processes — video decoding is the bottleneck, and slots are independent."""
     root = Path(cfg.corpus.root)
     if not root.is_dir():
         raise AddresseeError(root, "corpus folder is missing")
@@ -178,25 +192,37 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
     writer = StoreWriter(cfg.output)
     reports: dict[str, dict] = {}
     start = time.perf_counter()
+    todo = []
     for name in names:
         if writer.has_slot(name) and writer.slot_report(name) is not None:
             reports[name] = writer.slot_report(name)
             if not quiet:
                 print(f"{name}: already in the store, skipped")
-            continue
-        with tqdm(desc=name, unit="frame", disable=quiet) as bar:
-            slot, report = process_slot(root / name, cfg, bar)
-        slot_start = time.perf_counter()
-        writer.write_slot(slot, report)
-        report["seconds_writing"] = round(time.perf_counter() - slot_start, 3)
-        reports[name] = report
-    meta = {"kind": "preprocessed", "source": str(root.resolve()), "config": OmegaConf.to_container(cfg, resolve=True)}
+        else:
+            todo.append(name)
+    container = OmegaConf.to_container(cfg, resolve=True)
+    jobs = max(1, int(cfg.get("jobs", 1)))
+    if jobs == 1 or len(todo) <= 1:
+        for name in todo:
+            reports[name] = _process_and_write(str(root / name), container, quiet, 0)[1]
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [
+                pool.submit(_process_and_write, str(root / n), container, quiet, i % jobs) for i, n in enumerate(todo)
+            ]
+            for future in futures:
+                name, report = future.result()  # re-raises a worker's AddresseeError here
+                reports[name] = report
+    meta = {"kind": "preprocessed", "source": str(root.resolve()), "config": container}
     writer.finish(names, meta)
     summary = {
-        "slots": reports,
+        "slots": {name: reports[name] for name in names},
         "total": {
             "utterances": sum(r["utterances"] for r in reports.values()),
             "frames_read": sum(r["frames_read"] for r in reports.values()),
+            "frames_decoded": sum(r.get("frames_decoded", 0) for r in reports.values()),
             "sequences": {a: sum(r["sequences"][a] for r in reports.values()) for a in ADDRESSEES},
             "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
         },
@@ -208,9 +234,11 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
 
 def print_summary(summary: dict, output: str) -> None:
     total = summary["total"]
+    rate = total["frames_read"] / max(summary["seconds"], 1e-9)
     print(
         f"\nstore {output}: {len(summary['slots'])} slots, {total['utterances']} utterances, "
-        f"{total['frames_read']} frames read, {summary['seconds']} s"
+        f"{total['frames_read']} frames sampled ({total['frames_decoded']} decoded), {summary['seconds']} s "
+        f"= {rate:.0f} sampled frames/s"
     )
     print("  sequences (after flipping): " + ", ".join(f"{a} {n}" for a, n in total["sequences"].items()))
     print("  dropped utterances: " + ", ".join(f"{r} {n}" for r, n in total["dropped"].items()))
