@@ -32,9 +32,10 @@ lint: $(STAMP)  ## ruff check + format check
 	$(BIN)/ruff check addressee tests benchmarks docs train.py
 	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
 
-bench: $(STAMP)  ## data throughput, then training step/epoch time per fusion (prints its figures)
+bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, preprocessing frames/s
 	$(BIN)/python benchmarks/bench_data.py
 	$(BIN)/python benchmarks/bench_train.py
+	$(BIN)/python benchmarks/bench_preprocess.py
 
 summary: $(STAMP)  ## per-slot / per-class counts of the default corpus
 	$(BIN)/python -m addressee.data summary

@@ -24,7 +24,7 @@ speakers:  # speaker → where they stand in the robot's view
   person2: right
 
 pose:
-  source: openpose
+  source: openpose  # the only source implemented (a built-in MediaPipe estimator is not, yet)
   dir: openpose  # folder of *_keypoints.json inside each slot folder (frame number in the name)
   normalised: false  # true if written with --keypoint_scale 4
 

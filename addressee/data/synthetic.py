@@ -362,9 +362,7 @@ def render_slot(
     rendered frame before preprocessing (figures, the raw-video corpus of issue 4).
     """
     name = f"slot{index:02d}"
-    rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, GENERATOR_VERSION]))
-    scene = _make_scene(rng, name)
-    plan = _plan_utterances(rng, config.scale)
+    rng, scene, plan = _slot_setup(config, index)
     report = SlotReport(utterances=len(plan))
     states = [HeadState(), HeadState()]
     camera = np.zeros(2)
@@ -443,13 +441,14 @@ def render_slot(
 
 
 def expected_frames(config: SyntheticConfig) -> int:
-    return sum(n for i in range(config.n_slots) for _, _, n in _plan_for(config, i))
+    return sum(n for i in range(config.n_slots) for _, _, n in _slot_setup(config, i)[2])
 
 
-def _plan_for(config: SyntheticConfig, index: int) -> list[tuple[int, str, int]]:
+def _slot_setup(config: SyntheticConfig, index: int) -> tuple[np.random.Generator, Scene, list[tuple[int, str, int]]]:
+    """The slot's random stream, its scene and its utterance plan (always drawn in this order)."""
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, GENERATOR_VERSION]))
-    _make_scene(rng, f"slot{index:02d}")
-    return _plan_utterances(rng, config.scale)
+    scene = _make_scene(rng, f"slot{index:02d}")
+    return rng, scene, _plan_utterances(rng, config.scale)
 
 
 def generate(config: SyntheticConfig, root: str | Path, quiet: bool = False) -> dict:

@@ -87,6 +87,11 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
     if not utterances:
         raise AddresseeError(slot_dir, "is an empty slot: its annotations hold no utterance")
     sides = {speaker: SIDES[str(side)] if str(side) in SIDES else int(side) for speaker, side in cfg.speakers.items()}
+    if cfg.pose.source != "openpose":
+        raise AddresseeError(
+            "pose.source", f"is {cfg.pose.source!r}; only 'openpose' is implemented (MediaPipe is not, yet)"
+        )
+    normalised = bool(cfg.pose.normalised)
     video = VideoReader(slot_dir / cfg.corpus.video)
     poses_at = index_openpose(slot_dir / cfg.pose.dir)
     faces, poses, rows = [], [], []
@@ -112,7 +117,7 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
             if k not in poses_at:
                 reason = "missing pose"
                 break
-            people = order_people(read_openpose_json(poses_at[k], video.width, video.height, cfg.pose.normalised))
+            people = order_people(read_openpose_json(poses_at[k], video.width, video.height, normalised))
             if len(people) < 2:  # who is who needs both people (SPEC §3.4)
                 reason = "missing pose"
                 break
