@@ -32,7 +32,7 @@ from addressee.data.sequences import sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
 from addressee.paths import cache_dir
 
-GENERATOR_VERSION = 3  # bump when the generator's output changes: invalidates every cache
+GENERATOR_VERSION = 4  # bump when the generator's output changes: invalidates every cache
 WIDTH, HEIGHT = 640, 480
 FRAME_MS = 80
 #: Sequences per slot before flipping at scale 1, ≈ the paper's 529 ROBOT / 645 LEFT+RIGHT over 10
@@ -392,15 +392,17 @@ def render_slot(
             report.frames_rendered += 1
             if on_frame is not None:
                 on_frame(image, detections, speaker, addressee, utterance_id, i, now_ms + FRAME_MS // 2 + i * FRAME_MS)
+            if not ok:
+                continue  # the utterance is lost (SPEC §3.6), but its frames are still part of the recording
             people = order_people(detections)
             if len(people) < 2:
                 ok, reason = False, "pose"
-                break
+                continue
             pose_px = people[side]
             face = crop_face(cv2.cvtColor(image, cv2.COLOR_BGR2RGB), pose_px)
             if face is None:
                 ok, reason = False, "face"
-                break
+                continue
             utter_faces.append(face)
             utter_poses.append(normalise_keypoints(pose_px, WIDTH, HEIGHT))
         chunks = sequence_frames(n)
