@@ -40,6 +40,18 @@ def test_same_sequences_as_the_direct_path(raw_corpus, tmp_path, fmt):
         pd.testing.assert_frame_equal(a.frames, b.frames)
     saved = json.loads((tmp_path / "store" / "preprocess_summary.json").read_text())
     assert saved["total"] == summary["total"] and summary["total"]["dropped"]["too short"] > 0
+    generated = json.loads((direct.root / "generation.json").read_text())  # the direct path's own drop counts
+    assert summary["total"]["dropped"]["too short"] == generated["dropped_short"]
+    assert summary["total"]["dropped"]["missing face"] == generated["dropped_missing_face"]
+
+
+def test_raw_annotations_hold_every_planned_utterance(raw_corpus):
+    from addressee.data.synthetic import _slot_setup
+
+    for index in range(RAW.n_slots):
+        plan = _slot_setup(RAW, index)[2]
+        table = pd.read_csv(raw_corpus / f"slot{index:02d}" / "utterances.csv")
+        assert ((table["end_ms"] - table["start_ms"]) // 80).tolist() == [n for _, _, n in plan]
 
 
 def one_slot(raw_corpus, tmp_path):
