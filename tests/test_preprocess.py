@@ -116,6 +116,7 @@ def test_rerun_skips_finished_slots_and_redoes_interrupted(raw_corpus, tmp_path,
     [
         (lambda s, k: (s / "naovideo.avi").write_bytes(b"not a video"), "naovideo.avi: is not a readable video"),
         (lambda s, k: (s / "naovideo.avi").unlink(), "naovideo.avi: video file is missing"),
+        (lambda s, k: (s / "utterances.csv").unlink(), "utterances.csv: annotation file is missing"),
         (
             lambda s, k: (s / "openpose" / f"naovideo_{k:012d}_keypoints.json").write_text("{oops"),
             "is not readable JSON",

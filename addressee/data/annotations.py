@@ -84,6 +84,8 @@ def utterances_from_entries(
 def read_vernissage_xml(path: str | Path) -> tuple[np.ndarray, list[str | None]]:
     """`annotations_person{1,2}.xml`: entries with `<milliseconds>` and a child holding `<addressee>`."""
     path = Path(path)
+    if not path.is_file():
+        raise AddresseeError(path, "annotation file is missing")
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as err:
@@ -106,6 +108,8 @@ def read_utterance_csv(path: str | Path, mapping: dict[str, str] | None = None) 
     """`speaker,start_ms,end_ms,addressee`, one utterance a row (times in the video's clock)."""
     path = Path(path)
     mapping = DEFAULT_MAPPING if mapping is None else mapping
+    if not path.is_file():
+        raise AddresseeError(path, "annotation file is missing")
     try:
         table = pd.read_csv(path, dtype={"speaker": str, "addressee": str}, keep_default_na=False)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
