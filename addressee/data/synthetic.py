@@ -32,7 +32,7 @@ from addressee.data.sequences import sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
 from addressee.paths import cache_dir
 
-GENERATOR_VERSION = 5  # bump when the generator's output changes: invalidates every cache
+GENERATOR_VERSION = 7  # bump when the generator's output changes: invalidates every cache
 WIDTH, HEIGHT = 640, 480
 FRAME_MS = 80
 #: Sequences per slot before flipping at scale 1, ≈ the paper's 529 ROBOT / 645 LEFT+RIGHT over 10
@@ -109,8 +109,8 @@ def _make_scene(rng: np.random.Generator, slot: str) -> Scene:
                 base_x=(0.30 if side == 0 else 0.70) * WIDTH + rng.normal(0, 18),
                 base_y=HEIGHT * 0.43 + rng.normal(0, 12),
                 scale=float(rng.uniform(1.2, 1.45)),  # heads of 55–75 px, as at 1.5–2 m from Nao's camera
-                head_gain=float(rng.uniform(0.35, 1.0)),
-                focus=float(rng.uniform(0.5, 0.8)),
+                head_gain=float(rng.uniform(0.4, 1.0)),
+                focus=float(rng.uniform(0.5, 0.85)),
                 gesture_rate=float(rng.uniform(0.05, 0.35)),
                 body_gain=float(rng.uniform(0.15, 0.45)),
                 skin=tuple(int(v) for v in rng.integers([90, 110, 150], [170, 190, 235])),
@@ -244,7 +244,7 @@ def _person_keypoints(person: Speaker, f: dict, camera: np.ndarray, rng: np.rand
             visible[index] = (np.sin(f["yaw"]) * (1 if index == 16 else -1)) > -0.35
         else:
             visible[index] = p[2] > 4
-    kp[:, :2] += rng.normal(0, 2.0, (18, 2))
+    kp[:, :2] += rng.normal(0, 3.0, (18, 2))  # detector jitter
     kp[:, 2] = rng.uniform(0.45, 0.95, 18)
     miss = rng.random(18) < np.where(np.isin(np.arange(18), [4, 7]), 0.08, 0.03)
     miss[0] = rng.random() < 0.002  # a missed nose loses the face: the utterance is dropped (SPEC §3.6)
