@@ -49,6 +49,22 @@ def _round_up(start_ms: int, end_ms: int) -> int:
     return start_ms + math.ceil((end_ms - start_ms) / FRAME_MS) * FRAME_MS
 
 
+def _keep_or_count(
+    utterances: list[Utterance], drops: Counter, speaker: str, start: int, end: int, name: str, mapping: dict[str, str]
+) -> None:
+    """Silence is skipped; under 80 ms or an unknown name is a counted drop; else an utterance,
+    its length rounded up to a multiple of 80 ms (SPEC §3.1)."""
+    if name.upper() in SILENCE:
+        return
+    if end - start < FRAME_MS:
+        drops["too short"] += 1
+    elif name not in mapping:
+        drops["unknown label"] += 1
+        drops[f"unknown label {name!r}"] += 1
+    else:
+        utterances.append(Utterance(speaker, start, _round_up(start, end), mapping[name]))
+
+
 def utterances_from_entries(
     speaker: str, times_ms: np.ndarray, labels: list[str | None], mapping: dict[str, str] | None = None
 ) -> tuple[list[Utterance], Counter]:
@@ -68,16 +84,7 @@ def utterances_from_entries(
             continue
         name, first, last = names[start], int(times[start]), int(times[i - 1])
         start = i
-        if name.upper() in SILENCE:
-            continue
-        duration = last - first + ENTRY_MS
-        if duration < FRAME_MS:
-            drops["too short"] += 1
-        elif name not in mapping:
-            drops["unknown label"] += 1
-            drops[f"unknown label {name!r}"] += 1
-        else:
-            utterances.append(Utterance(speaker, first, _round_up(first, first + duration), mapping[name]))
+        _keep_or_count(utterances, drops, speaker, first, last + ENTRY_MS, name, mapping)
     return utterances, drops
 
 
@@ -126,16 +133,7 @@ def read_utterance_csv(path: str | Path, mapping: dict[str, str] | None = None) 
             raise AddresseeError(path, f"row {row_number}: start_ms/end_ms are not whole numbers") from None
         if end <= start:
             raise AddresseeError(path, f"row {row_number}: end_ms {end} is not after start_ms {start}")
-        name = row.addressee.strip()
-        if name.upper() in SILENCE:
-            continue
-        if end - start < FRAME_MS:
-            drops["too short"] += 1
-        elif name not in mapping:
-            drops["unknown label"] += 1
-            drops[f"unknown label {name!r}"] += 1
-        else:
-            utterances.append(Utterance(row.speaker, start, _round_up(start, end), mapping[name]))
+        _keep_or_count(utterances, drops, row.speaker, start, end, row.addressee.strip(), mapping)
     check_overlaps(utterances, path)
     return utterances, drops
 
@@ -161,16 +159,7 @@ def read_elan(
         if tier not in eaf.tiers:
             raise AddresseeError(path, f"has no tier {tier!r} (for speaker {speaker!r}); tiers: {sorted(eaf.tiers)}")
         for start, end, value, *_ in eaf.get_annotation_data_for_tier(tier):
-            name = (value or "").strip()
-            if name.upper() in SILENCE:
-                continue
-            if end - start < FRAME_MS:
-                drops["too short"] += 1
-            elif name not in mapping:
-                drops["unknown label"] += 1
-                drops[f"unknown label {name!r}"] += 1
-            else:
-                utterances.append(Utterance(speaker, int(start), _round_up(int(start), int(end)), mapping[name]))
+            _keep_or_count(utterances, drops, speaker, int(start), int(end), (value or "").strip(), mapping)
     check_overlaps(utterances, path)
     return utterances, drops
 

@@ -31,3 +31,27 @@ def sequence_frames(n_frames: int, length: int = FRAMES_PER_SEQUENCE, min_frames
             ]
             chunks.append(np.concatenate([np.arange(n_frames), np.array(reflected)]))
     return chunks
+
+
+def append_sequences(
+    out: dict[str, list],
+    chunks: list[np.ndarray],
+    faces: list[np.ndarray],
+    poses: list[np.ndarray],
+    times_ms: list[int] | np.ndarray,
+    row: tuple,
+    first_sequence: int,
+) -> int:
+    """Append an utterance's sequences to `out` ({"faces", "poses", "rows"}): per chunk its stacked
+    frames, and one store row per frame, `(slot, speaker, utterance, sequence, position, frame,
+    time_ms, addressee, flipped)` with `row = (slot, speaker, utterance, addressee)`. Returns the
+    next free sequence id."""
+    slot, speaker, utterance, addressee = row
+    sequence = first_sequence
+    for position, chunk in enumerate(chunks):
+        out["faces"].append(np.stack([faces[i] for i in chunk]))
+        out["poses"].append(np.stack([poses[i] for i in chunk]))
+        for k, i in enumerate(chunk):
+            out["rows"].append((slot, speaker, utterance, sequence, position, k, int(times_ms[i]), addressee, False))
+        sequence += 1
+    return sequence

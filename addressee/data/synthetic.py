@@ -28,7 +28,7 @@ from tqdm import tqdm
 
 from addressee.data.augment import add_flipped
 from addressee.data.frames import crop_face, normalise_keypoints, order_people
-from addressee.data.sequences import sequence_frames
+from addressee.data.sequences import append_sequences, sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
 from addressee.paths import cache_dir
 
@@ -368,7 +368,7 @@ def render_slot(
     camera = np.zeros(2)
     drift = np.zeros(2)
     now_ms = 0
-    faces, poses, rows = [], [], []
+    out: dict[str, list] = {"faces": [], "poses": [], "rows": []}
     sequence_id = 0
     for utterance_id, (side, addressee, n) in enumerate(plan):
         # pauses, the robot's turns; utterances start on the 80 ms grid that the raw-video corpus
@@ -414,31 +414,14 @@ def render_slot(
             else:
                 report.dropped_missing_pose += 1
         else:
-            for position, chunk in enumerate(chunks):
-                faces.append(np.stack([utter_faces[i] for i in chunk]))
-                poses.append(np.stack([utter_poses[i] for i in chunk]))
-                for k, i in enumerate(chunk):
-                    rows.append(
-                        (
-                            name,
-                            speaker.name,
-                            utterance_id,
-                            sequence_id,
-                            position,
-                            k,
-                            now_ms + FRAME_MS // 2 + i * FRAME_MS,
-                            addressee,
-                            False,
-                        )
-                    )
-                sequence_id += 1
+            times = [now_ms + FRAME_MS // 2 + i * FRAME_MS for i in range(n)]
+            row = (name, speaker.name, utterance_id, addressee)
+            sequence_id = append_sequences(out, chunks, utter_faces, utter_poses, times, row, sequence_id)
         now_ms += n * FRAME_MS
         if progress is not None:
             progress.update(n)
-    frames = pd.DataFrame(rows, columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
-    slot = SlotData(
-        name, np.concatenate(faces).reshape(-1, 50, 50, 3), np.concatenate(poses).reshape(-1, 18, 3), frames
-    )
+    frames = pd.DataFrame(out["rows"], columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
+    slot = SlotData(name, np.concatenate(out["faces"]), np.concatenate(out["poses"]), frames)
     return add_flipped(slot, config.swap_keypoints), report
 
 

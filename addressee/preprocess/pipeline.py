@@ -32,7 +32,7 @@ from addressee.data.annotations import (
 from addressee.data.augment import add_flipped
 from addressee.data.frames import crop_face, normalise_keypoints, order_people
 from addressee.data.openpose import read_openpose_json
-from addressee.data.sequences import sequence_frames
+from addressee.data.sequences import append_sequences, sequence_frames
 from addressee.data.store import FRAME_COLUMNS, FRAMES_PER_SEQUENCE, SlotData, StoreWriter, atomic_write_bytes
 from addressee.data.video import VideoReader
 from addressee.errors import AddresseeError
@@ -94,7 +94,7 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
     normalised = bool(cfg.pose.normalised)
     video = VideoReader(slot_dir / cfg.corpus.video)
     poses_at = index_openpose(slot_dir / cfg.pose.dir)
-    faces, poses, rows = [], [], []
+    out: dict[str, list] = {"faces": [], "poses": [], "rows": []}
     sequence_id = 0
     frames_read = 0
     for utterance_id, utterance in enumerate(utterances):
@@ -132,31 +132,15 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
         if reason is not None:  # SPEC §3.6: the whole utterance goes
             drops[reason] += 1
             continue
-        for position, chunk in enumerate(chunks):
-            faces.append(np.stack([utter_faces[i] for i in chunk]))
-            poses.append(np.stack([utter_poses[i] for i in chunk]))
-            for k, i in enumerate(chunk):
-                rows.append(
-                    (
-                        name,
-                        f"{name}-{utterance.speaker}",
-                        utterance_id,
-                        sequence_id,
-                        position,
-                        k,
-                        int(times[i]),
-                        utterance.addressee,
-                        False,
-                    )
-                )
-            sequence_id += 1
+        row = (name, f"{name}-{utterance.speaker}", utterance_id, utterance.addressee)
+        sequence_id = append_sequences(out, chunks, utter_faces, utter_poses, times, row, sequence_id)
     video.close()
-    if not rows:
+    if not out["rows"]:
         raise AddresseeError(
             slot_dir, f"no sequence is left: all {len(utterances)} utterances were dropped ({dict(drops)})"
         )
-    frames = pd.DataFrame(rows, columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
-    slot = SlotData(name, np.concatenate(faces), np.concatenate(poses), frames)
+    frames = pd.DataFrame(out["rows"], columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
+    slot = SlotData(name, np.concatenate(out["faces"]), np.concatenate(out["poses"]), frames)
     slot = add_flipped(slot, bool(cfg.flip.swap_keypoints))
     counts = slot.frames.iloc[::FRAMES_PER_SEQUENCE]["addressee"].value_counts()
     report = {
