@@ -62,6 +62,7 @@ def one_slot(raw_corpus, tmp_path):
 
 def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
     root, slot = one_slot(raw_corpus, tmp_path)
+    before = preprocess(config(root, tmp_path / "before", "annotations.format=csv"), quiet=True)["total"]["dropped"]
     table = pd.read_csv(slot / "utterances.csv")
     long = table[(table["end_ms"] - table["start_ms"]) >= 800].index
     a, b, c = long[:3]
@@ -92,9 +93,9 @@ def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
     )
     pd.concat([table, extra]).to_csv(slot / "utterances.csv", index=False)
     summary = preprocess(config(root, tmp_path / "store", "annotations.format=csv"), quiet=True)
-    dropped = summary["total"]["dropped"]
-    assert dropped["unknown label"] == 1 and dropped["missing pose"] == 1 and dropped["missing face"] == 1
-    assert dropped["outside the video"] == 1
+    added = {reason: n - before[reason] for reason, n in summary["total"]["dropped"].items()}
+    # one of each: on top of what the unmodified slot already drops (the corpus has missed noses too)
+    assert added == {"too short": 1, "missing face": 1, "missing pose": 1, "unknown label": 1, "outside the video": 1}
     assert summary["slots"]["slot00"]["unknown_labels"] == {"'PAINTING'": 1}
 
 
