@@ -59,7 +59,6 @@ class TestEvaluation(L.Callback):
         info = {k: torch.cat([o[k] for o in outputs]) for k in ("label", "slot", "speaker", "utterance", "position")}
         table = predictions_table(log_probs, info, classes, dm.store.slot_names, dm.speaker_names)
         self.scores = score(table, classes)
-        self.table = table
         pl_module.log_dict(self.scores)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         csv = self.out_dir / "predictions.csv"
