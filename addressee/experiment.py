@@ -14,6 +14,7 @@ from pathlib import Path
 import lightning as L
 import torch
 from hydra.utils import instantiate
+from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from addressee.config import datamodule_kwargs
@@ -67,7 +68,7 @@ def tracking_uri(cfg: DictConfig) -> str:
     return uri
 
 
-def build_logger(cfg: DictConfig):
+def build_logger(cfg: DictConfig, commit: str):
     if cfg.logger.kind == "none":
         return False
     if cfg.logger.kind != "mlflow":
@@ -84,7 +85,7 @@ def build_logger(cfg: DictConfig):
             "head": cfg.head.name,
             "fold": str(cfg.fold),
             "data": cfg.data.name,
-            "git_commit": git_commit(),
+            "git_commit": commit,
             **(cfg.logger.get("tags") or {}),
         },
     )
@@ -101,8 +102,6 @@ def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestE
         callbacks.append(EarlyStopping(monitor="val/loss", mode="min", patience=cfg.stopping.patience))
     elif rule != "none":
         raise AddresseeError("stopping.rule", f"unknown rule {rule!r}; expected 'paper', 'lightning' or 'none'")
-    from lightning.pytorch.callbacks import ModelCheckpoint
-
     if cfg.checkpoint.test_weights == "best":
         # weights only: this network has 88 M parameters, optimiser state would triple the file
         callbacks.append(
@@ -133,9 +132,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
         net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler)
     )
     callbacks, evaluation = build_callbacks(cfg, out)
-    logger = build_logger(cfg)
-    from lightning.pytorch.callbacks import ModelCheckpoint
-
+    commit = git_commit()
+    logger = build_logger(cfg, commit)
     # Only the checkpoints asked for: Lightning's default one would store 88 M parameters plus
     # optimiser state (≈ 700 MB) every run.
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
@@ -156,7 +154,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
             "seed": cfg.seed,
             "data": cfg.data.name,
             "n_params": module.n_params,
-            "git_commit": git_commit(),
+            "git_commit": commit,
         }
         params.update({k: v for k, v in flatten(resolved).items() if k not in params})
         logger.log_hyperparams(params)
