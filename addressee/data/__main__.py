@@ -72,7 +72,7 @@ def raw_synthetic_command(args: argparse.Namespace) -> None:
     from addressee.data.synthetic_raw import write_raw_corpus
 
     config = SyntheticConfig(seed=args.seed, scale=args.scale, n_slots=args.n_slots)
-    print(f"wrote {write_raw_corpus(config, args.dest)}")
+    print(f"wrote {write_raw_corpus(config, args.dest, codec=args.codec)}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -92,6 +92,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--scale", type=float, default=1.0)
     p.add_argument("--n-slots", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--codec", choices=["ffv1", "mp4v"], default="ffv1", help="ffv1: lossless (default); mp4v: lossy MPEG-4"
+    )
     args = parser.parse_args(argv)
     commands = {
         "summary": lambda: summary(args.overrides),

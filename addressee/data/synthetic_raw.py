@@ -5,7 +5,7 @@ The frames are the ones `render_slot` renders for the direct path (12.5 fps: one
 window; between utterances the last rendered frame is held), so preprocessing this corpus must give
 exactly the sequences of `synthetic_store` (a test checks it).
 
-    <root>/slot00/naovideo.avi                      FFV1 (lossless), 640×480, 12.5 fps
+    <root>/slot00/naovideo.avi                      FFV1 (lossless; or MPEG-4), 640×480, 12.5 fps
     <root>/slot00/openpose/naovideo_<frame:012d>_keypoints.json   COCO-18, pixels
     <root>/slot00/annotations_person{1,2}.xml       Vernissage-style 40 ms entries
     <root>/slot00/utterances.csv                    speaker,start_ms,end_ms,addressee
@@ -27,6 +27,10 @@ from tqdm import tqdm
 from addressee.data.synthetic import FRAME_MS, HEIGHT, WIDTH, SyntheticConfig, render_slot
 from addressee.labels import REFERENCE_NAMES
 
+#: Video codecs the writer offers: FFV1 is lossless (preprocessing gives the direct path's sequences
+#: exactly); MPEG-4 Part 2 is lossy, like a real robot's recordings, and decodes about 10× faster.
+CODECS = {"ffv1": "FFV1", "mp4v": "mp4v"}
+
 _TO_REFERENCE = {v: k for k, v in REFERENCE_NAMES.items()}  # ROBOT → NAO, as Vernissage writes it
 
 
@@ -34,17 +38,21 @@ def _speaker(name: str) -> str:
     return name.rsplit("-", 1)[1]  # "slot03-person1" → "person1"
 
 
-def write_raw_slot(config: SyntheticConfig, index: int, slot_dir: Path, progress: tqdm | None = None) -> list[tuple]:
+def write_raw_slot(
+    config: SyntheticConfig, index: int, slot_dir: Path, progress: tqdm | None = None, codec: str = "ffv1"
+) -> list[tuple]:
     """Render slot `index` into `slot_dir` (written under a temporary name, renamed when complete)."""
+    if codec not in CODECS:
+        raise ValueError(f"codec {codec!r} is not one of {sorted(CODECS)}")
     tmp = slot_dir.with_name(f".{slot_dir.name}.tmp-{os.getpid()}")
     if tmp.exists():
         shutil.rmtree(tmp)
     (tmp / "openpose").mkdir(parents=True)
     writer = cv2.VideoWriter(
-        str(tmp / "naovideo.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 1000 / FRAME_MS, (WIDTH, HEIGHT)
+        str(tmp / "naovideo.avi"), cv2.VideoWriter_fourcc(*CODECS[codec]), 1000 / FRAME_MS, (WIDTH, HEIGHT)
     )
     if not writer.isOpened():
-        raise RuntimeError("OpenCV cannot write FFV1 video here")
+        raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")
     state = {"next": 0}
     utterances: dict[int, list] = {}
 
@@ -102,10 +110,10 @@ def _write_annotations(folder: Path, rows: list[tuple], end_ms: int) -> None:
     eaf.to_file(str(folder / "annotations.eaf"))
 
 
-def write_raw_corpus(config: SyntheticConfig, root: str | Path, quiet: bool = False) -> Path:
+def write_raw_corpus(config: SyntheticConfig, root: str | Path, quiet: bool = False, codec: str = "ffv1") -> Path:
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     with tqdm(desc="raw synthetic corpus", unit="frame", disable=quiet) as bar:
         for index in range(config.n_slots):
-            write_raw_slot(config, index, root / f"slot{index:02d}", bar)
+            write_raw_slot(config, index, root / f"slot{index:02d}", bar, codec)
     return root

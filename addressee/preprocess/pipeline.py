@@ -123,11 +123,11 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
                 break
             image = video.frame(k)
             frames_read += 1
-            face = crop_face(cv2.cvtColor(image, cv2.COLOR_BGR2RGB), people[side])
+            face = crop_face(image, people[side])  # crop, then BGR → RGB: the same pixels, 1/100 the work
             if face is None:
                 reason = "missing face"
                 break
-            utter_faces.append(face)
+            utter_faces.append(cv2.cvtColor(face, cv2.COLOR_BGR2RGB))
             utter_poses.append(normalise_keypoints(people[side], video.width, video.height))
         if reason is not None:  # SPEC §3.6: the whole utterance goes
             drops[reason] += 1
@@ -148,6 +148,7 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
         "utterances_kept": int(slot.frames[~slot.frames["flipped"]]["utterance"].nunique()),
         "frames_read": frames_read,
         "frames_decoded": video.frames_read + video.frames_grabbed,
+        "seeks": video.seeks,
         "sequences": {a: int(counts.get(a, 0)) for a in ADDRESSEES},
         "dropped": {r: int(drops.get(r, 0)) for r in DROP_REASONS},
         "unknown_labels": {
@@ -212,6 +213,7 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
             "utterances": sum(r["utterances"] for r in reports.values()),
             "frames_read": sum(r["frames_read"] for r in reports.values()),
             "frames_decoded": sum(r.get("frames_decoded", 0) for r in reports.values()),
+            "seeks": sum(r.get("seeks", 0) for r in reports.values()),
             "sequences": {a: sum(r["sequences"][a] for r in reports.values()) for a in ADDRESSEES},
             "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
         },
