@@ -2,22 +2,49 @@
 
 python train.py fusion=late head=binary fold=3
 python train.py experiment=quickstart
+python train.py -m +sweep=exp1          # a whole experiment of the paper (sweeps/, README "Sweeps")
 python train.py --help          # groups and options;  --cfg job  prints the composed config
 """
 
+import math
+import traceback
+
 import hydra
-from omegaconf import DictConfig
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, open_dict
 
 import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
 from addressee.errors import exit_on_error
-from addressee.experiment import train
+from addressee.experiment import output_dir, train
+
+
+def train_folds(cfg: DictConfig) -> float:
+    """`sweep.folds=[0,1,2]`: train each fold in turn (one MLflow run each); their mean val/loss."""
+    losses = []
+    root = output_dir(cfg)
+    for fold in cfg.sweep.folds:
+        fold_cfg = cfg.copy()
+        with open_dict(fold_cfg):
+            fold_cfg.fold = int(fold)
+            fold_cfg.sweep.folds = None
+            fold_cfg.output_dir = str(root / f"fold{fold}")
+        losses.append(train(fold_cfg)["val/loss"])
+    return sum(losses) / len(losses)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
 @exit_on_error
 def main(cfg: DictConfig) -> float:
-    scores = train(cfg)
-    return scores["val/loss"]  # what a sweeper (Optuna) minimises
+    run = (lambda: train_folds(cfg)) if cfg.sweep.folds else (lambda: train(cfg)["val/loss"])
+    if HydraConfig.get().mode != RunMode.MULTIRUN:
+        return run()  # what a sweeper (Optuna) minimises
+    try:  # in a sweep, one failed run must not stop the others: it is marked FAILED and counted at the end
+        return run()
+    except Exception:
+        traceback.print_exc()
+        print(f"run failed: job {HydraConfig.get().job.num} ({HydraConfig.get().job.override_dirname})")
+        return math.nan
 
 
 if __name__ == "__main__":

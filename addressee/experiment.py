@@ -68,7 +68,7 @@ def tracking_uri(cfg: DictConfig) -> str:
     return uri
 
 
-def build_logger(cfg: DictConfig, commit: str):
+def build_logger(cfg: DictConfig, commit: str, sweep_tags: dict[str, str]):
     if cfg.logger.kind == "none":
         return False
     if cfg.logger.kind != "mlflow":
@@ -86,9 +86,32 @@ def build_logger(cfg: DictConfig, commit: str):
             "fold": str(cfg.fold),
             "data": cfg.data.name,
             "git_commit": commit,
+            **sweep_tags,
             **(cfg.logger.get("tags") or {}),
         },
     )
+
+
+def sweep_membership(cfg: DictConfig) -> tuple[dict[str, str], dict[str, float] | None]:
+    """For a run of a named sweep: the tags that make it a child of the sweep's parent run, and — when a
+    run with the same config already FINISHED there — that run's metrics (the job is then skipped)."""
+    name = cfg.get("sweep", {}).get("name")
+    if not name or cfg.logger.kind != "mlflow":
+        return {}, None
+    from addressee import sweeps
+
+    client, exp_id = sweeps.client_for(cfg)
+    found = sweeps.find_parent(client, exp_id, name)  # made by SweepCallback in a multirun
+    parent = found.info.run_id if found else sweeps.get_or_create_parent(client, exp_id, name, None)
+    digest = sweeps.config_hash(cfg)
+    if cfg.sweep.skip_finished:
+        twin = sweeps.finished_twin(client, exp_id, parent, digest)
+        if twin is not None:
+            return {}, {**twin.data.metrics, "skipped_run": twin.info.run_id}
+    if sweeps.supersede_stale(client, exp_id, parent, digest):
+        print(f"an earlier attempt of this config under sweep {name} never ended: marked KILLED")
+    tags = {sweeps.PARENT_TAG: parent, sweeps.SWEEP_TAG: name, sweeps.ROLE_TAG: "run", sweeps.HASH_TAG: digest}
+    return tags, None
 
 
 def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestEvaluation]:
@@ -119,7 +142,29 @@ def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestE
 
 
 def train(cfg: DictConfig) -> dict[str, float]:
-    """Train and test one (fusion, head, fold); returns the test scores plus `val/loss`."""
+    """Train and test one (fusion, head, fold); returns the test scores plus `val/loss`.
+
+    In a named sweep (`sweep.name`), a config that already FINISHED under the sweep's parent run is not
+    trained again: its logged metrics are returned. A run that raises is marked FAILED in MLflow."""
+    sweep_tags, done = sweep_membership(cfg)
+    if done is not None:
+        print(f"skipped: this config already finished in sweep {cfg.sweep.name} as MLflow run {done['skipped_run']}")
+        return done
+    commit = git_commit()
+    logger = build_logger(cfg, commit, sweep_tags)
+    if not logger:
+        return _train(cfg, logger, commit)
+    run_id = logger.run_id  # creates the run now, so that a failure below is recorded against it
+    try:
+        return _train(cfg, logger, commit)
+    except BaseException as err:
+        status = "KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED"
+        logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000])
+        logger.experiment.set_terminated(run_id, status=status)
+        raise
+
+
+def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     start = time.perf_counter()
     out = output_dir(cfg)
     out.mkdir(parents=True, exist_ok=True)
@@ -132,8 +177,6 @@ def train(cfg: DictConfig) -> dict[str, float]:
         net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler)
     )
     callbacks, evaluation = build_callbacks(cfg, out)
-    commit = git_commit()
-    logger = build_logger(cfg, commit)
     # Only the checkpoints asked for: Lightning's default one would store 88 M parameters plus
     # optimiser state (≈ 700 MB) every run.
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)

@@ -44,7 +44,15 @@ checkpoint:
 
 output_dir: null  # null = Hydra's run directory
 
+sweep:  # set by the files in sweeps/ (python train.py -m +sweep=exp1); see addressee/sweeps.py
+  name: null  # a named sweep gets one MLflow parent run; its runs become children of it
+  skip_finished: true  # a rerun skips configs that already FINISHED under the parent (resume)
+  folds: null  # a list: one job trains these folds in turn and returns their mean val/loss (Optuna)
+
 hydra:
+  callbacks:
+    sweep:
+      _target_: addressee.sweeps.SweepCallback
   run:
     dir: ${outputs_dir:}/runs/${now:%Y-%m-%d_%H-%M-%S}_${fusion.name}_${head.name}_fold${fold}
   sweep:

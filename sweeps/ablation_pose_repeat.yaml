@@ -1,0 +1,19 @@
+# @package _global_
+# Ablation: how much does the paper's 29× repetition of the pose vector (face 578 + 29·20 = 1,158 LSTM
+# inputs, so that pose weighs about as much as the face) matter? Intermediate fusion, 3-class, ten folds.
+#   python train.py -m +sweep=ablation_pose_repeat
+#   python -m addressee.report --sweep ablation_pose_repeat --by fusion.params.pose_repeat
+defaults:
+  - override /fusion: intermediate
+
+sweep:
+  name: ablation_pose_repeat
+
+hydra:
+  sweep:
+    dir: ${outputs_dir:}/sweeps/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_repeat${fusion.params.pose_repeat}_fold${fold}
+  sweeper:
+    params:
+      fusion.params.pose_repeat: 1,29
+      fold: range(10)
