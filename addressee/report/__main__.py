@@ -1,0 +1,141 @@
+"""python -m addressee.report --sweep exp1 [--sweep exp2] [--out DIR] [--by fusion head] [...]
+
+Reads a sweep's child runs from MLflow (the parent run that `python train.py -m +sweep=...` made) and
+writes the paper's tables — Table II (weighted F1 per level), Table III (per class), the incremental
+buckets, Exp. 2's binary scores, every fold — as Markdown and CSV, and its figures as PNG, with the
+paper's numbers (SPEC §9) beside ours. Missing or failed folds are flagged ⚠, never silently averaged.
+The report is also logged to each sweep's parent run (artifacts under report/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from mlflow import MlflowClient
+
+from addressee.errors import AddresseeError, exit_on_error
+from addressee.paths import outputs_dir
+from addressee.report import figures, tables
+from addressee.report.collect import SweepRuns, load_sweep
+
+SYNTHETIC_NOTE = (
+    "> These runs used the embedded **synthetic corpus**, a test bed: its scores say whether the code "
+    "learns what the generator puts in, nothing about real people. The paper's numbers are on Vernissage."
+)
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="python -m addressee.report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--sweep", nargs="+", required=True, help="sweep name(s) (`sweep.name`), e.g. exp1 exp2")
+    parser.add_argument("--experiment", default="addressee", help="MLflow experiment (default: addressee)")
+    parser.add_argument(
+        "--tracking-uri",
+        default=None,
+        help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///outputs/mlflow.db)",
+    )
+    parser.add_argument("--out", default=None, help="report folder (default: outputs/reports/<sweeps>)")
+    parser.add_argument(
+        "--by",
+        nargs="+",
+        default=["fusion", "head"],
+        help="run params that tell models apart (default: fusion head; e.g. fusion.params.pose_repeat)",
+    )
+    parser.add_argument("--no-log", action="store_true", help="do not log the report to the parent runs")
+    return parser.parse_args(argv)
+
+
+def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
+    """One sweep's tables (Markdown + CSV) and figures, written into `out`; returns the Markdown lines."""
+    fusions = {m: f for m, f in zip(sweep.runs["model"], sweep.runs["fusion"], strict=True)}
+    synthetic = any(p.get("data") == "synthetic" for p in sweep.runs.get("params", []))
+    lines = [
+        f"## Sweep `{sweep.name}`",
+        "",
+        f"MLflow parent run `{sweep.parent_id}`: {sweep.n_children} child runs, "
+        f"{len(sweep.runs)} used (the latest finished run per model and fold), "
+        f"{len(sweep.problems)} expected runs without a result.",
+        "",
+    ]
+    if synthetic:
+        lines += [SYNTHETIC_NOTE, ""]
+    if tables.has_head(sweep, "three_class"):
+        text, data = tables.table2(sweep)
+        data.to_csv(out / f"{prefix}table2.csv", index=False)
+        bars = figures.bars(data, fusions, out / f"{prefix}table2.png", f"{sweep.name}: weighted F1 (mean ± std)")
+        lines += ["### Table II: weighted F1 (%), mean ± std over folds", "", text, "", f"![Table II]({bars.name})", ""]
+        text, data = tables.table3(sweep)
+        data.to_csv(out / f"{prefix}table3.csv", index=False)
+        web = figures.spider(data, fusions, out / f"{prefix}per_class.png", f"{sweep.name}: per class (sequences)")
+        lines += ["### Table III: per class (sequences), %", "", text, "", f"![per class]({web.name})", ""]
+    text, data = tables.incremental(sweep)
+    data.to_csv(out / f"{prefix}incremental.csv", index=False)
+    curve = figures.incremental_curve(data, fusions, out / f"{prefix}incremental.png", f"{sweep.name}: incremental")
+    lines += ["### Incremental: weighted F1 (%) by speech heard", "", text, "", f"![incremental]({curve.name})", ""]
+    if tables.has_head(sweep, "binary"):
+        text, data = tables.exp2(sweep)
+        data.to_csv(out / f"{prefix}exp2.csv", index=False)
+        lines += ["### Exp. 2: binary head (ADDRESSED is the positive class), %", "", text, ""]
+    lines += ["### Every fold: sequence weighted F1 (%)", "", tables.per_fold(sweep), ""]
+    if len(sweep.problems):
+        lines += ["### ⚠ Expected runs without a result", "", "| run | status |", "|---|---|"]
+        lines += [f"| {r.combination} | {r.status} |" for r in sweep.problems.itertuples()]
+        lines += [""]
+    columns = [c for c in sweep.runs.columns if c not in ("params",)]
+    sweep.runs[columns].to_csv(out / f"{prefix}runs.csv", index=False)
+    return lines
+
+
+def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> tuple[Path, list[SweepRuns]]:
+    """Every requested sweep's section into one report.md, written to a temporary folder, then renamed."""
+    loaded = [load_sweep(client, args.experiment, name, list(args.by)) for name in args.sweep]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        lines = [
+            f"# Report: {', '.join(args.sweep)}",
+            "",
+            f"Generated {time.strftime('%Y-%m-%d %H:%M')} by "
+            f"`python -m addressee.report --sweep {' '.join(args.sweep)}` from `{client.tracking_uri}`, "
+            f"experiment `{args.experiment}`. Scores in percent; std over folds is the population std; "
+            "⚠ marks a model with folds missing or failed (averaged over the rest).",
+            "",
+        ]
+        for sweep in loaded:
+            prefix = f"{sweep.name}_" if len(loaded) > 1 else ""
+            lines += sweep_section(sweep, tmp, prefix)
+        (tmp / "report.md").write_text("\n".join(lines))
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out / "report.md", loaded
+
+
+@exit_on_error
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    uri = args.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{outputs_dir() / 'mlflow.db'}"
+    if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
+        raise AddresseeError(uri.removeprefix("sqlite:///"), "MLflow database is missing (no run logged there yet)")
+    client = MlflowClient(uri)
+    out = Path(args.out) if args.out else outputs_dir() / "reports" / "-".join(args.sweep)
+    report, loaded = write_report(client, args, out)
+    for sweep in loaded:
+        flag = f", ⚠ {len(sweep.problems)} expected runs without a result" if len(sweep.problems) else ""
+        print(f"sweep {sweep.name}: {len(sweep.runs)} runs over {len(sweep.models())} models{flag}")
+        if not args.no_log:
+            client.log_artifacts(sweep.parent_id, str(out), artifact_path="report")
+    print(f"report: {report}")
+
+
+if __name__ == "__main__":
+    main()

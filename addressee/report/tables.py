@@ -1,0 +1,196 @@
+"""The paper's tables from a sweep's runs, in percent, mean ± std over folds, the paper's numbers beside.
+
+std is the population standard deviation over folds (numpy's default, ddof=0). A model with a missing
+or failed fold is averaged over the folds it has and flagged ⚠ with the folds that are not there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from addressee.labels import CLASSES
+from addressee.report import paper
+from addressee.report.collect import SweepRuns
+
+LEVELS = {"sequence": "sequences", "utterance": "utterances", "first": "first seq."}
+BUCKETS = ("0.8s", "1.6s", "2.4s", "over2.4s")
+METRICS = ("recall", "precision", "f1")
+
+
+def mean_std(values: pd.Series) -> tuple[float, float, int]:
+    """Mean and population std in percent of the folds that have the metric, and how many do."""
+    present = values.dropna().to_numpy(dtype=float) * 100
+    if not len(present):
+        return float("nan"), float("nan"), 0
+    return float(present.mean()), float(present.std()), len(present)
+
+
+def cell(values: pd.Series, total: int) -> str:
+    mean, std, n = mean_std(values)
+    if n == 0:
+        return "—"
+    return f"{mean:.1f} ± {std:.1f}" + (f" (n={n})" if n < total else "")
+
+
+def paper_cell(value: tuple[float, float] | float | None) -> str:
+    if value is None:
+        return "—"
+    return f"{value[0]:.2f} ± {value[1]:.2f}" if isinstance(value, tuple) else f"{value:.2f}"
+
+
+def folds_cell(sweep: SweepRuns, model: str) -> str:
+    """'10' when complete; otherwise ⚠ with every expected fold that has no finished run, and why."""
+    folds = sweep.folds_of(model)
+    problems = sweep.problems_of(model)
+    if problems.empty:
+        return str(len(folds))
+    missing = ", ".join(f"fold {int(r.fold)}: {r.status}" for r in problems.itertuples())
+    return f"⚠ {len(folds)} of {len(folds) + len(problems)} ({missing})"
+
+
+def _model_rows(sweep: SweepRuns, model: str) -> pd.DataFrame:
+    return sweep.runs[sweep.runs["model"] == model]
+
+
+def _fusion_head(sweep: SweepRuns, model: str) -> tuple[str | None, str | None]:
+    rows = _model_rows(sweep, model)
+    if rows.empty:
+        return None, None
+    return rows["fusion"].iloc[0], rows["head"].iloc[0]
+
+
+def _column(rows: pd.DataFrame, key: str) -> pd.Series:
+    return rows[key] if key in rows else pd.Series(dtype=float)
+
+
+def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFrame]:
+    """Table II: weighted F1 for sequences / utterances / first sequence, per model."""
+    lines = [
+        "| model | folds | " + " | ".join(LEVELS.values()) + " | paper: " + " | paper: ".join(LEVELS.values()) + " |",
+        "|---|---|" + "---|" * (2 * len(LEVELS)),
+    ]
+    data = []
+    for model in sweep.models():
+        fusion, model_head = _fusion_head(sweep, model)
+        if model_head not in (head, None):
+            continue
+        rows = _model_rows(sweep, model)
+        ours = [cell(_column(rows, f"test/{level}/f1_weighted"), len(rows)) for level in LEVELS]
+        theirs = paper.TABLE2.get(fusion, {}) if head == "three_class" else {}
+        lines.append(
+            f"| {model} | {folds_cell(sweep, model)} | "
+            + " | ".join(ours)
+            + " | "
+            + " | ".join(paper_cell(theirs.get(level)) for level in LEVELS)
+            + " |"
+        )
+        for level in LEVELS:
+            mean, std, n = mean_std(_column(rows, f"test/{level}/f1_weighted"))
+            data.append({"model": model, "level": level, "mean": mean, "std": std, "folds": n})
+    return "\n".join(lines), pd.DataFrame(data, columns=["model", "level", "mean", "std", "folds"])
+
+
+def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
+    """Table III: per-class recall / precision / F1 (sequences), per 3-class model."""
+    lines = [
+        "| model | class | recall | precision | F1 | paper: recall / precision / F1 |",
+        "|---|---|---|---|---|---|",
+    ]
+    data = []
+    for model in sweep.models():
+        fusion, head = _fusion_head(sweep, model)
+        if head != "three_class":
+            continue
+        rows = _model_rows(sweep, model)
+        for name in CLASSES["three_class"]:
+            cells = [cell(_column(rows, f"test/sequence/{name}/{m}"), len(rows)) for m in METRICS]
+            theirs = paper.TABLE3.get(fusion, {}).get(name)
+            lines.append(
+                f"| {model} | {name} | "
+                + " | ".join(cells)
+                + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
+            )
+            for metric in METRICS:
+                mean, std, n = mean_std(_column(rows, f"test/sequence/{name}/{metric}"))
+                data.append({"model": model, "class": name, "metric": metric, "mean": mean, "std": std, "folds": n})
+    return "\n".join(lines), pd.DataFrame(data, columns=["model", "class", "metric", "mean", "std", "folds"])
+
+
+def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
+    """Weighted F1 of the vote over an utterance's first 1, 2, 3 or all (> 3) sequences (SPEC §8)."""
+    names = {"0.8s": "0.8 s", "1.6s": "1.6 s", "2.4s": "2.4 s", "over2.4s": "over 2.4 s"}
+    lines = [
+        "| model | " + " | ".join(names.values()) + " | paper: " + " / ".join(names.values()) + " |",
+        "|---|" + "---|" * (len(BUCKETS) + 1),
+    ]
+    data = []
+    for model in sweep.models():
+        fusion, head = _fusion_head(sweep, model)
+        rows = _model_rows(sweep, model)
+        cells = [cell(_column(rows, f"test/incremental/{b}/f1_weighted"), len(rows)) for b in BUCKETS]
+        theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" else None
+        lines.append(
+            f"| {model} | " + " | ".join(cells) + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
+        )
+        for bucket in BUCKETS:
+            mean, std, n = mean_std(_column(rows, f"test/incremental/{bucket}/f1_weighted"))
+            data.append({"model": model, "bucket": bucket, "mean": mean, "std": std, "folds": n})
+    return "\n".join(lines), pd.DataFrame(data, columns=["model", "bucket", "mean", "std", "folds"])
+
+
+def exp2(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
+    """Exp. 2: the binary head's ADDRESSED-class scores, specificity and weighted F1 per level."""
+    keys = {
+        "recall": "test/sequence/ADDRESSED/recall",
+        "precision": "test/sequence/ADDRESSED/precision",
+        "F1": "test/sequence/ADDRESSED/f1",
+        "specificity": "test/sequence/specificity",
+        **{f"weighted F1, {v}": f"test/{k}/f1_weighted" for k, v in LEVELS.items()},
+    }
+    theirs = {
+        "recall": paper.EXP2["recall"],
+        "precision": paper.EXP2["precision"],
+        "F1": paper.EXP2["f1"],
+        "specificity": None,
+        **{f"weighted F1, {v}": paper.EXP2[k] for k, v in LEVELS.items()},
+    }
+    lines = ["| model | folds | " + " | ".join(keys) + " |", "|---|---|" + "---|" * len(keys)]
+    data = []
+    for model in sweep.models():
+        fusion, head = _fusion_head(sweep, model)
+        if head != "binary":
+            continue
+        rows = _model_rows(sweep, model)
+        lines.append(
+            f"| {model} | {folds_cell(sweep, model)} | "
+            + " | ".join(cell(_column(rows, k), len(rows)) for k in keys.values())
+            + " |"
+        )
+        if fusion == "intermediate":
+            lines.append("| paper (intermediate) | 10 | " + " | ".join(paper_cell(v) for v in theirs.values()) + " |")
+        for name, key in keys.items():
+            mean, std, n = mean_std(_column(rows, key))
+            data.append({"model": model, "score": name, "mean": mean, "std": std, "folds": n})
+    return "\n".join(lines), pd.DataFrame(data, columns=["model", "score", "mean", "std", "folds"])
+
+
+def per_fold(sweep: SweepRuns) -> str:
+    """Every model × fold: the sequence weighted F1, or why there is none."""
+    folds = sorted({*sweep.runs["fold"], *sweep.problems["fold"]} - {-1})
+    lines = ["| model | " + " | ".join(f"fold {f}" for f in folds) + " |", "|---|" + "---|" * len(folds)]
+    for model in sweep.models():
+        rows = _model_rows(sweep, model).set_index("fold")
+        problems = sweep.problems_of(model).set_index("fold")["status"]
+        cells = []
+        for fold in folds:
+            if fold in rows.index and "test/sequence/f1_weighted" in rows:
+                cells.append(f"{100 * rows.loc[fold, 'test/sequence/f1_weighted']:.1f}")
+            else:
+                cells.append(f"⚠ {problems.get(fold, 'not in sweep')}" if fold in problems.index else "")
+        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def has_head(sweep: SweepRuns, head: str) -> bool:
+    return bool(np.any(sweep.runs["head"] == head)) if len(sweep.runs) else False
