@@ -3,8 +3,9 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
+MP_STAMP := $(VENV)/.mediapipe
 
-.PHONY: help install test train ui lint bench summary figure baseline clean
+.PHONY: help install mediapipe test train ui lint bench summary figure baseline clean
 
 help:  ## list the targets
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
@@ -18,6 +19,20 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev tools)
+
+# MediaPipe 0.10.14 requires opencv-contrib-python, a second cv2 that would overwrite opencv-python-headless's,
+# so it is installed without its requirements and with the ones `mp.solutions.pose` imports (the headless cv2
+# serves it; jax, jaxlib and sounddevice are for other MediaPipe parts). protobuf: MediaPipe wants <5 and
+# databricks-sdk (mlflow's) >=4.25.8; opentelemetry-proto (mlflow's) wants >=5 from 1.28 on, so 1.27.0.
+# `pip check` must then name only MediaPipe's requirements left out on purpose.
+$(MP_STAMP): $(STAMP)
+	$(BIN)/pip install -q --no-deps mediapipe==0.10.14
+	$(BIN)/pip install -q absl-py 'attrs>=19.1.0' 'flatbuffers>=2.0' 'protobuf>=4.25.8,<5' opentelemetry-proto==1.27.0
+	! $(BIN)/pip check | grep -Ev '^mediapipe 0\.10\.14 requires (opencv-contrib-python|jax|jaxlib|sounddevice)[^,]*,'
+	$(BIN)/python -c "import mlflow; from mediapipe.python.solutions import pose; pose.Pose(static_image_mode=True).close()"
+	touch $(MP_STAMP)
+
+mediapipe: $(MP_STAMP)  ## optional: MediaPipe Pose for pose.source=mediapipe (offline; keeps opencv-python-headless)
 
 test: $(STAMP)  ## run the test suite (what CI runs)
 	$(BIN)/python -m pytest
@@ -36,6 +51,8 @@ bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, prepro
 	$(BIN)/python benchmarks/bench_data.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_preprocess.py
+	@if [ -f $(MP_STAMP) ]; then $(BIN)/python benchmarks/bench_mediapipe.py; \
+	else echo "bench_mediapipe.py skipped: MediaPipe is not installed (make mediapipe)"; fi
 
 summary: $(STAMP)  ## per-slot / per-class counts of the default corpus
 	$(BIN)/python -m addressee.data summary

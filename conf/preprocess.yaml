@@ -24,9 +24,15 @@ speakers:  # speaker → where they stand in the robot's view
   person2: right
 
 pose:
-  source: openpose  # the only source implemented (a built-in MediaPipe estimator is not, yet)
-  dir: openpose  # folder of *_keypoints.json inside each slot folder (frame number in the name)
-  normalised: false  # true if written with --keypoint_scale 4
+  source: openpose  # openpose: read OpenPose JSON | mediapipe: estimate them (built in, offline; `make mediapipe`)
+  dir: openpose  # (openpose) folder of *_keypoints.json inside each slot folder (frame number in the name)
+  normalised: false  # (openpose) true if written with --keypoint_scale 4
+  mediapipe:  # (mediapipe) MediaPipe Pose 0.10.14: BlazePose's 33 landmarks mapped to COCO-18 (README)
+    max_people: 2  # passes per frame at most: each finds one person, whose box is then masked out
+    model_complexity: 1  # 1 = the model inside the wheel; 0 (lite) and 2 (heavy) need their file installed
+    min_detection_confidence: 0.5  # the person detector's threshold
+    min_visibility: 0.5  # a landmark less visible than this (or outside the image) is undetected, (0, 0, 0)
+    mask_margin: 0.15  # masked box = the visible landmarks' extent + this fraction of its longer side, each side
 
 flip:
   swap_keypoints: true  # SPEC §5

@@ -37,6 +37,7 @@ from addressee.data.store import FRAME_COLUMNS, FRAMES_PER_SEQUENCE, SlotData, S
 from addressee.data.video import VideoReader
 from addressee.errors import AddresseeError
 from addressee.labels import ADDRESSEES
+from addressee.preprocess.mediapipe_pose import MediaPipePose
 
 DROP_REASONS = ("too short", "missing face", "missing pose", "unknown label", "outside the video")
 _FRAME_NUMBER = re.compile(r"(\d+)_keypoints\.json$")
@@ -87,13 +88,15 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
     if not utterances:
         raise AddresseeError(slot_dir, "is an empty slot: its annotations hold no utterance")
     sides = {speaker: SIDES[str(side)] if str(side) in SIDES else int(side) for speaker, side in cfg.speakers.items()}
-    if cfg.pose.source != "openpose":
-        raise AddresseeError(
-            "pose.source", f"is {cfg.pose.source!r}; only 'openpose' is implemented (MediaPipe is not, yet)"
-        )
+    if cfg.pose.source not in ("openpose", "mediapipe"):
+        raise AddresseeError("pose.source", f"is {cfg.pose.source!r}; expected openpose or mediapipe")
     normalised = bool(cfg.pose.normalised)
     video = VideoReader(slot_dir / cfg.corpus.video)
-    poses_at = index_openpose(slot_dir / cfg.pose.dir)
+    estimator, poses_at = None, {}
+    if cfg.pose.source == "mediapipe":  # the people are found in the frames themselves: no OpenPose folder
+        estimator = MediaPipePose(**OmegaConf.to_container(cfg.pose.mediapipe, resolve=True))
+    else:
+        poses_at = index_openpose(slot_dir / cfg.pose.dir)
     out: dict[str, list] = {"faces": [], "poses": [], "rows": []}
     sequence_id = 0
     frames_read = 0
@@ -114,15 +117,23 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
             continue
         utter_faces, utter_poses, reason = [], [], None
         for k in indices:
-            if k not in poses_at:
+            image = None
+            if estimator is not None:  # MediaPipe needs the frame first
+                image = video.frame(k)
+                frames_read += 1
+                found = estimator(image)
+            elif k in poses_at:
+                found = read_openpose_json(poses_at[k], video.width, video.height, normalised)
+            else:
                 reason = "missing pose"
                 break
-            people = order_people(read_openpose_json(poses_at[k], video.width, video.height, normalised))
+            people = order_people(found)
             if len(people) < 2:  # who is who needs both people (SPEC §3.4)
                 reason = "missing pose"
                 break
-            image = video.frame(k)
-            frames_read += 1
+            if image is None:
+                image = video.frame(k)
+                frames_read += 1
             face = crop_face(image, people[side])  # crop, then BGR → RGB: the same pixels, 1/100 the work
             if face is None:
                 reason = "missing face"
@@ -135,6 +146,8 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
         row = (name, f"{name}-{utterance.speaker}", utterance_id, utterance.addressee)
         sequence_id = append_sequences(out, chunks, utter_faces, utter_poses, times, row, sequence_id)
     video.close()
+    if estimator is not None:
+        estimator.close()
     if not out["rows"]:
         raise AddresseeError(
             slot_dir, f"no sequence is left: all {len(utterances)} utterances were dropped ({dict(drops)})"
@@ -148,6 +161,10 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
         "utterances_kept": int(slot.frames[~slot.frames["flipped"]]["utterance"].nunique()),
         "frames_read": frames_read,
         "frames_decoded": video.frames_read + video.frames_grabbed,
+        # the pose estimator's share (MediaPipe; 0 when the poses are read from OpenPose JSON)
+        "pose_frames": estimator.frames if estimator is not None else 0,
+        "pose_passes": estimator.passes if estimator is not None else 0,
+        "pose_seconds": round(estimator.seconds, 3) if estimator is not None else 0.0,
         "seeks": video.seeks,
         "sequences": {a: int(counts.get(a, 0)) for a in ADDRESSEES},
         "dropped": {r: int(drops.get(r, 0)) for r in DROP_REASONS},
@@ -213,6 +230,9 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
             "utterances": sum(r["utterances"] for r in reports.values()),
             "frames_read": sum(r["frames_read"] for r in reports.values()),
             "frames_decoded": sum(r.get("frames_decoded", 0) for r in reports.values()),
+            "pose_frames": sum(r.get("pose_frames", 0) for r in reports.values()),
+            "pose_passes": sum(r.get("pose_passes", 0) for r in reports.values()),
+            "pose_seconds": round(sum(r.get("pose_seconds", 0.0) for r in reports.values()), 3),
             "seeks": sum(r.get("seeks", 0) for r in reports.values()),
             "sequences": {a: sum(r["sequences"][a] for r in reports.values()) for a in ADDRESSEES},
             "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
@@ -231,6 +251,12 @@ def print_summary(summary: dict, output: str) -> None:
         f"{total['frames_read']} frames sampled ({total['frames_decoded']} decoded), {summary['seconds']} s "
         f"= {rate:.0f} sampled frames/s"
     )
+    if total.get("pose_frames"):  # MediaPipe's own rate: the estimator, not the video or the crops
+        seconds = max(total["pose_seconds"], 1e-9)
+        print(
+            f"  MediaPipe poses: {total['pose_frames']} frames, {total['pose_passes']} passes in {seconds:.1f} s "
+            f"= {total['pose_frames'] / seconds:.1f} frames/s, {1000 * seconds / total['pose_passes']:.0f} ms a pass"
+        )
     print("  sequences (after flipping): " + ", ".join(f"{a} {n}" for a, n in total["sequences"].items()))
     print("  dropped utterances: " + ", ".join(f"{r} {n}" for r, n in total["dropped"].items()))
     unknown = Counter()

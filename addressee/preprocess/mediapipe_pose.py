@@ -1,0 +1,198 @@
+"""The built-in offline pose estimator (issue 4, 3b) for `pose.source=mediapipe`: MediaPipe Pose 0.10.14
+(BlazePose, 33 landmarks; its model ships inside the wheel) → pixel-space COCO-18 poses [18, 3], the
+contract of `read_openpose_json`, so that the rest of the preprocessing cannot tell the two apart.
+
+MediaPipe Pose finds one person per pass. Two people are found by masking: a pass on the frame, the
+found person's box (the extent of their visible landmarks plus a margin) covered with the frame's mean
+colour, another pass — up to `max_people` passes, stopping at the first that finds nobody new.
+
+MediaPipe is optional (`make mediapipe`, README): it is imported only when a real estimator is built.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from addressee.errors import AddresseeError
+
+#: For each COCO-18 keypoint, the two BlazePose landmarks whose midpoint it is (the same one twice for
+#: all but the neck, which OpenPose has and BlazePose lacks). Left and right are the person's own, in
+#: both: BlazePose's LEFT_SHOULDER (11) is COCO's LShoulder (5).
+MEDIAPIPE_TO_COCO18 = np.array(
+    [
+        [0, 0],  # 0 nose ← NOSE
+        [11, 12],  # 1 neck ← midpoint of LEFT_SHOULDER and RIGHT_SHOULDER
+        [12, 12],  # 2 RShoulder ← RIGHT_SHOULDER
+        [14, 14],  # 3 RElbow ← RIGHT_ELBOW
+        [16, 16],  # 4 RWrist ← RIGHT_WRIST
+        [11, 11],  # 5 LShoulder ← LEFT_SHOULDER
+        [13, 13],  # 6 LElbow ← LEFT_ELBOW
+        [15, 15],  # 7 LWrist ← LEFT_WRIST
+        [24, 24],  # 8 RHip ← RIGHT_HIP
+        [26, 26],  # 9 RKnee ← RIGHT_KNEE
+        [28, 28],  # 10 RAnkle ← RIGHT_ANKLE
+        [23, 23],  # 11 LHip ← LEFT_HIP
+        [25, 25],  # 12 LKnee ← LEFT_KNEE
+        [27, 27],  # 13 LAnkle ← LEFT_ANKLE
+        [5, 5],  # 14 REye ← RIGHT_EYE
+        [2, 2],  # 15 LEye ← LEFT_EYE
+        [8, 8],  # 16 REar ← RIGHT_EAR
+        [7, 7],  # 17 LEar ← LEFT_EAR
+    ]
+)
+N_LANDMARKS = 33
+#: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
+MODEL_FILES = {0: "pose_landmark_lite.tflite", 1: "pose_landmark_full.tflite", 2: "pose_landmark_heavy.tflite"}
+
+#: One person per call: an RGB image [H, W, 3] → landmarks [33, 4] (x, y normalised to [0, 1], z, visibility)
+#: or None when it finds nobody.
+Detector = Callable[[np.ndarray], "np.ndarray | None"]
+
+
+def landmark_pixels(
+    landmarks: np.ndarray, width: int, height: int, min_visibility: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Landmarks [33, 3 or 4] (x, y, (z), visibility) → pixel (x, y) [33, 2], visibility [33] and whether each
+    landmark counts as detected: at least `min_visibility` (and above 0) and inside the image."""
+    landmarks = np.asarray(landmarks, dtype=np.float32)
+    xy = landmarks[:, :2] * np.array([width, height], dtype=np.float32)
+    visibility = landmarks[:, -1]
+    inside = (xy[:, 0] >= 0) & (xy[:, 0] < width) & (xy[:, 1] >= 0) & (xy[:, 1] < height)
+    detected = inside & (visibility >= min_visibility) & (visibility > 0)
+    return xy, visibility, detected
+
+
+def landmarks_to_coco18(landmarks: np.ndarray, width: int, height: int, min_visibility: float = 0.5) -> np.ndarray:
+    """One person's BlazePose landmarks → a pixel-space COCO-18 pose float32 [18, 3] (x, y, confidence).
+
+    Confidence is BlazePose's visibility (the neck's: the smaller of the shoulders'); a keypoint whose
+    landmark(s) are not detected (see `landmark_pixels`) is (0, 0, 0), as OpenPose writes a missed one."""
+    xy, visibility, detected = landmark_pixels(landmarks, width, height, min_visibility)
+    a, b = MEDIAPIPE_TO_COCO18.T
+    pose = np.zeros((18, 3), dtype=np.float32)
+    pose[:, :2] = (xy[a] + xy[b]) / 2
+    pose[:, 2] = np.minimum(visibility[a], visibility[b])
+    pose[~(detected[a] & detected[b])] = 0.0
+    return pose
+
+
+def mask_box(points: np.ndarray, width: int, height: int, margin: float) -> tuple[int, int, int, int]:
+    """The box `(x0, y0, x1, y1)` (exclusive ends) around pixel points, grown on every side by `margin` × its
+    longer side, clipped to the image: what is covered before the next pass."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    pad = margin * float((high - low).max())
+    x0, y0 = np.floor(low - pad).astype(int)
+    x1, y1 = np.ceil(high + pad).astype(int) + 1
+    return max(x0, 0), max(y0, 0), min(x1, width), min(y1, height)
+
+
+def _inside_any(point: np.ndarray, boxes: list[tuple[int, int, int, int]]) -> bool:
+    return any(x0 <= point[0] < x1 and y0 <= point[1] < y1 for x0, y0, x1, y1 in boxes)
+
+
+def _pose_solution():
+    """MediaPipe's legacy `solutions.pose` module, or the one-line error that says how to install it."""
+    try:
+        from mediapipe.python.solutions import pose
+    except ImportError:
+        raise AddresseeError(
+            "pose.source",
+            "is 'mediapipe' but MediaPipe is not installed; run `make mediapipe` (MediaPipe 0.10.14 without "
+            "opencv-contrib-python, see the README)",
+        ) from None
+    return pose
+
+
+class BlazePose:
+    """MediaPipe Pose on single images (`static_image_mode`: every frame detected afresh, no tracking
+    between passes): the real `Detector`."""
+
+    def __init__(self, model_complexity: int = 1, min_detection_confidence: float = 0.5):
+        solution = _pose_solution()
+        if model_complexity not in MODEL_FILES:
+            raise AddresseeError("pose.mediapipe.model_complexity", f"is {model_complexity!r}; expected 0, 1 or 2")
+        model = Path(solution.__file__).parents[2] / "modules" / "pose_landmark" / MODEL_FILES[model_complexity]
+        if not model.is_file():  # MediaPipe would try to download it (a traceback offline)
+            raise AddresseeError(
+                "pose.mediapipe.model_complexity",
+                f"is {model_complexity} but its model {model.name} is not installed (the wheel carries only "
+                f"model_complexity=1); use 1 or put the file in {model.parent}",
+            )
+        self.pose = solution.Pose(
+            static_image_mode=True,
+            model_complexity=model_complexity,
+            enable_segmentation=False,
+            min_detection_confidence=min_detection_confidence,
+        )
+
+    def __call__(self, image_rgb: np.ndarray) -> np.ndarray | None:
+        with warnings.catch_warnings():  # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses
+            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
+            result = self.pose.process(image_rgb)
+        if result.pose_landmarks is None:
+            return None
+        return np.array([[p.x, p.y, p.z, p.visibility] for p in result.pose_landmarks.landmark], dtype=np.float32)
+
+    def close(self) -> None:
+        self.pose.close()
+
+
+class MediaPipePose:
+    """A frame (BGR) → every person found in it (up to `max_people`) as a pixel-space COCO-18 pose float32
+    [18, 3], undetected keypoints (0, 0, 0): what `read_openpose_json` returns for an OpenPose frame.
+
+    `detector` replaces MediaPipe (tests); `frames`, `passes` and `seconds` count the work done, for the
+    preprocessing report."""
+
+    def __init__(
+        self,
+        max_people: int = 2,
+        model_complexity: int = 1,
+        min_detection_confidence: float = 0.5,
+        min_visibility: float = 0.5,
+        mask_margin: float = 0.15,
+        detector: Detector | None = None,
+    ):
+        if max_people < 1:
+            raise AddresseeError("pose.mediapipe.max_people", f"is {max_people!r}; expected 1 or more")
+        self.detector = detector if detector is not None else BlazePose(model_complexity, min_detection_confidence)
+        self.max_people = max_people
+        self.min_visibility = min_visibility
+        self.mask_margin = mask_margin
+        self.frames = self.passes = 0
+        self.seconds = 0.0
+
+    def __call__(self, image_bgr: np.ndarray) -> list[np.ndarray]:
+        start = time.perf_counter()
+        height, width = image_bgr.shape[:2]
+        image = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)  # a copy: masking never touches the caller's frame
+        fill = image.reshape(-1, 3).mean(axis=0)
+        poses, boxes = [], []
+        while len(poses) < self.max_people:
+            self.passes += 1
+            landmarks = self.detector(image)
+            if landmarks is None:
+                break
+            xy, _, detected = landmark_pixels(landmarks, width, height, self.min_visibility)
+            # nothing usable, or someone already masked found again (a part the margin left visible)
+            if not detected.any() or _inside_any(xy[detected].mean(axis=0), boxes):
+                break
+            poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility))
+            boxes.append(mask_box(xy[detected], width, height, self.mask_margin))
+            x0, y0, x1, y1 = boxes[-1]
+            image[y0:y1, x0:x1] = fill
+        self.frames += 1
+        self.seconds += time.perf_counter() - start
+        return poses
+
+    def close(self) -> None:
+        """Free MediaPipe's graph (a test's fake detector has nothing to free)."""
+        close = getattr(self.detector, "close", None)
+        if close is not None:
+            close()

@@ -1,0 +1,276 @@
+"""The MediaPipe pose source: the BlazePose → COCO-18 mapping, the two-people masking, the pipeline with
+`pose.source=mediapipe` (a fake estimator), the missing-install error and the real MediaPipe's contract."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import sys
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from addressee.config import compose
+from addressee.data.openpose import read_openpose_json
+from addressee.data.store import SequenceStore
+from addressee.data.synthetic import SyntheticConfig
+from addressee.data.synthetic_raw import write_raw_corpus
+from addressee.data.video import VideoReader
+from addressee.errors import AddresseeError
+from addressee.preprocess import pipeline
+from addressee.preprocess.mediapipe_pose import MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
+
+W, H = 640, 480
+COCO18 = [
+    "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow", "left_wrist",
+    "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle", "right_eye", "left_eye",
+    "right_ear", "left_ear",
+]  # fmt: skip
+BLAZEPOSE = {"nose": 0, "left_eye": 2, "right_eye": 5, "left_ear": 7, "right_ear": 8, "left_shoulder": 11}
+BLAZEPOSE |= {"right_shoulder": 12, "left_elbow": 13, "right_elbow": 14, "left_wrist": 15, "right_wrist": 16}
+BLAZEPOSE |= {"left_hip": 23, "right_hip": 24, "left_knee": 25, "right_knee": 26, "left_ankle": 27, "right_ankle": 28}
+
+
+def person(x0: float, y0: float, x1: float, y1: float, visibility: float = 0.9) -> np.ndarray:
+    """33 landmarks [33, 4] spread over the normalised box (x0, y0)–(x1, y1), all equally visible."""
+    u, v = np.meshgrid(np.linspace(0, 1, 11), np.linspace(0, 1, 3))
+    landmarks = np.zeros((33, 4), dtype=np.float32)
+    landmarks[:, 0] = x0 + u.ravel() * (x1 - x0)
+    landmarks[:, 1] = y0 + v.ravel() * (y1 - y0)
+    landmarks[:, 3] = visibility
+    return landmarks
+
+
+# --- the mapping ---------------------------------------------------------------------------------------------
+
+
+def test_mapping_names_match_blazeposes_landmarks():
+    for coco, (a, b) in zip(COCO18, MEDIAPIPE_TO_COCO18, strict=True):
+        if coco == "neck":
+            assert {a, b} == {BLAZEPOSE["left_shoulder"], BLAZEPOSE["right_shoulder"]}
+        else:
+            assert a == b == BLAZEPOSE[coco], coco
+
+
+def test_mapping_matches_mediapipes_own_enum():
+    solutions = pytest.importorskip("mediapipe.python.solutions.pose")
+    for coco, (a, _) in zip(COCO18, MEDIAPIPE_TO_COCO18, strict=True):
+        if coco != "neck":
+            assert solutions.PoseLandmark(int(a)).name == coco.upper()
+
+
+def test_pixels_neck_and_sides():
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    landmarks[11, :2], landmarks[11, 3] = (0.55, 0.4), 0.8  # the person's left shoulder: image right, facing us
+    landmarks[12, :2], landmarks[12, 3] = (0.35, 0.42), 0.7
+    pose = landmarks_to_coco18(landmarks, W, H)
+    assert pose.dtype == np.float32 and pose.shape == (18, 3)
+    np.testing.assert_allclose(pose[5], [0.55 * W, 0.4 * H, 0.8], rtol=1e-6)  # LShoulder
+    np.testing.assert_allclose(pose[2], [0.35 * W, 0.42 * H, 0.7], rtol=1e-6)  # RShoulder
+    np.testing.assert_allclose(pose[1], [0.45 * W, 0.41 * H, 0.7], rtol=1e-6)  # neck: midpoint, the smaller one
+    np.testing.assert_allclose(pose[0, :2], landmarks[0, :2] * [W, H], rtol=1e-6)
+    assert pose[15, 0] == pytest.approx(landmarks[2, 0] * W) and pose[14, 0] == pytest.approx(landmarks[5, 0] * W)
+
+
+def test_three_columns_without_z_are_accepted():
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    np.testing.assert_array_equal(
+        landmarks_to_coco18(landmarks[:, [0, 1, 3]], W, H), landmarks_to_coco18(landmarks, W, H)
+    )
+
+
+def test_low_visibility_is_undetected_like_openpose():
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    landmarks[0, 3] = 0.49  # nose
+    landmarks[12, 3] = 0.3  # right shoulder: the neck goes with it
+    landmarks[7, 3] = 0.5  # left ear, exactly at the threshold: kept
+    pose = landmarks_to_coco18(landmarks, W, H, min_visibility=0.5)
+    assert (pose[[0, 1, 2]] == 0).all() and pose[17, 2] == pytest.approx(0.5) and pose[5, 2] > 0
+    assert (landmarks_to_coco18(landmarks, W, H, min_visibility=0.2)[[0, 1, 2], 2] > 0).all()
+    landmarks[:, 3] = 0.0
+    assert (landmarks_to_coco18(landmarks, W, H, min_visibility=0.0) == 0).all()  # visibility 0 is never a detection
+
+
+@pytest.mark.parametrize(("index", "x", "y"), [(0, -0.01, 0.5), (0, 1.0, 0.5), (0, 0.5, 1.02), (11, 0.5, -0.2)])
+def test_outside_the_image_is_undetected(index, x, y):
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    landmarks[index, :2] = x, y
+    pose = landmarks_to_coco18(landmarks, W, H)
+    undetected = [0] if index == 0 else [1, 5]  # a shoulder off the image takes the neck along
+    assert (pose[undetected] == 0).all() and (np.delete(pose, undetected, axis=0)[:, 2] > 0).all()
+
+
+# --- two people: masking, with a fake detector ---------------------------------------------------------------
+
+COLOURS = [(255, 0, 0), (0, 255, 0)]  # RGB: one pure colour per fake person
+
+
+def two_people_frame() -> np.ndarray:
+    """A BGR frame with two 'people': a red and a green block on black."""
+    image = np.zeros((H, W, 3), dtype=np.uint8)
+    image[100:400, 60:260] = COLOURS[0][::-1]
+    image[80:420, 380:600] = COLOURS[1][::-1]
+    return image
+
+
+def colour_detector(image_rgb: np.ndarray) -> np.ndarray | None:
+    """Finds the largest block of a pure colour still visible: one person per call, like MediaPipe."""
+    best = None
+    for colour in COLOURS:
+        ys, xs = np.nonzero((image_rgb == colour).all(axis=2))
+        if len(xs) and (best is None or len(xs) > best[0]):
+            best = (len(xs), xs, ys)
+    if best is None:
+        return None
+    _, xs, ys = best
+    return person(xs.min() / W, ys.min() / H, xs.max() / W, ys.max() / H)
+
+
+def test_two_people_are_found_by_masking():
+    estimator = MediaPipePose(detector=colour_detector)
+    frame = two_people_frame()
+    people = estimator(frame)
+    assert len(people) == 2 and estimator.passes == 2 and estimator.frames == 1
+    boxes = [(60, 100, 260, 400), (380, 80, 600, 420)]
+    found = sorted(people, key=lambda p: p[1, 0])
+    for pose, (x0, y0, x1, y1) in zip(found, boxes, strict=True):
+        assert (pose[:, 2] > 0).all()
+        assert (x0 <= pose[:, 0]).all() and (pose[:, 0] < x1).all()
+        assert (y0 <= pose[:, 1]).all() and (pose[:, 1] < y1).all()
+    np.testing.assert_array_equal(frame, two_people_frame())  # the caller's frame is not masked
+
+
+def test_nobody_found_is_an_empty_list_after_one_pass():
+    estimator = MediaPipePose(detector=colour_detector)
+    assert estimator(np.zeros((H, W, 3), dtype=np.uint8)) == [] and estimator.passes == 1
+
+
+def test_the_same_person_is_never_found_twice():
+    stubborn = MediaPipePose(detector=lambda image: person(0.1, 0.2, 0.4, 0.9))  # ignores the mask
+    assert len(stubborn(two_people_frame())) == 1 and stubborn.passes == 2
+
+
+def test_max_people_and_unusable_detections():
+    one = MediaPipePose(max_people=1, detector=colour_detector)
+    assert len(one(two_people_frame())) == 1 and one.passes == 1
+    faint = MediaPipePose(detector=lambda image: person(0.1, 0.2, 0.4, 0.9, visibility=0.2))
+    assert faint(two_people_frame()) == []
+    with pytest.raises(AddresseeError, match="max_people: is 0"):
+        MediaPipePose(max_people=0, detector=colour_detector)
+
+
+def test_missing_mediapipe_is_one_clear_line(monkeypatch):
+    for name in ["mediapipe", *(m for m in sys.modules if m.startswith("mediapipe."))]:
+        monkeypatch.setitem(sys.modules, name, None)  # importing it (or any of it, even if imported) now fails
+    with pytest.raises(
+        AddresseeError, match=r"^pose.source: .*MediaPipe is not installed; run `make mediapipe`"
+    ) as info:
+        MediaPipePose()
+    assert "\n" not in str(info.value)
+
+
+# --- the pipeline with pose.source=mediapipe --------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def raw_slot(tmp_path_factory):
+    """A one-slot raw synthetic recording (video + OpenPose JSON + annotations)."""
+    return write_raw_corpus(SyntheticConfig(seed=0, scale=0.05, n_slots=1), tmp_path_factory.mktemp("raw"), quiet=True)
+
+
+class JsonEstimator:
+    """A fake MediaPipePose that 'estimates' exactly the OpenPose JSON of the frame it is shown (frames are
+    recognised by their pixels: a held frame has the JSON of the frame it repeats)."""
+
+    def __init__(self, slot_dir):
+        video = VideoReader(slot_dir / "naovideo.avi")
+        self.poses = {}
+        for k in range(video.frame_count):
+            path = slot_dir / "openpose" / f"naovideo_{k:012d}_keypoints.json"
+            self.poses[self.key(video.frame(k))] = read_openpose_json(path, video.width, video.height)
+        video.close()
+        self.frames, self.passes, self.seconds, self.closed = 0, 0, 0.0, False
+
+    @staticmethod
+    def key(image: np.ndarray) -> str:
+        return hashlib.sha1(image.tobytes()).hexdigest()
+
+    def __call__(self, image_bgr: np.ndarray) -> list[np.ndarray]:
+        self.frames += 1
+        self.passes += 2
+        self.seconds += 0.01
+        return [pose.copy() for pose in self.poses[self.key(image_bgr)]]
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_mediapipe_source_gives_the_openpose_store_for_the_same_poses(raw_slot, tmp_path, monkeypatch, capsys):
+    fake = JsonEstimator(raw_slot / "slot00")
+    made = []
+    monkeypatch.setattr(pipeline, "MediaPipePose", lambda **settings: made.append(settings) or fake)
+    root = tmp_path / "corpus"
+    shutil.copytree(raw_slot / "slot00", root / "slot00", ignore=shutil.ignore_patterns("openpose"))  # no JSON
+    args = ["annotations.format=csv"]
+    openpose = compose([f"corpus.root={raw_slot}", f"output={tmp_path / 'op'}", *args], "preprocess")
+    expected = pipeline.preprocess(openpose, quiet=True)
+    overrides = [f"corpus.root={root}", f"output={tmp_path / 'mp'}", "pose.source=mediapipe", *args]
+    summary = pipeline.preprocess(compose([*overrides, "pose.mediapipe.max_people=3"], "preprocess"), quiet=True)
+    assert made == [{"max_people": 3, "model_complexity": 1, "min_detection_confidence": 0.5, "min_visibility": 0.5,
+                     "mask_margin": 0.15}] and fake.closed  # fmt: skip
+    a, b = SequenceStore(tmp_path / "op").slots[0], SequenceStore(tmp_path / "mp").slots[0]
+    np.testing.assert_array_equal(a.faces, b.faces)
+    np.testing.assert_array_equal(a.poses, b.poses)
+    pd.testing.assert_frame_equal(a.frames, b.frames)
+    total, reference = summary["total"], expected["total"]
+    assert total["sequences"] == reference["sequences"] and total["dropped"] == reference["dropped"]
+    assert reference["pose_frames"] == 0 and total["pose_frames"] == fake.frames == total["frames_read"] > 0
+    assert total["frames_read"] >= reference["frames_read"]  # MediaPipe reads a frame before knowing who is in it
+    assert total["pose_passes"] == 2 * fake.frames and total["pose_seconds"] == pytest.approx(0.01 * fake.frames)
+    capsys.readouterr()
+    pipeline.print_summary(summary, str(tmp_path / "mp"))
+    assert f"MediaPipe poses: {fake.frames} frames, {2 * fake.frames} passes" in capsys.readouterr().out
+
+
+def test_unknown_pose_source_is_one_line(raw_slot, tmp_path):
+    cfg = compose([f"corpus.root={raw_slot}", f"output={tmp_path}", "pose.source=alphapose"], "preprocess")
+    with pytest.raises(AddresseeError, match="pose.source: is 'alphapose'; expected openpose or mediapipe"):
+        pipeline.preprocess(cfg, quiet=True)
+
+
+# --- the real MediaPipe ---------------------------------------------------------------------------------------
+
+
+def assert_contract(people: list[np.ndarray], width: int, height: int) -> None:
+    for pose in people:
+        assert pose.dtype == np.float32 and pose.shape == (18, 3)
+        detected = pose[:, 2] > 0
+        assert (pose[~detected] == 0).all() and (pose[:, 2] <= 1).all()
+        assert (pose[detected, 0] < width).all() and (pose[detected, 1] < height).all() and (pose >= 0).all()
+
+
+def test_real_mediapipe_finds_two_photographed_people_and_keeps_the_contract(raw_slot):
+    """Two copies of a portrait photograph (matplotlib's sample image) side by side: two real people, found
+    one per half. The synthetic corpus's drawn people are checked for the contract only: MediaPipe finds
+    nobody in most of its frames (README)."""
+    pytest.importorskip("mediapipe")
+    from matplotlib import cbook
+
+    portrait = cv2.imread(str(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)))
+    half = cv2.resize(portrait, (400, H))[:, : W // 2]
+    estimator = MediaPipePose(max_people=3)
+    try:
+        people = estimator(np.concatenate([half, half], axis=1))
+        assert_contract(people, W, H)
+        assert len(people) == 2 and estimator.passes == 3
+        noses = sorted(float(p[0, 0]) for p in people if p[0, 2] > 0)
+        assert len(noses) == 2 and noses[0] < W / 2 < noses[1]
+        assert estimator(np.full((H, W, 3), 128, dtype=np.uint8)) == []
+        video = VideoReader(raw_slot / "slot00" / "naovideo.avi")
+        for k in range(0, video.frame_count, video.frame_count // 5):
+            assert_contract(estimator(video.frame(k)), video.width, video.height)
+        video.close()
+    finally:
+        estimator.close()
