@@ -1,0 +1,230 @@
+"""Issue 5 end to end: a tiny Exp. 1 sweep through the real `python train.py -m +sweep=exp1`, its MLflow
+parent and children, resuming, failures, parallel launchers, and `python -m addressee.report` checked
+against the child runs' own metrics."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+from mlflow import MlflowClient
+from omegaconf import OmegaConf
+
+from addressee import sweeps
+from addressee.paths import PROJECT_DIR
+
+FAST = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "checkpoint.save=false"]
+SPEC_TEST_KEYS = [
+    "test/sequence/f1_weighted",
+    "test/utterance/f1_weighted",
+    "test/first/f1_weighted",
+    *[f"test/incremental/{b}/f1_weighted" for b in ("0.8s", "1.6s", "2.4s", "over2.4s")],
+    *[f"test/sequence/{c}/{m}" for c in ("ROBOT", "LEFT", "RIGHT") for m in ("precision", "recall", "f1")],
+]
+
+
+class Sweeper:
+    """Runs `python train.py -m +sweep=exp1 …` on the tiny corpus against its own MLflow database."""
+
+    def __init__(self, root, data_overrides):
+        self.root = root
+        self.uri = f"sqlite:///{root}/mlflow.db"
+        self.env = {**os.environ, "MLFLOW_TRACKING_URI": self.uri, "ADDRESSEE_OUTPUTS": str(root)}
+        self.base = [*data_overrides, *FAST, f"logger.artifact_location={root}/artifacts"]
+        self.base += ["trainer.enable_progress_bar=false", "trainer.log_every_n_steps=1"]
+
+    def command(self, *overrides: str) -> list[str]:
+        return [sys.executable, str(PROJECT_DIR / "train.py"), "-m", "+sweep=exp1", *self.base, *overrides]
+
+    def run(self, *overrides: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            self.command(*overrides), capture_output=True, text=True, env=self.env, cwd=self.root, timeout=900
+        )
+
+    def report(self, *args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "addressee.report", *args],
+            capture_output=True,
+            text=True,
+            env=self.env,
+            cwd=PROJECT_DIR,
+            timeout=300,
+        )
+
+    def children(self, name: str):
+        client = MlflowClient(self.uri)
+        exp = client.get_experiment_by_name("addressee")
+        parent = sweeps.find_parent(client, exp.experiment_id, name)
+        return client, parent, sweeps.children(client, exp.experiment_id, parent.info.run_id)
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory, tiny_data_overrides):
+    """2 fusions × 2 folds, one short epoch each."""
+    sweeper = Sweeper(tmp_path_factory.mktemp("sweep"), tiny_data_overrides)
+    result = sweeper.run("sweep.name=tiny", "fusion=pose,late", "fold=0,1")
+    assert result.returncode == 0, result.stderr[-3000:]
+    return sweeper, result
+
+
+def test_sweep_has_one_parent_with_a_child_per_fusion_and_fold(tiny_sweep):
+    sweeper, result = tiny_sweep
+    client, parent, runs = sweeper.children("tiny")
+    assert parent.info.status == "FINISHED"
+    assert sorted((r.data.params["fusion"], r.data.params["fold"]) for r in runs) == [
+        ("late", "0"),
+        ("late", "1"),
+        ("pose", "0"),
+        ("pose", "1"),
+    ]
+    assert {r.info.status for r in runs} == {"FINISHED"}
+    assert all(r.data.tags[sweeps.SWEEP_TAG] == "tiny" for r in runs)
+    assert len({r.data.tags[sweeps.HASH_TAG] for r in runs}) == 4
+    expected = OmegaConf.create(parent.data.tags[sweeps.EXPECTED_TAG])
+    assert len(expected) == 4
+    assert "4 runs this time (0 failed)" in result.stdout
+
+
+def test_report_numbers_are_the_child_runs_metrics(tiny_sweep, tmp_path):
+    sweeper, _ = tiny_sweep
+    result = sweeper.report("--sweep", "tiny", "--out", str(tmp_path / "report"))
+    assert result.returncode == 0, result.stderr[-3000:]
+    client, parent, runs = sweeper.children("tiny")
+    table2 = pd.read_csv(tmp_path / "report" / "table2.csv")
+    table3 = pd.read_csv(tmp_path / "report" / "table3.csv")
+    buckets = pd.read_csv(tmp_path / "report" / "incremental.csv")
+    for fusion in ("pose", "late"):
+        mine = [r for r in runs if r.data.params["fusion"] == fusion]
+        for level in ("sequence", "utterance", "first"):
+            values = 100 * np.array([r.data.metrics[f"test/{level}/f1_weighted"] for r in mine])
+            row = table2[(table2["model"] == fusion) & (table2["level"] == level)].iloc[0]
+            assert row["mean"] == pytest.approx(values.mean()) and row["std"] == pytest.approx(values.std())
+            assert row["folds"] == 2
+        values = 100 * np.array([r.data.metrics["test/sequence/LEFT/recall"] for r in mine])
+        row = table3[(table3["model"] == fusion) & (table3["class"] == "LEFT") & (table3["metric"] == "recall")]
+        assert row["mean"].iloc[0] == pytest.approx(values.mean())
+        values = 100 * np.array([r.data.metrics["test/incremental/0.8s/f1_weighted"] for r in mine])
+        row = buckets[(buckets["model"] == fusion) & (buckets["bucket"] == "0.8s")]
+        assert row["mean"].iloc[0] == pytest.approx(values.mean())
+    markdown = (tmp_path / "report" / "report.md").read_text()
+    assert "72.60 ± 6.75" in markdown  # the paper's pose-only Table II entry, beside ours
+    assert "⚠ " not in markdown.split("\n", 3)[3]  # below the header line: nothing missing
+    for figure in ("table2.png", "per_class.png", "incremental.png"):
+        assert (tmp_path / "report" / figure).stat().st_size > 10_000
+    logged = {f.path for f in client.list_artifacts(parent.info.run_id, "report")}
+    assert "report/report.md" in logged and "report/table2.png" in logged
+
+
+def test_rerun_skips_finished_runs(tiny_sweep):
+    sweeper, _ = tiny_sweep
+    result = sweeper.run("sweep.name=tiny", "fusion=pose,late", "fold=0,1")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.count("skipped: this config already finished") == 4
+    assert "0 runs this time" in result.stdout
+    _, _, runs = sweeper.children("tiny")
+    assert len(runs) == 4
+
+
+def test_a_failed_run_is_marked_the_others_finish_and_the_report_flags_it(tiny_sweep, tmp_path):
+    sweeper, _ = tiny_sweep
+    result = sweeper.run("sweep.name=broken", "fusion=pose", "fold=0,7,1")  # the tiny corpus has 3 slots
+    assert result.returncode == 1
+    assert "1 runs of sweep broken failed: pose-three_class-fold7" in result.stderr
+    _, parent, runs = sweeper.children("broken")
+    assert sorted((r.data.params["fold"], r.info.status) for r in runs) == [
+        ("0", "FINISHED"),
+        ("1", "FINISHED"),
+        ("7", "FAILED"),
+    ]
+    assert "fold 7 does not exist" in next(r for r in runs if r.info.status == "FAILED").data.tags["error"]
+    assert parent.info.status == "FAILED"
+    report = sweeper.report("--sweep", "broken", "--out", str(tmp_path / "report"), "--no-log")
+    assert report.returncode == 0, report.stderr[-3000:]
+    markdown = (tmp_path / "report" / "report.md").read_text()
+    assert "⚠ 2 of 3 (fold 7: FAILED)" in markdown
+    table2 = pd.read_csv(tmp_path / "report" / "table2.csv")
+    assert set(table2["folds"]) == {2}  # averaged over the two folds there are, and flagged above
+
+
+def test_a_sweep_killed_half_way_reruns_only_what_is_missing(tiny_sweep):
+    sweeper, _ = tiny_sweep
+    process = subprocess.Popen(
+        sweeper.command("sweep.name=killed", "fusion=late", "fold=0,1,2"),
+        env=sweeper.env,
+        cwd=sweeper.root,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    client = MlflowClient(sweeper.uri)
+    deadline = time.time() + 600
+    finished = []
+    while time.time() < deadline and process.poll() is None:
+        time.sleep(0.5)
+        exp = client.get_experiment_by_name("addressee")
+        parent = sweeps.find_parent(client, exp.experiment_id, "killed") if exp else None
+        runs = sweeps.children(client, exp.experiment_id, parent.info.run_id) if parent else []
+        finished = [r for r in runs if r.info.status == "FINISHED"]
+        if finished:
+            break
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert 1 <= len(finished) < 3, "the sweep should be killed after its first run"
+    _, _, before = sweeper.children("killed")
+    done_before = {r.data.params["fold"] for r in before if r.info.status == "FINISHED"}
+    result = sweeper.run("sweep.name=killed", "fusion=late", "fold=0,1,2")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.count("skipped: this config already finished") == len(done_before)
+    assert f"{3 - len(done_before)} runs this time (0 failed)" in result.stdout
+    _, _, after = sweeper.children("killed")
+    assert sorted(r.data.params["fold"] for r in after if r.info.status == "FINISHED") == ["0", "1", "2"]
+    assert all(r.info.status in ("FINISHED", "KILLED") for r in after)  # the interrupted attempt, if any
+
+
+def check_every_run_and_metric(sweeper: Sweeper, name: str, combos: int) -> None:
+    client, parent, runs = sweeper.children(name)
+    assert len(runs) == combos and {r.info.status for r in runs} == {"FINISHED"}
+    for run in runs:
+        missing = [k for k in SPEC_TEST_KEYS if k not in run.data.metrics]
+        assert not missing, f"{run.info.run_name} lacks {missing}"
+        assert len(client.get_metric_history(run.info.run_id, "train/loss")) == 1  # one epoch
+        assert len(client.get_metric_history(run.info.run_id, "val/loss")) == 1
+
+
+def test_two_parallel_joblib_jobs_lose_no_run_and_no_metric(tiny_sweep):
+    """SQLite under concurrent writers: the parent (and the schema) is created before the workers start,
+    and MLflow's SQLite store waits on its lock; this checks that nothing is lost."""
+    sweeper, _ = tiny_sweep
+    result = sweeper.run(
+        "sweep.name=parallel", "fusion=pose,late", "fold=0,1", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    check_every_run_and_metric(sweeper, "parallel", 4)
+
+
+def test_submitit_local_launcher(tiny_sweep):
+    sweeper, _ = tiny_sweep
+    result = sweeper.run("sweep.name=submitit", "fusion=pose", "fold=0,1", "hydra/launcher=submitit_local")
+    assert result.returncode == 0, result.stderr[-3000:]
+    check_every_run_and_metric(sweeper, "submitit", 2)
+
+
+def test_expand_sweep_follows_hydra_precedence():
+    params = {"fusion": "intermediate,late,face,pose", "fold": "range(10)"}
+    assert len(sweeps.expand_sweep(params, [])) == 40
+    assert sweeps.expand_sweep(params, ["fusion=pose", "fold=0,1", "seed=3"]) == [
+        {"fusion": "pose", "fold": "0"},
+        {"fusion": "pose", "fold": "1"},
+    ]
+
+
+def test_config_hash_ignores_where_a_run_goes_not_what_it_computes():
+    base = OmegaConf.create({"fold": 0, "seed": 0, "output_dir": "a", "logger": {"tracking_uri": "x"}, "sweep": {}})
+    moved = OmegaConf.merge(base, {"output_dir": "b", "logger": {"tracking_uri": "y"}, "sweep": {"name": "s"}})
+    other = OmegaConf.merge(base, {"fold": 1})
+    assert sweeps.config_hash(base) == sweeps.config_hash(moved) != sweeps.config_hash(other)
