@@ -40,7 +40,8 @@ class Sweeper:
         self.base += ["trainer.enable_progress_bar=false", "trainer.log_every_n_steps=1"]
 
     def command(self, *overrides: str) -> list[str]:
-        return [sys.executable, str(PROJECT_DIR / "train.py"), "-m", "+sweep=exp1", *self.base, *overrides]
+        sweep = [] if any(o.startswith("+sweep=") for o in overrides) else ["+sweep=exp1"]
+        return [sys.executable, str(PROJECT_DIR / "train.py"), "-m", *sweep, *self.base, *overrides]
 
     def run(self, *overrides: str) -> subprocess.CompletedProcess:
         return subprocess.run(
@@ -228,3 +229,44 @@ def test_config_hash_ignores_where_a_run_goes_not_what_it_computes():
     moved = OmegaConf.merge(base, {"output_dir": "b", "logger": {"tracking_uri": "y"}, "sweep": {"name": "s"}})
     other = OmegaConf.merge(base, {"fold": 1})
     assert sweeps.config_hash(base) == sweeps.config_hash(moved) != sweeps.config_hash(other)
+
+
+@pytest.mark.parametrize(
+    "name, fusion, head, swept",
+    [
+        ("exp1", "intermediate", "three_class", {"fusion": "intermediate,late,face,pose", "fold": "range(10)"}),
+        ("exp2", "intermediate", "binary", {"fold": "range(10)"}),
+        (
+            "ablation_pose_repeat",
+            "intermediate",
+            "three_class",
+            {"fusion.params.pose_repeat": "1,29", "fold": "range(10)"},
+        ),
+    ],
+)
+def test_each_sweep_file_composes_to_its_experiment(name, fusion, head, swept):
+    from hydra import compose, initialize_config_dir
+
+    from addressee.paths import CONF_DIR
+
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=[f"+sweep={name}"], return_hydra_config=True)
+    assert (cfg.sweep.name, cfg.fusion.name, cfg.head.name) == (name, fusion, head)
+    assert dict(cfg.hydra.sweeper.params) == swept
+
+
+def test_optuna_sweep_minimises_the_mean_validation_loss_over_folds(tiny_sweep):
+    sweeper, _ = tiny_sweep
+    result = sweeper.run(
+        "+sweep=optuna", "sweep.name=optuna", "hydra.sweeper.n_trials=2", "sweep.folds=[0,1]", "fusion=pose"
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    client, parent, runs = sweeper.children("optuna")
+    assert len(runs) == 4  # 2 trials × 2 folds, each fold its own child run
+    trials = {}
+    for run in runs:
+        key = (run.data.params["optim.other.lr"], run.data.params["fusion.params.hidden"])
+        trials.setdefault(key, []).append(run.data.metrics["val/loss"])
+    assert len(trials) == 2 and all(len(v) == 2 for v in trials.values())
+    results = OmegaConf.load(next((sweeper.root / "sweeps" / "optuna").glob("*/optimization_results.yaml")))
+    assert results.best_value == pytest.approx(min(np.mean(v) for v in trials.values()), rel=1e-5)
