@@ -270,3 +270,22 @@ def test_optuna_sweep_minimises_the_mean_validation_loss_over_folds(tiny_sweep):
     assert len(trials) == 2 and all(len(v) == 2 for v in trials.values())
     results = OmegaConf.load(next((sweeper.root / "sweeps" / "optuna").glob("*/optimization_results.yaml")))
     assert results.best_value == pytest.approx(min(np.mean(v) for v in trials.values()), rel=1e-5)
+
+
+def test_report_says_which_settings_differ_between_models():
+    from addressee.report.__main__ import settings_table
+    from addressee.report.collect import SweepRuns
+
+    params = [
+        {"fold": "0", "fusion": "face", "trainer.max_epochs": "4", "seed": "0", "fusion.params.hidden": "512"},
+        {"fold": "1", "fusion": "face", "trainer.max_epochs": "4", "seed": "0", "fusion.params.hidden": "512"},
+        {"fold": "0", "fusion": "pose", "trainer.max_epochs": "50", "seed": "0", "fusion.params.hidden": "256"},
+    ]
+    runs = pd.DataFrame({"params": params, "model": ["face", "face", "pose"], "fold": [0, 1, 0]})
+    sweep = SweepRuns("s", "p", ["fusion"], runs, pd.DataFrame(columns=["combination", "model", "fold", "status"]), 3)
+    assert settings_table(sweep)[2:6] == [
+        "| model | trainer.max_epochs |",
+        "|---|---|",
+        "| face | 4 |",
+        "| pose | 50 |",
+    ]

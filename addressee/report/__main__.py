@@ -16,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import pandas as pd
 from mlflow import MlflowClient
 
 from addressee.errors import AddresseeError, exit_on_error
@@ -65,6 +66,7 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     ]
     if synthetic:
         lines += [SYNTHETIC_NOTE, ""]
+    lines += settings_table(sweep)
     if tables.has_head(sweep, "three_class"):
         text, data = tables.table2(sweep)
         data.to_csv(out / f"{prefix}table2.csv", index=False)
@@ -90,6 +92,26 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     columns = [c for c in sweep.runs.columns if c not in ("params",)]
     sweep.runs[columns].to_csv(out / f"{prefix}runs.csv", index=False)
     return lines
+
+
+#: Params that name a run or say where it went, not how it was trained.
+NOT_SETTINGS = ("fold", "data.fold", "fusion", "head", "data.labeling", "git_commit", "n_params", "output_dir")
+
+
+def settings_table(sweep: SweepRuns) -> list[str]:
+    """The run settings that differ between models (say, more epochs for one of them), so that a table
+    never compares unlike runs without saying so. Fusion parameters are left out: they define the model."""
+    params = pd.DataFrame([p for p in sweep.runs["params"]], index=sweep.runs["model"])
+    keep = [c for c in params.columns if c not in NOT_SETTINGS and not c.startswith(("fusion.", "logger.", "sweep."))]
+    differing = [c for c in keep if params[c].astype(str).nunique() > 1]
+    if not differing:
+        return []
+    lines = ["Settings that differ between the runs used:", "", "| model | " + " | ".join(differing) + " |"]
+    lines.append("|---|" + "---|" * len(differing))
+    for model, group in params[differing].astype(str).groupby(level=0, sort=False):
+        cells = [", ".join(sorted(set(group[c]))) for c in differing]
+        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> tuple[Path, list[SweepRuns]]:
