@@ -289,3 +289,19 @@ def test_report_says_which_settings_differ_between_models():
         "| face | 4 |",
         "| pose | 50 |",
     ]
+
+
+def test_exp2_report_has_the_binary_scores_of_its_runs(tiny_sweep, tmp_path):
+    sweeper, _ = tiny_sweep
+    result = sweeper.run("+sweep=exp2", "sweep.name=tiny2", "fusion=pose", "fold=0,1")
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = sweeper.report("--sweep", "tiny2", "--out", str(tmp_path / "report"), "--no-log")
+    assert report.returncode == 0, report.stderr[-3000:]
+    _, _, runs = sweeper.children("tiny2")
+    assert {r.data.params["head"] for r in runs} == {"binary"} and len(runs) == 2
+    table = pd.read_csv(tmp_path / "report" / "exp2.csv").set_index("score")
+    for score, key in [("recall", "test/sequence/ADDRESSED/recall"), ("specificity", "test/sequence/specificity")]:
+        values = 100 * np.array([r.data.metrics[key] for r in runs])
+        assert table.loc[score, "mean"] == pytest.approx(values.mean())
+    assert (tmp_path / "report" / "exp2.png").stat().st_size > 10_000
+    assert not (tmp_path / "report" / "table2.csv").exists()  # no 3-class runs, no Table II

@@ -21,7 +21,7 @@ from mlflow import MlflowClient
 
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.paths import outputs_dir
-from addressee.report import figures, tables
+from addressee.report import figures, paper, tables
 from addressee.report.collect import SweepRuns, load_sweep
 
 SYNTHETIC_NOTE = (
@@ -70,7 +70,8 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     if tables.has_head(sweep, "three_class"):
         text, data = tables.table2(sweep)
         data.to_csv(out / f"{prefix}table2.csv", index=False)
-        bars = figures.bars(data, fusions, out / f"{prefix}table2.png", f"{sweep.name}: weighted F1 (mean ± std)")
+        references = {m: paper.TABLE2.get(f, {}) for m, f in fusions.items()}
+        bars = figures.bars(data, references, out / f"{prefix}table2.png", f"{sweep.name}: weighted F1 (mean ± std)")
         lines += ["### Table II: weighted F1 (%), mean ± std over folds", "", text, "", f"![Table II]({bars.name})", ""]
         text, data = tables.table3(sweep)
         data.to_csv(out / f"{prefix}table3.csv", index=False)
@@ -83,7 +84,12 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     if tables.has_head(sweep, "binary"):
         text, data = tables.exp2(sweep)
         data.to_csv(out / f"{prefix}exp2.csv", index=False)
+        levels = data[data["score"].str.startswith("weighted F1, ")].copy()
+        levels["level"] = levels["score"].map({f"weighted F1, {v}": k for k, v in tables.LEVELS.items()})
+        references = {m: {k: paper.EXP2[k] for k in tables.LEVELS} for m, f in fusions.items() if f == "intermediate"}
+        binary = figures.bars(levels, references, out / f"{prefix}exp2.png", f"{sweep.name}: binary head, weighted F1")
         lines += ["### Exp. 2: binary head (ADDRESSED is the positive class), %", "", text, ""]
+        lines += [f"![Exp. 2]({binary.name})", ""]
     lines += ["### Every fold: sequence weighted F1 (%)", "", tables.per_fold(sweep), ""]
     if len(sweep.problems):
         lines += ["### ⚠ Expected runs without a result", "", "| run | status |", "|---|---|"]

@@ -25,8 +25,9 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def bars(data: pd.DataFrame, fusions: dict[str, str], path: Path, title: str) -> Path:
-    """Weighted F1 per model and level, mean ± std over folds; the paper's as black diamonds."""
+def bars(data: pd.DataFrame, references: dict[str, dict], path: Path, title: str) -> Path:
+    """Weighted F1 per model and level, mean ± std over folds; the paper's (`references`: model →
+    level → (mean, std) or mean) as black diamonds."""
     models = list(dict.fromkeys(data["model"]))
     fig, ax = plt.subplots(figsize=(max(6, 1.9 * len(models)), 4))
     width = 0.8 / len(LEVELS)
@@ -34,7 +35,8 @@ def bars(data: pd.DataFrame, fusions: dict[str, str], path: Path, title: str) ->
         rows = data[data["level"] == level].set_index("model").reindex(models)
         x = np.arange(len(models)) + (j - 1) * width
         ax.bar(x, rows["mean"], width, yerr=rows["std"], capsize=3, label=name, color=COLOURS[j])
-        theirs = [paper.TABLE2.get(fusions.get(m), {}).get(level) for m in models]
+        theirs = [references.get(m, {}).get(level) for m in models]
+        theirs = [t if t is None or isinstance(t, tuple) else (t, 0.0) for t in theirs]
         shown = [(xi, t) for xi, t in zip(x, theirs, strict=True) if t is not None]
         if shown:
             ax.errorbar(
