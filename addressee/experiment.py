@@ -102,7 +102,7 @@ def sweep_membership(cfg: DictConfig) -> tuple[dict[str, str], dict[str, float] 
 
     client, exp_id = sweeps.client_for(cfg)
     found = sweeps.find_parent(client, exp_id, name)  # made by SweepCallback in a multirun
-    parent = found.info.run_id if found else sweeps.get_or_create_parent(client, exp_id, name, None)
+    parent = found.info.run_id if found else sweeps.create_parent(client, exp_id, name, None)
     digest = sweeps.config_hash(cfg)
     if cfg.sweep.skip_finished:
         twin = sweeps.finished_twin(client, exp_id, parent, digest)

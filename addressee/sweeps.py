@@ -64,15 +64,19 @@ def get_or_create_parent(client: MlflowClient, exp_id: str, sweep: str, expected
     if parent is not None and expected is not None:
         earlier = json.loads(parent.data.tags.get(EXPECTED_TAG, "[]"))
         expected = earlier + [combo for combo in expected if combo not in earlier]
-    tags = {EXPECTED_TAG: json.dumps(expected)} if expected is not None else {}
     if parent is None:
-        run = client.create_run(exp_id, run_name=f"sweep-{sweep}", tags={ROLE_TAG: "sweep", SWEEP_TAG: sweep, **tags})
-        return run.info.run_id
+        return create_parent(client, exp_id, sweep, expected)
+    tags = {EXPECTED_TAG: json.dumps(expected)} if expected is not None else {}
     run_id = parent.info.run_id
     client.update_run(run_id, status="RUNNING")
     for key, value in tags.items():
         client.set_tag(run_id, key, value)
     return run_id
+
+
+def create_parent(client: MlflowClient, exp_id: str, sweep: str, expected: list[dict] | None) -> str:
+    tags = {ROLE_TAG: "sweep", SWEEP_TAG: sweep, **({EXPECTED_TAG: json.dumps(expected)} if expected else {})}
+    return client.create_run(exp_id, run_name=f"sweep-{sweep}", tags=tags).info.run_id
 
 
 def children(client: MlflowClient, exp_id: str, parent_id: str) -> list[Run]:
@@ -81,22 +85,23 @@ def children(client: MlflowClient, exp_id: str, parent_id: str) -> list[Run]:
     )
 
 
+def twins(client: MlflowClient, exp_id: str, parent_id: str, digest: str, status: str) -> list[Run]:
+    """The parent's children with this config hash and run status."""
+    return client.search_runs(
+        [exp_id],
+        f"tags.`{PARENT_TAG}` = '{parent_id}' and tags.`{HASH_TAG}` = '{digest}' and attributes.status = '{status}'",
+    )
+
+
 def finished_twin(client: MlflowClient, exp_id: str, parent_id: str, digest: str) -> Run | None:
     """A FINISHED child of the parent with the same config hash, if any (the job need not run again)."""
-    runs = client.search_runs(
-        [exp_id],
-        f"tags.`{PARENT_TAG}` = '{parent_id}' and tags.`{HASH_TAG}` = '{digest}' and attributes.status = 'FINISHED'",
-        max_results=1,
-    )
+    runs = twins(client, exp_id, parent_id, digest, "FINISHED")
     return runs[0] if runs else None
 
 
 def supersede_stale(client: MlflowClient, exp_id: str, parent_id: str, digest: str) -> int:
     """Mark RUNNING children with this hash (a killed earlier attempt) as KILLED; returns how many."""
-    stale = client.search_runs(
-        [exp_id],
-        f"tags.`{PARENT_TAG}` = '{parent_id}' and tags.`{HASH_TAG}` = '{digest}' and attributes.status = 'RUNNING'",
-    )
+    stale = twins(client, exp_id, parent_id, digest, "RUNNING")
     for run in stale:
         client.set_terminated(run.info.run_id, status="KILLED")
     return len(stale)

@@ -64,7 +64,6 @@ def load_sweep(client: MlflowClient, experiment: str, sweep: str, by: list[str])
                 "status": run.info.status,
                 "start": run.info.start_time,
                 "params": params,
-                "model": model_label(params, by),
                 "fusion": params.get("fusion"),
                 "head": params.get("head"),
                 "fold": int(params["fold"]) if "fold" in params else -1,

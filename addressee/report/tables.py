@@ -26,8 +26,13 @@ def mean_std(values: pd.Series) -> tuple[float, float, int]:
     return float(present.mean()), float(present.std()), len(present)
 
 
-def cell(values: pd.Series, total: int) -> str:
-    mean, std, n = mean_std(values)
+def summarise(rows: pd.DataFrame, keys: dict) -> dict:
+    """`mean_std` of each metric key (label → metric key), once per table cell and CSV row."""
+    return {label: mean_std(_column(rows, key)) for label, key in keys.items()}
+
+
+def cell(stats: tuple[float, float, int], total: int) -> str:
+    mean, std, n = stats
     if n == 0:
         return "—"
     return f"{mean:.1f} ± {std:.1f}" + (f" (n={n})" if n < total else "")
@@ -76,7 +81,8 @@ def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFra
         if model_head not in (head, None):
             continue
         rows = _model_rows(sweep, model)
-        ours = [cell(_column(rows, f"test/{level}/f1_weighted"), len(rows)) for level in LEVELS]
+        stats = summarise(rows, {level: f"test/{level}/f1_weighted" for level in LEVELS})
+        ours = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.TABLE2.get(fusion, {}) if head == "three_class" else {}
         lines.append(
             f"| {model} | {folds_cell(sweep, model)} | "
@@ -85,8 +91,7 @@ def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFra
             + " | ".join(paper_cell(theirs.get(level)) for level in LEVELS)
             + " |"
         )
-        for level in LEVELS:
-            mean, std, n = mean_std(_column(rows, f"test/{level}/f1_weighted"))
+        for level, (mean, std, n) in stats.items():
             data.append({"model": model, "level": level, "mean": mean, "std": std, "folds": n})
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "level", "mean", "std", "folds"])
 
@@ -104,15 +109,15 @@ def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
             continue
         rows = _model_rows(sweep, model)
         for name in CLASSES["three_class"]:
-            cells = [cell(_column(rows, f"test/sequence/{name}/{m}"), len(rows)) for m in METRICS]
+            stats = summarise(rows, {m: f"test/sequence/{name}/{m}" for m in METRICS})
+            cells = [cell(v, len(rows)) for v in stats.values()]
             theirs = paper.TABLE3.get(fusion, {}).get(name)
             lines.append(
                 f"| {model} | {name} | "
                 + " | ".join(cells)
                 + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
             )
-            for metric in METRICS:
-                mean, std, n = mean_std(_column(rows, f"test/sequence/{name}/{metric}"))
+            for metric, (mean, std, n) in stats.items():
                 data.append({"model": model, "class": name, "metric": metric, "mean": mean, "std": std, "folds": n})
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "class", "metric", "mean", "std", "folds"])
 
@@ -128,13 +133,13 @@ def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
     for model in sweep.models():
         fusion, head = _fusion_head(sweep, model)
         rows = _model_rows(sweep, model)
-        cells = [cell(_column(rows, f"test/incremental/{b}/f1_weighted"), len(rows)) for b in BUCKETS]
+        stats = summarise(rows, {b: f"test/incremental/{b}/f1_weighted" for b in BUCKETS})
+        cells = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" else None
         lines.append(
             f"| {model} | " + " | ".join(cells) + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
         )
-        for bucket in BUCKETS:
-            mean, std, n = mean_std(_column(rows, f"test/incremental/{bucket}/f1_weighted"))
+        for bucket, (mean, std, n) in stats.items():
             data.append({"model": model, "bucket": bucket, "mean": mean, "std": std, "folds": n})
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "bucket", "mean", "std", "folds"])
 
@@ -162,15 +167,13 @@ def exp2(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
         if head != "binary":
             continue
         rows = _model_rows(sweep, model)
+        stats = summarise(rows, keys)
         lines.append(
-            f"| {model} | {folds_cell(sweep, model)} | "
-            + " | ".join(cell(_column(rows, k), len(rows)) for k in keys.values())
-            + " |"
+            f"| {model} | {folds_cell(sweep, model)} | " + " | ".join(cell(v, len(rows)) for v in stats.values()) + " |"
         )
         if fusion == "intermediate":
             lines.append("| paper (intermediate) | 10 | " + " | ".join(paper_cell(v) for v in theirs.values()) + " |")
-        for name, key in keys.items():
-            mean, std, n = mean_std(_column(rows, key))
+        for name, (mean, std, n) in stats.items():
             data.append({"model": model, "score": name, "mean": mean, "std": std, "folds": n})
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "score", "mean", "std", "folds"])
 
