@@ -2,11 +2,12 @@
 
 python train.py fusion=late head=binary fold=3
 python train.py experiment=quickstart
-python train.py -m +sweep=exp1          # a whole experiment of the paper (sweeps/, README "Sweeps")
+python train.py -m sweep=exp1           # a whole experiment of the paper (sweeps/, docs/sweeps.md)
 python train.py --help          # groups and options;  --cfg job  prints the composed config
 """
 
 import math
+import sys
 import traceback
 
 import hydra
@@ -14,9 +15,10 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, open_dict
 
-import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
+from addressee.config import normalise_overrides  # also registers the ${outputs_dir:} resolver
 from addressee.errors import exit_on_error
-from addressee.experiment import output_dir, train
+from addressee.models.module import VAL_LOSS
+from addressee.training.run import output_dir, train
 
 
 def train_folds(cfg: DictConfig) -> float:
@@ -29,14 +31,14 @@ def train_folds(cfg: DictConfig) -> float:
             fold_cfg.fold = int(fold)
             fold_cfg.sweep.folds = None
             fold_cfg.output_dir = str(root / f"fold{fold}")
-        losses.append(train(fold_cfg)["val/loss"])
+        losses.append(train(fold_cfg)[VAL_LOSS])
     return sum(losses) / len(losses)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
 @exit_on_error
 def main(cfg: DictConfig) -> float:
-    run = (lambda: train_folds(cfg)) if cfg.sweep.folds else (lambda: train(cfg)["val/loss"])
+    run = (lambda: train_folds(cfg)) if cfg.sweep.folds else (lambda: train(cfg)[VAL_LOSS])
     if HydraConfig.get().mode != RunMode.MULTIRUN:
         return run()  # what a sweeper (Optuna) minimises
     try:  # in a sweep, one failed run must not stop the others: it is marked FAILED and counted at the end
@@ -48,4 +50,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    sys.argv[1:] = normalise_overrides(sys.argv[1:])  # `+sweep=exp1` as well as `sweep=exp1`
     main()

@@ -1,50 +1,41 @@
-# `python train.py` (SPEC §10). Groups map one-to-one onto code:
-#   data     → addressee/data/datamodule.py      fusion → addressee/models/network.py (FUSIONS)
-#   head     → addressee/models/network.py        trainer → lightning.Trainer arguments
-#   logger   → addressee/experiment.py            experiment → whole-setup presets
+# `python train.py` (SPEC §10). Groups map one-to-one onto code, each built with hydra.utils.instantiate:
+#   data      → addressee.data.datamodule.AddresseeDataModule   fusion, head → addressee/models/network.py
+#   optim     → the optimisers of addressee/models/module.py     callbacks/*  → Lightning callbacks
+#   trainer   → lightning.Trainer arguments                      logger       → MLFlowLogger (or none)
+#   experiment → whole-setup presets;  sweep → the paper's experiments as multiruns (sweeps/)
+# addressee/training/build.py puts them together.
 defaults:
   - data: synthetic
   - fusion: intermediate
   - head: three_class
+  - optim: paper
+  - callbacks/stopping: paper
+  - callbacks/checkpoint: last
   - trainer: cpu
   - logger: mlflow
   - _self_
   - experiment: null
+  - sweep: null
 
 fold: 0  # the held-out slot (SPEC §7)
 seed: 0
 
-optim:  # SPEC §7: SGD for the face encoder, Adam for the rest, both StepLR(40, 0.1) per epoch
-  face:
-    _target_: torch.optim.SGD
-    _partial_: true
-    lr: 1.0e-3
-    momentum: 0.9
-    weight_decay: 5.0e-3
-  other:
-    _target_: torch.optim.Adam
-    _partial_: true
-    lr: 1.0e-3
-    weight_decay: 0.0
-  scheduler:
-    _target_: torch.optim.lr_scheduler.StepLR
-    _partial_: true
-    step_size: 40
-    gamma: 0.1
-
-stopping:
-  rule: paper  # paper (10 consecutive rises over the previous epoch) | lightning (10 epochs without a new best) | none
-  patience: 10
+input:  # the model's input transform (addressee/models/transform.py, SPEC §5)
+  _target_: addressee.models.transform.InputTransform
+  image_size: 160  # 50×50 crops are resized to this before the face CNN
+  pose_shift: true  # training only, like the three below
+  invert_p: 0.1
+  sharpness_p: 0.2
+  sharpness_factor: 2.0
 
 checkpoint:
-  test_weights: last  # last (the paper) | best (lowest validation loss)
   save: true  # write the tested weights as weights.pt (network only; ~350 MB with a face encoder)
-  full_state: false  # also keep checkpoints/last.ckpt with optimiser state every epoch, to resume
-  resume_from: null  # a last.ckpt to resume from
+  full_state: false  # also keep checkpoints/last-full.ckpt with optimiser state every epoch, to resume
+  resume_from: null  # a last-full.ckpt to resume from
 
 output_dir: null  # null = Hydra's run directory
 
-sweep:  # set by the files in sweeps/ (python train.py -m +sweep=exp1); see addressee/sweeps.py
+sweep:  # set by the files in sweeps/ (python train.py -m sweep=exp1); see addressee/training/sweeps.py
   name: null  # a named sweep gets one MLflow parent run; its runs become children of it
   skip_finished: true  # a rerun skips configs that already FINISHED under the parent (resume)
   folds: null  # a list: one job trains these folds in turn and returns their mean val/loss (Optuna)
@@ -52,9 +43,9 @@ sweep:  # set by the files in sweeps/ (python train.py -m +sweep=exp1); see addr
 hydra:
   callbacks:
     sweep:
-      _target_: addressee.sweeps.SweepCallback
+      _target_: addressee.training.sweeps.SweepCallback
   run:
     dir: ${outputs_dir:}/runs/${now:%Y-%m-%d_%H-%M-%S}_${fusion.name}_${head.name}_fold${fold}
-  sweep:
-    dir: ${outputs_dir:}/multirun/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:  # a named sweep's runs go under outputs/sweeps/<name>/, any other multirun under outputs/multirun/
+    dir: ${outputs_dir:}/${multirun_dir:${sweep.name}}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${fusion.name}_${head.name}_fold${fold}

@@ -1,7 +1,7 @@
 # @package _global_
 # Ablation: how much does the paper's 29× repetition of the pose vector (face 578 + 29·20 = 1,158 LSTM
 # inputs, so that pose weighs about as much as the face) matter? Intermediate fusion, 3-class, ten folds.
-#   python train.py -m +sweep=ablation_pose_repeat
+#   python train.py -m sweep=ablation_pose_repeat
 #   python -m addressee.report --sweep ablation_pose_repeat --by fusion.params.pose_repeat
 defaults:
   - override /fusion: intermediate
@@ -11,7 +11,6 @@ sweep:
 
 hydra:
   sweep:
-    dir: ${outputs_dir:}/sweeps/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_repeat${fusion.params.pose_repeat}_fold${fold}
   sweeper:
     params:

@@ -1,7 +1,7 @@
 # @package _global_
 # Exp. 2: the paper's model (intermediate fusion) with the binary head (ADDRESSED vs NOT_ADDRESSED),
 # the ten folds.
-#   python train.py -m +sweep=exp2
+#   python train.py -m sweep=exp2
 #   python -m addressee.report --sweep exp2
 defaults:
   - override /head: binary
@@ -11,8 +11,6 @@ sweep:
   name: exp2
 
 hydra:
-  sweep:
-    dir: ${outputs_dir:}/sweeps/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       fold: range(10)

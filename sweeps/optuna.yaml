@@ -2,8 +2,8 @@
 # Optuna (hydra-optuna-sweeper, TPE): the two learning rates and the LSTM size of the paper's model,
 # minimising the mean validation loss over three folds (each trial trains folds 0–2 in turn; one MLflow
 # child run per fold). The best trial is written to the sweep directory's optimization_results.yaml.
-#   python train.py -m +sweep=optuna
-#   python train.py -m +sweep=optuna hydra.sweeper.n_trials=4 sweep.folds=[0]   (a quick look)
+#   python train.py -m sweep=optuna
+#   python train.py -m sweep=optuna hydra.sweeper.n_trials=4 sweep.folds=[0]   (a quick look)
 defaults:
   - override /hydra/sweeper: optuna
   - override /hydra/sweeper/sampler: tpe
@@ -13,8 +13,6 @@ sweep:
   folds: [0, 1, 2]
 
 hydra:
-  sweep:
-    dir: ${outputs_dir:}/sweeps/${sweep.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     direction: minimize
     study_name: addressee-optuna

@@ -11,8 +11,8 @@ from addressee.data.annotations import (
     read_vernissage_xml,
     utterances_from_entries,
 )
-from addressee.data.openpose import BODY25_TO_COCO18, read_openpose_json
 from addressee.errors import AddresseeError
+from addressee.perception.openpose import BODY25_TO_COCO18, read_openpose_json
 
 
 def entries(*runs):

@@ -4,17 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from addressee.data.augment import (
-    IMAGENET_MEAN,
-    IMAGENET_STD,
-    SWAPPED_KEYPOINTS,
-    add_flipped,
-    flip_faces,
-    flip_poses,
-    shift_poses,
-    transform_faces,
-)
+from addressee.data.augment import SWAPPED_KEYPOINTS, add_flipped, flip_faces, flip_poses
 from addressee.data.store import SequenceStore
+from addressee.models.transform import IMAGENET_MEAN, IMAGENET_STD, sharpen, shift_poses, transform_faces
 
 
 def random_poses(rng, shape=(4, 10, 18, 3)) -> np.ndarray:
@@ -108,15 +100,13 @@ def test_fast_face_transform_equals_the_spec_order():
     """resize → invert → sharpen → normalise, done naively, must equal the reordered implementation."""
     import torch.nn.functional as F
 
-    from addressee.data.augment import _sharpen
-
     faces = torch.randint(0, 256, (4, 10, 50, 50, 3), dtype=torch.uint8)
     fast = transform_faces(faces, True, invert_p=0.5, sharpness_p=0.5, generator=torch.Generator().manual_seed(3))
     draw = torch.rand(2, 40, generator=torch.Generator().manual_seed(3))
     images = faces.reshape(40, 50, 50, 3).permute(0, 3, 1, 2).float() / 255
     images = F.interpolate(images, size=(160, 160), mode="bilinear", align_corners=False)
     images = torch.where((draw[0] < 0.5)[:, None, None, None], 1 - images, images)
-    images = torch.where((draw[1] < 0.5)[:, None, None, None], _sharpen(images, 2.0), images)
+    images = torch.where((draw[1] < 0.5)[:, None, None, None], sharpen(images, 2.0), images)
     mean, std = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
     torch.testing.assert_close(fast, ((images - mean) / std).reshape(4, 10, 3, 160, 160), atol=1e-5, rtol=0)
     assert (draw[1] < 0.5).any() and (draw[0] < 0.5).any()  # both paths were exercised
@@ -125,11 +115,9 @@ def test_fast_face_transform_equals_the_spec_order():
 def test_sharpen_matches_the_torchvision_kernel():
     import torch.nn.functional as F
 
-    from addressee.data.augment import _sharpen
-
     images = torch.rand(3, 3, 20, 20, generator=torch.Generator().manual_seed(0))
     kernel = torch.ones(3, 3)
     kernel[1, 1] = 5.0
     smooth = images.clone()
     smooth[..., 1:-1, 1:-1] = F.conv2d(images, (kernel / 13).expand(3, 1, 3, 3), groups=3)
-    torch.testing.assert_close(_sharpen(images, 2.0), (2 * images - smooth).clamp(0, 1))
+    torch.testing.assert_close(sharpen(images, 2.0), (2 * images - smooth).clamp(0, 1))

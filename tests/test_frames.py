@@ -3,8 +3,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from addressee.data.frames import crop_face, face_box, normalise_keypoints, order_people, pixel_keypoints
 from addressee.data.sequences import sequence_frames
+from addressee.perception.face import crop_face, face_box
+from addressee.perception.keypoints import normalise_keypoints, order_people, pixel_keypoints
 
 
 def pose_with(points: dict[int, tuple[float, float]]) -> np.ndarray:

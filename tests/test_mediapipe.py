@@ -13,14 +13,14 @@ import pandas as pd
 import pytest
 
 from addressee.config import compose
-from addressee.data.openpose import read_openpose_json
 from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig
-from addressee.data.synthetic_raw import write_raw_corpus
-from addressee.data.video import VideoReader
+from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
+from addressee.perception.mediapipe import MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
+from addressee.perception.openpose import read_openpose_json
+from addressee.perception.video import VideoReader
 from addressee.preprocess import pipeline
-from addressee.preprocess.mediapipe_pose import MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
 
 W, H = 640, 480
 COCO18 = [

@@ -12,7 +12,7 @@ import pytest
 from addressee.config import compose
 from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig, synthetic_store
-from addressee.data.synthetic_raw import write_raw_corpus
+from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
 from addressee.preprocess.pipeline import preprocess
 
@@ -46,7 +46,7 @@ def test_same_sequences_as_the_direct_path(raw_corpus, tmp_path, fmt):
 
 
 def test_raw_annotations_hold_every_planned_utterance(raw_corpus):
-    from addressee.data.synthetic import _slot_setup
+    from addressee.data.synthetic.corpus import _slot_setup
 
     for index in range(RAW.n_slots):
         plan = _slot_setup(RAW, index)[2]

@@ -1,4 +1,4 @@
-"""Issue 5 end to end: a tiny Exp. 1 sweep through the real `python train.py -m +sweep=exp1`, its MLflow
+"""Sweeps end to end: a tiny Exp. 1 sweep through the real `python train.py -m sweep=exp1`, its MLflow
 parent and children, resuming, failures, parallel launchers, and `python -m addressee.report` checked
 against the child runs' own metrics."""
 
@@ -16,8 +16,9 @@ import pytest
 from mlflow import MlflowClient
 from omegaconf import OmegaConf
 
-from addressee import sweeps
+from addressee import tracking
 from addressee.paths import PROJECT_DIR
+from addressee.training import sweeps
 
 FAST = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "checkpoint.save=false"]
 SPEC_TEST_KEYS = [
@@ -30,7 +31,7 @@ SPEC_TEST_KEYS = [
 
 
 class Sweeper:
-    """Runs `python train.py -m +sweep=exp1 …` on the tiny corpus against its own MLflow database."""
+    """Runs `python train.py -m sweep=exp1 …` on the tiny corpus against its own MLflow database."""
 
     def __init__(self, root, data_overrides):
         self.root = root
@@ -40,7 +41,7 @@ class Sweeper:
         self.base += ["trainer.enable_progress_bar=false", "trainer.log_every_n_steps=1"]
 
     def command(self, *overrides: str) -> list[str]:
-        sweep = [] if any(o.startswith("+sweep=") for o in overrides) else ["+sweep=exp1"]
+        sweep = [] if any(o.startswith(("+sweep=", "sweep=")) for o in overrides) else ["sweep=exp1"]
         return [sys.executable, str(PROJECT_DIR / "train.py"), "-m", *sweep, *self.base, *overrides]
 
     def run(self, *overrides: str) -> subprocess.CompletedProcess:
@@ -61,8 +62,8 @@ class Sweeper:
     def children(self, name: str):
         client = MlflowClient(self.uri)
         exp = client.get_experiment_by_name("addressee")
-        parent = sweeps.find_parent(client, exp.experiment_id, name)
-        return client, parent, sweeps.children(client, exp.experiment_id, parent.info.run_id)
+        parent = tracking.find_parent(client, exp.experiment_id, name)
+        return client, parent, tracking.children(client, exp.experiment_id, parent.info.run_id)
 
 
 @pytest.fixture(scope="module")
@@ -85,9 +86,9 @@ def test_sweep_has_one_parent_with_a_child_per_fusion_and_fold(tiny_sweep):
         ("pose", "1"),
     ]
     assert {r.info.status for r in runs} == {"FINISHED"}
-    assert all(r.data.tags[sweeps.SWEEP_TAG] == "tiny" for r in runs)
-    assert len({r.data.tags[sweeps.HASH_TAG] for r in runs}) == 4
-    expected = OmegaConf.create(parent.data.tags[sweeps.EXPECTED_TAG])
+    assert all(r.data.tags[tracking.SWEEP_TAG] == "tiny" for r in runs)
+    assert len({r.data.tags[tracking.HASH_TAG] for r in runs}) == 4
+    expected = OmegaConf.create(parent.data.tags[tracking.EXPECTED_TAG])
     assert len(expected) == 4
     assert "4 runs this time (0 failed)" in result.stdout
 
@@ -168,8 +169,8 @@ def test_a_sweep_killed_half_way_reruns_only_what_is_missing(tiny_sweep):
     while time.time() < deadline and process.poll() is None:
         time.sleep(0.5)
         exp = client.get_experiment_by_name("addressee")
-        parent = sweeps.find_parent(client, exp.experiment_id, "killed") if exp else None
-        runs = sweeps.children(client, exp.experiment_id, parent.info.run_id) if parent else []
+        parent = tracking.find_parent(client, exp.experiment_id, "killed") if exp else None
+        runs = tracking.children(client, exp.experiment_id, parent.info.run_id) if parent else []
         finished = [r for r in runs if r.info.status == "FINISHED"]
         if finished:
             break
@@ -250,7 +251,7 @@ def test_each_sweep_file_composes_to_its_experiment(name, fusion, head, swept):
     from addressee.paths import CONF_DIR
 
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=[f"+sweep={name}"], return_hydra_config=True)
+        cfg = compose("config", overrides=[f"sweep={name}"], return_hydra_config=True)
     assert (cfg.sweep.name, cfg.fusion.name, cfg.head.name) == (name, fusion, head)
     assert dict(cfg.hydra.sweeper.params) == swept
 

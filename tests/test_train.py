@@ -12,10 +12,10 @@ from mlflow import MlflowClient
 
 from addressee.config import compose
 from addressee.evaluation.metrics import f1_weighted
-from addressee.experiment import train
-from addressee.models import build_model
-from addressee.models.module import AddresseeModule, PaperEarlyStopping
 from addressee.paths import PROJECT_DIR
+from addressee.training.build import build_datamodule, build_module
+from addressee.training.callbacks import PaperEarlyStopping
+from addressee.training.run import train
 
 SPEC_METRICS = [
     "test/sequence/f1_weighted",
@@ -134,7 +134,7 @@ def test_best_weights_option_tests_a_checkpoint(tiny_data_overrides, tmp_path):
             "head=binary",
             "trainer.max_epochs=2",
             "logger=none",
-            "checkpoint.test_weights=best",
+            "callbacks/checkpoint=best",
             f"output_dir={tmp_path}",
             "trainer.enable_progress_bar=false",
         ]
@@ -161,16 +161,10 @@ def test_paper_early_stopping_counts_consecutive_rises():
 
 
 def test_two_optimisers_split_the_parameters():
-    cfg = compose([])
-    from hydra.utils import instantiate
-
     def optimisers(fusion):
-        net = build_model(fusion, "three_class")
-        module = AddresseeModule(
-            net, instantiate(cfg.optim.face), instantiate(cfg.optim.other), instantiate(cfg.optim.scheduler)
-        )
+        module = build_module(compose([f"fusion={fusion}"]))
         opts, schedulers = module.configure_optimizers()
-        return net, opts, schedulers
+        return module.net, opts, schedulers
 
     net, (sgd, adam), (s1, s2) = optimisers("intermediate")
     assert isinstance(sgd, torch.optim.SGD) and isinstance(adam, torch.optim.Adam)
@@ -187,7 +181,8 @@ def test_two_optimisers_split_the_parameters():
 def test_gpu_trainer_composes():
     cfg = compose(["trainer=gpu", "experiment=paper", "fusion=late", "head=binary", "fold=3"])
     assert cfg.trainer.accelerator == "gpu" and cfg.trainer.precision == "bf16-mixed"
-    assert cfg.trainer.max_epochs == 50 and cfg.stopping.rule == "paper" and cfg.checkpoint.test_weights == "last"
+    assert cfg.trainer.max_epochs == 50 and cfg.callbacks.stopping._target_.endswith("PaperEarlyStopping")
+    assert "_target_" not in cfg.callbacks.checkpoint  # the last epoch's weights are tested (SPEC §7)
     assert cfg.fusion.name == "late" and cfg.head.name == "binary" and cfg.data.labeling == "binary"
 
 
@@ -215,3 +210,35 @@ def test_full_state_checkpoint_resumes(tiny_data_overrides, tmp_path):
     for name, value in weights.items():
         assert torch.equal(value, state["state_dict"][f"net.{name}"])
     assert resumed["epochs"] == 1
+
+
+def test_reference_late_fusion_trains_only_the_cnns(tiny_data_overrides):
+    """`optim=reference_late` (SPEC §12): over a real training step the two CNNs move while the LSTMs, their
+    projections, the merge layer and the head keep their initial weights, bit for bit."""
+    cfg = compose([*tiny_data_overrides, "fusion=late", "optim=reference_late"])
+    dm, module = build_datamodule(cfg, quiet=True), build_module(cfg)
+    dm.setup("fit")
+    before = {name: p.detach().clone() for name, p in module.net.named_parameters()}
+    trainer = pl_trainer(max_steps=1)
+    trainer.fit(module, train_dataloaders=dm.train_dataloader())
+    after = dict(module.net.named_parameters())
+    moved = {name for name in before if not torch.equal(before[name], after[name].detach())}
+    frozen = {name for name in before if name.startswith(("fusion.", "head."))}
+    assert frozen and not moved & frozen  # bit-identical
+    assert moved == set(before) - frozen  # every CNN tensor moved
+    paper = build_module(compose(["fusion=late"]))
+    assert sum(len(g["params"]) for o in paper.configure_optimizers()[0] for g in o.param_groups) == len(before)
+
+
+def pl_trainer(**kwargs):
+    from lightning import Trainer
+
+    return Trainer(
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        limit_val_batches=0,
+        **kwargs,
+    )

@@ -4,8 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from addressee.data.video import VideoReader
 from addressee.errors import AddresseeError
+from addressee.perception.video import VideoReader
 
 
 @pytest.fixture(scope="module", params=["FFV1", "mp4v"])

@@ -69,7 +69,7 @@ def import_reference_command(args: argparse.Namespace) -> None:
 @exit_on_error
 def raw_synthetic_command(args: argparse.Namespace) -> None:
     from addressee.data.synthetic import SyntheticConfig
-    from addressee.data.synthetic_raw import write_raw_corpus
+    from addressee.data.synthetic.raw import write_raw_corpus
 
     config = SyntheticConfig(seed=args.seed, scale=args.scale, n_slots=args.n_slots)
     print(f"wrote {write_raw_corpus(config, args.dest, codec=args.codec)}")

@@ -1,24 +1,22 @@
 """The LightningDataModule: one fold of a sequence store, batches of whole sequences.
 
-The loader hands uint8 50×50 crops and raw poses to the device; resizing to 160×160, normalisation and
-online augmentation run there as batched tensor ops in `on_after_batch_transfer` (SPEC §5), so the CPU
-never has to keep up with a GPU image by image.
+Batches hold the store's own tensors, uint8 50×50 crops and raw poses: resizing to 160×160,
+normalisation and the online augmentation are the model's input transform
+(`addressee.models.transform`), run on the device as batched tensor ops, so the CPU never has to keep
+up with a GPU image by image, and an exported or streaming model applies the very same transform.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import lightning as L
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from addressee.data.augment import shift_poses, transform_faces
 from addressee.data.folds import FoldSplit, split_fold
 from addressee.data.store import SequenceStore
-from addressee.data.synthetic import SyntheticConfig, synthetic_store
 from addressee.errors import AddresseeError
 from addressee.labels import Labeling, class_names, encode
 
@@ -54,6 +52,8 @@ def resolve_store(
 ) -> Path:
     """The store a `data` config names: the cached synthetic corpus, or an existing store directory."""
     if source == "synthetic":
+        from addressee.data.synthetic import SyntheticConfig, synthetic_store  # only when it is the source
+
         config = SyntheticConfig(**(synthetic or {}), swap_keypoints=bool((flip or {}).get("swap_keypoints", True)))
         return synthetic_store(config, cache=path, quiet=quiet)
     if source == "store":
@@ -77,24 +77,14 @@ class AddresseeDataModule(L.LightningDataModule):
         seed: int = 0,
         batch_size: int = 10,
         num_workers: int = 0,
-        image_size: int = 160,
-        augment: dict | None = None,
         quiet: bool = False,
     ):
         super().__init__()
         self.name = name  # the config's name for this corpus (logged as the `data` param)
         self.source, self.path, self.synthetic, self.flip = source, path, synthetic, flip
         self.labeling, self.fold, self.val_per_class, self.seed = labeling, int(fold), int(val_per_class), int(seed)
-        self.batch_size, self.num_workers, self.image_size = int(batch_size), int(num_workers), int(image_size)
-        self.augment = {
-            "pose_shift": True,
-            "invert_p": 0.1,
-            "sharpness_p": 0.2,
-            "sharpness_factor": 2.0,
-            **(augment or {}),
-        }
+        self.batch_size, self.num_workers = int(batch_size), int(num_workers)
         self.quiet = quiet
-        self.needs_faces = True  # a pose-only model sets this False: no face transform on the device
         self.classes = class_names(labeling)
         self.store: SequenceStore | None = None
         self.split: FoldSplit | None = None
@@ -145,21 +135,3 @@ class AddresseeDataModule(L.LightningDataModule):
 
     def test_dataloader(self) -> DataLoader:
         return self._loader("test", shuffle=False)
-
-    # ------------------------------------------------------------------------ on-device transform
-    def device_transform(self, batch: dict[str, torch.Tensor], train: bool) -> dict[str, torch.Tensor]:
-        """faces uint8 [B,10,50,50,3] → float [B,10,3,160,160]; poses [B,10,18,3] → [B,10,1,18,3]."""
-        a = self.augment
-        out = dict(batch)
-        if self.needs_faces:
-            out["faces"] = transform_faces(
-                batch["faces"], train, self.image_size, a["invert_p"], a["sharpness_p"], a["sharpness_factor"]
-            )
-        poses = shift_poses(batch["poses"]) if train and a["pose_shift"] else batch["poses"]
-        out["poses"] = poses.unsqueeze(2)
-        return out
-
-    def on_after_batch_transfer(self, batch: dict[str, torch.Tensor], dataloader_idx: int) -> dict[str, Any]:
-        trainer = getattr(self, "trainer", None)
-        train = bool(trainer is not None and trainer.training)
-        return self.device_transform(batch, train)

@@ -1,6 +1,6 @@
 """The sequence store: the one on-disk format every corpus reader writes and the datamodule reads.
 
-Layout (README "Sequence store")::
+Layout (docs/store.md)::
 
     <store>/store.json                 format tag, slot list (fold k holds out slots[k]), metadata
     <store>/slots/<name>/faces.npy     uint8   [F, 50, 50, 3]  the speaker's face crop, RGB
@@ -27,11 +27,13 @@ import pandas as pd
 
 from addressee.errors import AddresseeError
 from addressee.labels import ADDRESSEES
+from addressee.perception.face import FACE_SIZE
+from addressee.perception.keypoints import N_KEYPOINTS
 
 FORMAT = "addressee-store/1"
 FRAMES_PER_SEQUENCE = 10
-FACE_SHAPE = (50, 50, 3)
-POSE_SHAPE = (18, 3)
+FACE_SHAPE = (FACE_SIZE, FACE_SIZE, 3)
+POSE_SHAPE = (N_KEYPOINTS, 3)
 #: Per-frame table: column → dtype. `position` = index of the sequence in its utterance (SPEC §10),
 #: `frame` = index of the frame in its sequence, `time_ms` = the frame's time in the recording.
 FRAME_COLUMNS: dict[str, str] = {
@@ -174,7 +176,7 @@ def _replace_dir(tmp: Path, final: Path) -> None:
 class StoreWriter:
     """Writes a store slot by slot; each slot lands atomically, `store.json` last.
 
-    A rerun can ask `has_slot` and skip finished slots (resumable preprocessing, issue 4); a slot that
+    A rerun can ask `has_slot` and skip finished slots (resumable preprocessing); a slot that
     was interrupted never appears, because it only exists under a temporary name until complete.
     """
 

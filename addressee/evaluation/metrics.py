@@ -18,8 +18,9 @@ from torchmetrics.functional.classification import (
     multiclass_recall,
 )
 
-#: SPEC §8 incremental buckets: (name, sequences voted over, minimum sequences in the utterance).
-BUCKETS = (("0.8s", 1, 1), ("1.6s", 2, 2), ("2.4s", 3, 3), ("over2.4s", None, 3))
+from addressee.evaluation.keys import BUCKETS, CLASS_METRICS, SPECIFICITY, bucket_key, class_key, level_key
+from addressee.evaluation.vote import ballots, winner
+
 UTTERANCE_KEY = ["slot", "utterance"]
 
 
@@ -46,20 +47,18 @@ def predictions_table(
 def vote(
     table: pd.DataFrame, classes: tuple[str, ...], first: int | None = None, min_sequences: int = 1
 ) -> pd.DataFrame:
-    """SPEC §8 utterance vote: each sequence votes for its arg-max class with weight = its softmax
-    confidence; the largest total wins. `first`: vote over the first `first` sequences only;
-    `min_sequences`: keep utterances with at least that many sequences. One row per utterance."""
+    """SPEC §8 utterance vote (`vote.ballots`, `vote.winner`) per utterance of a predictions table.
+    `first`: vote over the first `first` sequences only; `min_sequences`: keep utterances with at least
+    that many sequences. One row per utterance."""
     sizes = table.groupby(UTTERANCE_KEY)["position"].transform("size")
     voters = table[(sizes >= min_sequences) & ((table["position"] < first) if first is not None else True)]
-    probs = voters[[f"prob_{c}" for c in classes]].to_numpy()
-    ballots = np.zeros_like(probs)
-    ballots[np.arange(len(probs)), probs.argmax(axis=1)] = probs.max(axis=1)
-    ballots = pd.DataFrame(ballots, index=voters.index).groupby([voters["slot"], voters["utterance"]]).sum()
+    cast = ballots(voters[[f"prob_{c}" for c in classes]].to_numpy())
+    totals = pd.DataFrame(cast, index=voters.index).groupby([voters["slot"], voters["utterance"]]).sum()
     labels = voters.groupby(UTTERANCE_KEY)["label"].first()
     return pd.DataFrame(
         {
             "label": labels.to_numpy(),
-            "prediction": np.asarray(classes, dtype=object)[ballots.to_numpy().argmax(axis=1)],
+            "prediction": np.asarray(classes, dtype=object)[winner(totals.to_numpy())],
         },
         index=labels.index,
     )
@@ -87,24 +86,21 @@ def score(table: pd.DataFrame, classes: tuple[str, ...]) -> dict[str, float]:
     out: dict[str, float] = {}
     levels = {"sequence": table, "utterance": vote(table, classes), "first": table[table["position"] == 0]}
     for level, rows in levels.items():
-        out[f"test/{level}/f1_weighted"] = f1_weighted(rows["label"], rows["prediction"], classes)
-        out[f"test/{level}/acc"] = float((rows["label"] == rows["prediction"]).mean())
-        out[f"test/{level}/n"] = float(len(rows))
+        out[level_key(level)] = f1_weighted(rows["label"], rows["prediction"], classes)
+        out[level_key(level, "acc")] = float((rows["label"] == rows["prediction"]).mean())
+        out[level_key(level, "n")] = float(len(rows))
     target, preds = _encode(table["label"], classes), _encode(table["prediction"], classes)
-    per_class = {
-        "precision": multiclass_precision(preds, target, num_classes=len(classes), average=None),
-        "recall": multiclass_recall(preds, target, num_classes=len(classes), average=None),
-        "f1": multiclass_f1_score(preds, target, num_classes=len(classes), average=None),
-    }
+    functions = {"precision": multiclass_precision, "recall": multiclass_recall, "f1": multiclass_f1_score}
+    per_class = {m: functions[m](preds, target, num_classes=len(classes), average=None) for m in CLASS_METRICS}
     for i, name in enumerate(classes):
         for metric, values in per_class.items():
-            out[f"test/sequence/{name}/{metric}"] = float(values[i])
+            out[class_key(name, metric)] = float(values[i])
     if classes == ("ADDRESSED", "NOT_ADDRESSED"):
         # SPEC §8: ADDRESSED is the positive class (index 0), so flip the indices for torchmetrics.
-        out["test/sequence/specificity"] = float(binary_specificity((preds == 0).long(), (target == 0).long()))
+        out[SPECIFICITY] = float(binary_specificity((preds == 0).long(), (target == 0).long()))
     for bucket, first, min_sequences in BUCKETS:
         voted = vote(table, classes, first=first, min_sequences=min_sequences)
-        out[f"test/incremental/{bucket}/n"] = float(len(voted))
+        out[bucket_key(bucket, "n")] = float(len(voted))
         if len(voted):  # a tiny test set may have no utterance of 3 sequences: no score, not a zero
-            out[f"test/incremental/{bucket}/f1_weighted"] = f1_weighted(voted["label"], voted["prediction"], classes)
+            out[bucket_key(bucket)] = f1_weighted(voted["label"], voted["prediction"], classes)
     return out

@@ -7,9 +7,12 @@ from collections.abc import Callable
 import lightning as L
 import torch
 import torch.nn.functional as F
-from torch import nn
 
 from addressee.models.network import AddresseeNet, count_parameters
+from addressee.models.transform import InputTransform
+
+#: Per-epoch metric keys (SPEC §10) this module logs; stopping rules and checkpoints monitor VAL_LOSS.
+TRAIN_LOSS, VAL_LOSS, VAL_ACC = "train/loss", "val/loss", "val/acc"
 
 OptimizerFactory = Callable[..., torch.optim.Optimizer]
 SchedulerFactory = Callable[..., torch.optim.lr_scheduler.LRScheduler]
@@ -18,6 +21,11 @@ SchedulerFactory = Callable[..., torch.optim.lr_scheduler.LRScheduler]
 class AddresseeModule(L.LightningModule):
     """SGD for the face encoder, Adam for everything else; one NLL loss, one backward, both step;
     both learning rates stepped per epoch (StepLR). A network without a face encoder uses Adam only.
+
+    Batches arrive as the store holds them (uint8 crops, raw poses); `transform` turns them into network
+    inputs, with the online augmentation while training (SPEC §5). Parameters under a `frozen` prefix
+    (e.g. "fusion", "head") are left out of both optimisers: they keep their initial weights, as in the
+    reference's late fusion (SPEC §12, `optim=reference_late`).
 
     Test outputs (log-probabilities and the batch's slot/speaker/utterance/position) are kept in
     `test_outputs` for the evaluation layer to score.
@@ -29,11 +37,15 @@ class AddresseeModule(L.LightningModule):
         face_optimizer: OptimizerFactory,
         other_optimizer: OptimizerFactory,
         scheduler: SchedulerFactory | None = None,
+        transform: InputTransform | None = None,
+        frozen: tuple[str, ...] | list[str] = (),
     ):
         super().__init__()
         self.automatic_optimization = False  # two optimisers, one backward (SPEC §7)
         self.net = net
+        self.transform = transform if transform is not None else InputTransform(faces=net.face_encoder is not None)
         self.face_optimizer, self.other_optimizer, self.scheduler = face_optimizer, other_optimizer, scheduler
+        self.frozen = tuple(f"{name}." for name in frozen)  # module names → parameter-name prefixes
         self.n_params = count_parameters(net)
         self.test_outputs: list[dict[str, torch.Tensor]] = []
 
@@ -41,15 +53,15 @@ class AddresseeModule(L.LightningModule):
         return self.net(faces, poses)
 
     def _inputs(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor | None, torch.Tensor | None]:
-        faces = batch["faces"] if self.net.face_encoder is not None else None
-        poses = batch["poses"] if self.net.pose_encoder is not None else None
-        return faces, poses
+        """The batch's store tensors through the input transform; a modality the network lacks is None."""
+        faces, poses = self.transform(batch["faces"], batch["poses"])
+        return faces, (poses if self.net.pose_encoder is not None else None)
 
     # ------------------------------------------------------------------------------------ optimisers
     def configure_optimizers(self):
-        face = list(self.net.face_encoder.parameters()) if self.net.face_encoder is not None else []
-        face_ids = {id(p) for p in face}
-        other = [p for p in self.net.parameters() if id(p) not in face_ids]
+        trained = [(n, p) for n, p in self.net.named_parameters() if not n.startswith(self.frozen)]
+        face = [p for n, p in trained if n.startswith("face_encoder.")]
+        other = [p for n, p in trained if not n.startswith("face_encoder.")]
         optimizers = ([self.face_optimizer(face)] if face else []) + [self.other_optimizer(other)]
         if self.scheduler is None:
             return optimizers
@@ -69,7 +81,7 @@ class AddresseeModule(L.LightningModule):
         self.manual_backward(loss)
         for opt in optimizers:
             opt.step()
-        self.log("train/loss", loss, on_step=False, on_epoch=True, batch_size=len(batch["label"]))
+        self.log(TRAIN_LOSS, loss, on_step=False, on_epoch=True, batch_size=len(batch["label"]))
         return loss
 
     def on_train_epoch_end(self) -> None:
@@ -79,9 +91,9 @@ class AddresseeModule(L.LightningModule):
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         log_probs = self(*self._inputs(batch))
         n = len(batch["label"])
-        self.log("val/loss", F.nll_loss(log_probs, batch["label"]), on_epoch=True, batch_size=n, prog_bar=True)
+        self.log(VAL_LOSS, F.nll_loss(log_probs, batch["label"]), on_epoch=True, batch_size=n, prog_bar=True)
         accuracy = (log_probs.argmax(dim=1) == batch["label"]).float().mean()
-        self.log("val/acc", accuracy, on_epoch=True, batch_size=n, prog_bar=True)
+        self.log(VAL_ACC, accuracy, on_epoch=True, batch_size=n, prog_bar=True)
 
     def on_test_epoch_start(self) -> None:
         self.test_outputs = []
@@ -90,29 +102,3 @@ class AddresseeModule(L.LightningModule):
         log_probs = self(*self._inputs(batch)).float()
         keep = ("label", "slot", "speaker", "utterance", "position")
         self.test_outputs.append({"log_probs": log_probs.cpu(), **{k: batch[k].cpu() for k in keep}})
-
-
-class PaperEarlyStopping(L.Callback):
-    """SPEC §7, the reference's rule: stop once the validation loss has risen over the *previous*
-    epoch's in `patience` consecutive epochs (Lightning's EarlyStopping counts epochs without a new
-    best instead — offered as `stopping.rule=lightning`)."""
-
-    def __init__(self, monitor: str = "val/loss", patience: int = 10):
-        self.monitor, self.patience = monitor, patience
-        self.previous: float | None = None
-        self.rises = 0
-
-    def on_validation_end(self, trainer: L.Trainer, pl_module: nn.Module) -> None:
-        if trainer.sanity_checking or self.monitor not in trainer.callback_metrics:
-            return
-        current = float(trainer.callback_metrics[self.monitor])
-        self.rises = self.rises + 1 if self.previous is not None and current > self.previous else 0
-        self.previous = current
-        if self.rises >= self.patience:
-            trainer.should_stop = True
-
-    def state_dict(self) -> dict:
-        return {"previous": self.previous, "rises": self.rises}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.previous, self.rises = state["previous"], state["rises"]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from addressee.labels import class_names
+from addressee.labels import CLASSES, class_names
 
 # ------------------------------------------------------------------------------------------- encoders
 
@@ -152,7 +152,7 @@ FUSIONS: dict[str, type[nn.Module]] = {
     "face": FaceOnly,
     "pose": PoseOnly,
 }
-HEADS = {"three_class": 3, "binary": 2}
+HEADS: dict[str, int] = {head: len(classes) for head, classes in CLASSES.items()}  # classes per head
 
 
 # ----------------------------------------------------------------------------------------- the network

@@ -1,1 +1,1 @@
-"""`python -m addressee.report`: the paper's tables and figures from a sweep's MLflow runs (issue 5)."""
+"""`python -m addressee.report`: the paper's tables and figures from a sweep's MLflow runs."""

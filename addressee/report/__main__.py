@@ -1,6 +1,6 @@
 """python -m addressee.report --sweep exp1 [--sweep exp2] [--out DIR] [--by fusion head] [...]
 
-Reads a sweep's child runs from MLflow (the parent run that `python train.py -m +sweep=...` made) and
+Reads a sweep's child runs from MLflow (the parent run that `python train.py -m sweep=...` made) and
 writes the paper's tables — Table II (weighted F1 per level), Table III (per class), the incremental
 buckets, Exp. 2's binary scores, every fold — as Markdown and CSV, and its figures as PNG, with the
 paper's numbers (SPEC §9) beside ours. Missing or failed folds are flagged ⚠, never silently averaged.
@@ -19,6 +19,7 @@ from pathlib import Path
 import pandas as pd
 from mlflow import MlflowClient
 
+from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.paths import outputs_dir
 from addressee.report import figures, paper, tables
@@ -39,7 +40,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--tracking-uri",
         default=None,
-        help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///outputs/mlflow.db)",
+        help="MLflow tracking URI ($MLFLOW_TRACKING_URI wins when set; default: sqlite:///outputs/mlflow.db)",
     )
     parser.add_argument("--out", default=None, help="report folder (default: outputs/reports/<sweeps>)")
     parser.add_argument(
@@ -130,7 +131,8 @@ def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> t
             f"# Report: {', '.join(args.sweep)}",
             "",
             f"Generated {time.strftime('%Y-%m-%d %H:%M')} by "
-            f"`python -m addressee.report --sweep {' '.join(args.sweep)}` from `{client.tracking_uri}`, "
+            f"`python -m addressee.report --sweep {' '.join(args.sweep)}` "
+            f"from `{tracking.display_uri(client.tracking_uri)}`, "
             f"experiment `{args.experiment}`. Scores in percent; std over folds is the population std; "
             "⚠ marks a model with folds missing or failed (averaged over the rest).",
             "",
@@ -151,7 +153,7 @@ def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> t
 @exit_on_error
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    uri = args.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{outputs_dir() / 'mlflow.db'}"
+    uri = args.tracking_uri or tracking.resolve_uri()  # an explicit --tracking-uri wins
     if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
         raise AddresseeError(uri.removeprefix("sqlite:///"), "MLflow database is missing (no run logged there yet)")
     client = MlflowClient(uri)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import pandas as pd
 from mlflow import MlflowClient
 
-from addressee import sweeps
+from addressee import tracking
 from addressee.errors import AddresseeError
 
 
@@ -43,18 +43,13 @@ def load_sweep(client: MlflowClient, experiment: str, sweep: str, by: list[str])
     found = client.get_experiment_by_name(experiment)
     if found is None:
         raise AddresseeError(client.tracking_uri, f"has no MLflow experiment {experiment!r}")
-    parent = sweeps.find_parent(client, found.experiment_id, sweep)
+    parent = tracking.find_parent(client, found.experiment_id, sweep)
     if parent is None:
-        names = sorted(
-            {
-                r.data.tags.get(sweeps.SWEEP_TAG)
-                for r in client.search_runs([found.experiment_id], f"tags.`{sweeps.ROLE_TAG}` = 'sweep'")
-            }
-        )
+        names = tracking.sweep_names(client, found.experiment_id)
         raise AddresseeError(
             client.tracking_uri, f"has no sweep named {sweep!r} in experiment {experiment!r} (sweeps there: {names})"
         )
-    children = sweeps.children(client, found.experiment_id, parent.info.run_id)
+    children = tracking.children(client, found.experiment_id, parent.info.run_id)
     records = []
     for run in children:
         params = run.data.params
@@ -77,7 +72,7 @@ def load_sweep(client: MlflowClient, experiment: str, sweep: str, by: list[str])
     table = pd.DataFrame(records) if records else pd.DataFrame(columns=columns)
     finished = table[table["status"] == "FINISHED"].sort_values("start")
     latest = finished.groupby(["model", "fold"], sort=False).tail(1).sort_values(["start"]).reset_index(drop=True)
-    expected = json.loads(parent.data.tags.get(sweeps.EXPECTED_TAG, "null") or "null")
+    expected = json.loads(parent.data.tags.get(tracking.EXPECTED_TAG, "null") or "null")
     problems = find_problems(table, expected or [], varying)
     return SweepRuns(sweep, parent.info.run_id, by, latest, problems, len(children))
 

@@ -9,8 +9,10 @@ import matplotlib
 import numpy as np
 import pandas as pd
 
+from addressee.evaluation.keys import BUCKET_NAMES as BUCKETS
+from addressee.evaluation.keys import LEVELS
 from addressee.report import paper
-from addressee.report.tables import BUCKETS, LEVELS, METRICS
+from addressee.report.tables import METRICS
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

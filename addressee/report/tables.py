@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from addressee.evaluation.keys import BUCKET_NAMES, LEVELS, SPECIFICITY, bucket_key, class_key, level_key
 from addressee.labels import CLASSES
 from addressee.report import paper
 from addressee.report.collect import SweepRuns
 
-LEVELS = {"sequence": "sequences", "utterance": "utterances", "first": "first seq."}
-BUCKETS = ("0.8s", "1.6s", "2.4s", "over2.4s")
-METRICS = ("recall", "precision", "f1")
+BUCKETS = BUCKET_NAMES
+METRICS = ("recall", "precision", "f1")  # the order of the paper's Table III
 
 
 def mean_std(values: pd.Series) -> tuple[float, float, int]:
@@ -81,7 +81,7 @@ def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFra
         if model_head not in (head, None):
             continue
         rows = _model_rows(sweep, model)
-        stats = summarise(rows, {level: f"test/{level}/f1_weighted" for level in LEVELS})
+        stats = summarise(rows, {level: level_key(level) for level in LEVELS})
         ours = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.TABLE2.get(fusion, {}) if head == "three_class" else {}
         lines.append(
@@ -109,7 +109,7 @@ def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
             continue
         rows = _model_rows(sweep, model)
         for name in CLASSES["three_class"]:
-            stats = summarise(rows, {m: f"test/sequence/{name}/{m}" for m in METRICS})
+            stats = summarise(rows, {m: class_key(name, m) for m in METRICS})
             cells = [cell(v, len(rows)) for v in stats.values()]
             theirs = paper.TABLE3.get(fusion, {}).get(name)
             lines.append(
@@ -133,7 +133,7 @@ def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
     for model in sweep.models():
         fusion, head = _fusion_head(sweep, model)
         rows = _model_rows(sweep, model)
-        stats = summarise(rows, {b: f"test/incremental/{b}/f1_weighted" for b in BUCKETS})
+        stats = summarise(rows, {b: bucket_key(b) for b in BUCKETS})
         cells = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" else None
         lines.append(
@@ -147,11 +147,11 @@ def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
 def exp2(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
     """Exp. 2: the binary head's ADDRESSED-class scores, specificity and weighted F1 per level."""
     keys = {
-        "recall": "test/sequence/ADDRESSED/recall",
-        "precision": "test/sequence/ADDRESSED/precision",
-        "F1": "test/sequence/ADDRESSED/f1",
-        "specificity": "test/sequence/specificity",
-        **{f"weighted F1, {v}": f"test/{k}/f1_weighted" for k, v in LEVELS.items()},
+        "recall": class_key("ADDRESSED", "recall"),
+        "precision": class_key("ADDRESSED", "precision"),
+        "F1": class_key("ADDRESSED", "f1"),
+        "specificity": SPECIFICITY,
+        **{f"weighted F1, {v}": level_key(k) for k, v in LEVELS.items()},
     }
     theirs = {
         "recall": paper.EXP2["recall"],
@@ -187,8 +187,8 @@ def per_fold(sweep: SweepRuns) -> str:
         problems = sweep.problems_of(model).set_index("fold")["status"]
         cells = []
         for fold in folds:
-            if fold in rows.index and "test/sequence/f1_weighted" in rows:
-                cells.append(f"{100 * rows.loc[fold, 'test/sequence/f1_weighted']:.1f}")
+            if fold in rows.index and level_key("sequence") in rows:
+                cells.append(f"{100 * rows.loc[fold, level_key('sequence')]:.1f}")
             else:
                 cells.append(f"⚠ {problems.get(fold, 'not in sweep')}" if fold in problems.index else "")
         lines.append(f"| {model} | " + " | ".join(cells) + " |")

@@ -15,9 +15,3 @@ seed: ${seed}
 val_per_class: 30  # SPEC §7
 batch_size: 10  # sequences (= 100 frames)
 num_workers: 0
-image_size: 160
-augment:  # SPEC §5, training only
-  pose_shift: true
-  invert_p: 0.1
-  sharpness_p: 0.2
-  sharpness_factor: 2.0

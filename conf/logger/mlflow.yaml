@@ -1,7 +1,8 @@
-# MLflow: a SQLite database under outputs/ (no server); MLFLOW_TRACKING_URI overrides tracking_uri.
-kind: mlflow
-experiment: addressee
-tracking_uri: sqlite:///${outputs_dir:}/mlflow.db
+# MLflow (SPEC §10): by default a SQLite database under outputs/ (no server). $MLFLOW_TRACKING_URI, when
+# set, wins over tracking_uri (resolved once, in addressee.tracking).
+_target_: lightning.pytorch.loggers.MLFlowLogger
+experiment_name: addressee
+tracking_uri: null  # null = sqlite:///<outputs>/mlflow.db
 artifact_location: ${outputs_dir:}/mlartifacts  # used when the experiment is first created
 run_name: ${fusion.name}-${head.name}-fold${fold}
-tags: {}
+tags: {}  # extra tags; fusion, head, fold, data, git_commit (and sweep membership) are always set

@@ -1,17 +1,20 @@
-"""OpenPose JSON (`*_keypoints.json`, `people[].pose_keypoints_2d`) → COCO-18 poses in pixels."""
+"""OpenPose JSON (`*_keypoints.json`, `people[].pose_keypoints_2d`) → COCO-18 poses in pixels: one of the
+two pose sources (the other is `mediapipe`); both return what `speaker_frame` takes."""
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
-from addressee.data.frames import pixel_keypoints
 from addressee.errors import AddresseeError
+from addressee.perception.keypoints import pixel_keypoints
 
 #: BODY_25 index of each COCO-18 keypoint (BODY_25 adds MidHip at 8 and six foot points at 19–24).
 BODY25_TO_COCO18 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18])
+_FRAME_NUMBER = re.compile(r"(\d+)_keypoints\.json$")
 
 
 def to_coco18(values: list[float], where: str | Path) -> np.ndarray:
@@ -51,3 +54,18 @@ def read_openpose_json(path: str | Path, width: int, height: int, normalised: bo
         pose[pose[:, 2] <= 0] = 0.0
         poses.append(pose)
     return poses
+
+
+def index_openpose(folder: str | Path) -> dict[int, Path]:
+    """OpenPose's `<video>_<frame number>_keypoints.json` files in `folder`, by frame number."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise AddresseeError(folder, "OpenPose folder is missing")
+    index = {}
+    for path in folder.iterdir():
+        match = _FRAME_NUMBER.search(path.name)
+        if match:
+            index[int(match.group(1))] = path
+    if not index:
+        raise AddresseeError(folder, "holds no *_keypoints.json files")
+    return index

@@ -1,4 +1,4 @@
-"""The synthetic corpus as a *recording* (issue 4): per slot a lossless video, OpenPose JSON per frame
+"""The synthetic corpus as a *recording*: per slot a lossless video, OpenPose JSON per frame
 and the addressee annotations in three formats — what `python -m addressee.preprocess` reads.
 
 The frames are the ones `render_slot` renders for the direct path (12.5 fps: one frame per 80 ms
@@ -24,7 +24,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from addressee.data.synthetic import FRAME_MS, HEIGHT, WIDTH, SyntheticConfig, render_slot
+from addressee.data.synthetic.corpus import SyntheticConfig, render_slot
+from addressee.data.synthetic.scene import FRAME_MS, HEIGHT, WIDTH
 from addressee.labels import REFERENCE_NAMES
 
 #: Video codecs the writer offers: FFV1 is lossless (preprocessing gives the direct path's sequences

@@ -1,4 +1,4 @@
-"""The built-in offline pose estimator (issue 4, 3b) for `pose.source=mediapipe`: MediaPipe Pose 0.10.14
+"""The built-in offline pose source for `pose.source=mediapipe`: MediaPipe Pose 0.10.14
 (BlazePose, 33 landmarks; its model ships inside the wheel) → pixel-space COCO-18 poses [18, 3], the
 contract of `read_openpose_json`, so that the rest of the preprocessing cannot tell the two apart.
 
@@ -6,7 +6,8 @@ MediaPipe Pose finds one person per pass. Two people are found by masking: a pas
 found person's box (the extent of their visible landmarks plus a margin) covered with the frame's mean
 colour, another pass — up to `max_people` passes, stopping at the first that finds nobody new.
 
-MediaPipe is optional (`make mediapipe`, README): it is imported only when a real estimator is built.
+MediaPipe is optional (`make mediapipe`, docs/preprocessing.md): it is imported only when a real estimator
+is built.
 """
 
 from __future__ import annotations
@@ -104,7 +105,7 @@ def _pose_solution():
         raise AddresseeError(
             "pose.source",
             "is 'mediapipe' but MediaPipe is not installed; run `make mediapipe` (MediaPipe 0.10.14 without "
-            "opencv-contrib-python, see the README)",
+            "opencv-contrib-python, see docs/preprocessing.md)",
         ) from None
     return pose
 

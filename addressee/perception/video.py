@@ -1,4 +1,4 @@
-"""Reading the frames a preprocessing run needs from a recorded video (OpenCV)."""
+"""Reading frames from a recorded video (OpenCV), forward or by seeking."""
 
 from __future__ import annotations
 

@@ -1,0 +1,9 @@
+"""The embedded synthetic corpus (SPEC §11), split by concern: `scene` (room, paintings, speakers),
+`gaze` (the per-frame gaze script), `render` (images and detector keypoints), `corpus` (slots → a
+cached store through the same per-frame step as real data) and `raw` (the same slots as a recording:
+video, OpenPose JSON, annotations)."""
+
+from addressee.data.synthetic.corpus import SyntheticConfig, generate, render_slot, synthetic_store
+from addressee.data.synthetic.scene import FRAME_MS, HEIGHT, WIDTH
+
+__all__ = ["FRAME_MS", "HEIGHT", "WIDTH", "SyntheticConfig", "generate", "render_slot", "synthetic_store"]

@@ -1,0 +1,86 @@
+"""The pieces of a run, each built from its config group with `hydra.utils.instantiate`: the datamodule
+(conf/data), the network and its LightningModule (conf/fusion, conf/head, conf/optim, `input`), the
+callbacks (conf/callbacks), the logger (conf/logger) and the Trainer (conf/trainer). `train.py`, the
+benchmarks and the tests all build from here, so none of them re-implements a training step."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+from hydra.utils import instantiate
+from lightning.pytorch.callbacks import ModelCheckpoint
+from omegaconf import DictConfig, OmegaConf
+
+from addressee.data.datamodule import AddresseeDataModule
+from addressee.evaluation.callback import TestEvaluation
+from addressee.models import build_model
+from addressee.models.module import AddresseeModule
+from addressee.tracking import resolve_uri
+
+
+def build_datamodule(cfg: DictConfig, quiet: bool = False) -> AddresseeDataModule:
+    """conf/data → the datamodule of fold `cfg.fold`."""
+    return instantiate(cfg.data, _convert_="all", quiet=quiet)
+
+
+def build_module(cfg: DictConfig) -> AddresseeModule:
+    """conf/fusion + conf/head → the network; `input` → its input transform; conf/optim → its optimisers."""
+    net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.input.image_size, **cfg.fusion.params)
+    transform = instantiate(cfg.input, faces=net.face_encoder is not None)
+    optim = cfg.optim
+    scheduler = instantiate(optim.scheduler) if optim.get("scheduler") else None
+    return AddresseeModule(
+        net, instantiate(optim.face), instantiate(optim.other), scheduler, transform, list(optim.get("frozen") or [])
+    )
+
+
+def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestEvaluation]:
+    """conf/callbacks (stopping rule, the checkpoint whose weights are tested), the resumable full-state
+    checkpoint when `checkpoint.full_state`, and the test evaluation that writes into `out`."""
+    callbacks: list[L.Callback] = []
+    for node in cfg.callbacks.values():
+        if node and "_target_" in node:  # `none` / `last` are empty: no callback
+            extra = {"dirpath": out / "checkpoints"} if node._target_.endswith("ModelCheckpoint") else {}
+            callbacks.append(instantiate(node, **extra))
+    if cfg.checkpoint.full_state:  # to resume: model, optimisers, schedulers, callbacks, every epoch
+        callbacks.append(ModelCheckpoint(out / "checkpoints", "last-full", save_top_k=0, save_last=True))
+    evaluation = TestEvaluation(out)
+    callbacks.append(evaluation)
+    return callbacks, evaluation
+
+
+def tested_weights(callbacks: list[L.Callback]) -> str | None:
+    """What `trainer.test` gets as `ckpt_path`: "best" when a checkpoint callback monitors a metric
+    (callbacks/checkpoint=best), else None — the weights of the last epoch (SPEC §7)."""
+    monitored = [c for c in callbacks if isinstance(c, ModelCheckpoint) and c.monitor]
+    return "best" if monitored else None
+
+
+def build_logger(cfg: DictConfig, tags: dict[str, str]):
+    """conf/logger → the Lightning logger (False for `logger=none`), with `tags` added to the configured
+    ones and the tracking URI resolved once (`MLFLOW_TRACKING_URI` wins, SPEC §10)."""
+    if not cfg.logger or "_target_" not in cfg.logger:
+        return False
+    extra: dict = {"tags": {**tags, **(cfg.logger.get("tags") or {})}}
+    if "tracking_uri" in cfg.logger:
+        extra["tracking_uri"] = resolve_uri(cfg.logger.tracking_uri)
+    return instantiate(cfg.logger, **extra)
+
+
+def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Path) -> L.Trainer:
+    """conf/trainer → the Trainer. Only the checkpoints asked for: Lightning's default one would store
+    88 M parameters plus optimiser state (≈ 700 MB) every run."""
+    checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
+    return L.Trainer(
+        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        callbacks=callbacks,
+        logger=logger,
+        default_root_dir=out,
+        enable_checkpointing=checkpointing,
+    )
+
+
+def is_mlflow(cfg: DictConfig) -> bool:
+    """Whether the configured logger is MLflow (sweeps keep their parent/child bookkeeping there)."""
+    return bool(cfg.get("logger")) and str(cfg.logger.get("_target_", "")).endswith("MLFlowLogger")

@@ -1,0 +1,145 @@
+"""One training run, end to end: what `python train.py` does with its composed config.
+
+datamodule → LightningModule → Trainer (callbacks, logger) → fit → test → scores, artifacts, a results
+table. Every piece is built from its config group (`build`); nothing is hidden.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import lightning as L
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
+from addressee.models.module import VAL_LOSS
+from addressee.tracking import git_commit
+from addressee.training.build import (
+    build_callbacks,
+    build_datamodule,
+    build_logger,
+    build_module,
+    build_trainer,
+    tested_weights,
+)
+from addressee.training.sweeps import sweep_membership
+
+
+def flatten(config: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def output_dir(cfg: DictConfig) -> Path:
+    if cfg.get("output_dir"):
+        return Path(cfg.output_dir)
+    from hydra.core.hydra_config import HydraConfig
+
+    return Path(HydraConfig.get().runtime.output_dir)
+
+
+def train(cfg: DictConfig) -> dict[str, float]:
+    """Train and test one (fusion, head, fold); returns the test scores plus `val/loss`.
+
+    In a named sweep (`sweep.name`), a config that already FINISHED under the sweep's parent run is not
+    trained again: its logged metrics are returned. A run that raises is marked FAILED in MLflow."""
+    sweep_tags, done = sweep_membership(cfg)
+    if done is not None:
+        print(f"skipped: this config already finished in sweep {cfg.sweep.name} as MLflow run {done['skipped_run']}")
+        return done
+    commit = git_commit()
+    tags = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name}
+    logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags})
+    if not logger:
+        return _train(cfg, logger, commit)
+    run_id = logger.run_id  # creates the run now, so that a failure below is recorded against it
+    try:
+        return _train(cfg, logger, commit)
+    except BaseException as err:
+        status = "KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED"
+        logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000])
+        logger.experiment.set_terminated(run_id, status=status)
+        raise
+
+
+def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
+    start = time.perf_counter()
+    out = output_dir(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(cfg.seed, workers=True, verbose=False)
+    datamodule = build_datamodule(cfg)
+    module = build_module(cfg)
+    callbacks, evaluation = build_callbacks(cfg, out)
+    trainer = build_trainer(cfg, callbacks, logger, out)
+    OmegaConf.save(cfg, out / "config.yaml", resolve=True)
+    if logger:
+        log_params(cfg, logger, module.n_params, commit)
+
+    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.checkpoint.resume_from)
+    val_loss = float(trainer.callback_metrics.get(VAL_LOSS, float("nan")))  # the last epoch's; test() resets them
+    trainer.test(module, datamodule=datamodule, ckpt_path=tested_weights(callbacks), verbose=False)
+
+    artifacts = [*evaluation.artifacts, out / "config.yaml"]
+    if cfg.checkpoint.save:
+        weights = out / "weights.pt"  # the tested weights, network only (load with build_model + load_state_dict)
+        torch.save(module.net.state_dict(), weights)
+    scores = {**evaluation.scores, VAL_LOSS: val_loss, "epochs": float(trainer.current_epoch)}
+    scores["seconds"] = time.perf_counter() - start
+    if logger:
+        log_results(logger, artifacts, scores["seconds"])
+    print_results(cfg, scores, module.net.classes, out, bool(logger))
+    return scores
+
+
+def log_params(cfg: DictConfig, logger, n_params: int, commit: str) -> None:
+    """SPEC §10 params first (fusion, head, fold, seed, data, n_params), then every resolved config key."""
+    params = {
+        "fusion": cfg.fusion.name,
+        "head": cfg.head.name,
+        "fold": cfg.fold,
+        "seed": cfg.seed,
+        "data": cfg.data.name,
+        "n_params": n_params,
+        "git_commit": commit,
+    }
+    resolved = flatten(OmegaConf.to_container(cfg, resolve=True))
+    params.update({k: v for k, v in resolved.items() if k not in params})
+    logger.log_hyperparams(params)
+
+
+def log_results(logger, artifacts: list[Path], seconds: float) -> None:
+    run_id = logger.run_id
+    for path in artifacts:
+        logger.experiment.log_artifact(run_id, str(path))
+    size = sum(p.stat().st_size for p in artifacts)
+    logger.log_metrics({"artifacts/bytes": float(size), "time/seconds": seconds})
+    logger.experiment.set_tag(run_id, "artifacts_bytes", str(size))
+    logger.finalize("success")
+
+
+def print_results(cfg: DictConfig, scores: dict[str, float], classes: tuple[str, ...], out: Path, logged: bool) -> None:
+    print()
+    print(
+        f"results — {cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold}, data {cfg.data.name} "
+        f"({scores['epochs']:.0f} epochs, {scores['seconds']:.0f} s)"
+    )
+    print(f"  {'weighted F1':<24}{'sequences':>10}{'utterances':>12}{'first seq.':>12}")
+    levels = [scores[level_key(level)] for level in ("sequence", "utterance", "first")]
+    print(f"  {'':<24}{levels[0]:>10.3f}{levels[1]:>12.3f}{levels[2]:>12.3f}")
+    print(f"  {'per class (sequences)':<24}{'precision':>10}{'recall':>12}{'F1':>12}")
+    for name in classes:
+        p, r, f = (scores[class_key(name, m)] for m in ("precision", "recall", "f1"))
+        print(f"  {name:<24}{p:>10.3f}{r:>12.3f}{f:>12.3f}")
+    buckets = [f"{b} {scores[bucket_key(b)]:.3f}" for b in BUCKET_NAMES if bucket_key(b) in scores]
+    print(f"  incremental weighted F1: {', '.join(buckets)}")
+    print(f"  artifacts: {out}")
+    if logged:
+        print("  open the MLflow UI:  make ui   (then http://127.0.0.1:5000)")

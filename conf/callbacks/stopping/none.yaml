@@ -1,0 +1,1 @@
+# No early stopping: train for trainer.max_epochs.
