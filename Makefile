@@ -34,18 +34,19 @@ $(MP_STAMP): $(STAMP)
 
 mediapipe: $(MP_STAMP)  ## optional: MediaPipe Pose for pose.source=mediapipe (offline; keeps opencv-python-headless)
 
-test: $(STAMP)  ## run the test suite (what CI runs)
+test: lint  ## the layer contract and style (make lint), then the test suite (what CI runs)
 	$(BIN)/python -m pytest
 
 train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)
 	$(BIN)/python train.py experiment=quickstart fold=0
 
-ui: $(STAMP)  ## open the MLflow UI on the project's runs (outputs/mlflow.db)
-	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/outputs/mlflow.db --port 5000
+ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command uses: python -m addressee.tracking uri)
+	$(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
 
-lint: $(STAMP)  ## ruff check + format check
+lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter, pyproject.toml)
 	$(BIN)/ruff check addressee tests benchmarks docs train.py
 	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
+	$(BIN)/lint-imports
 
 bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, preprocessing frames/s
 	$(BIN)/python benchmarks/bench_data.py

@@ -1,4 +1,4 @@
-"""Difficulty check (issue 2): logistic regression on each sequence's mean pose, one fold.
+"""Difficulty check: logistic regression on each sequence's mean pose, one fold.
 
     python benchmarks/baseline_pose_lr.py [Hydra overrides, e.g. fold=3 data=store data.path=DIR]
 
@@ -17,8 +17,8 @@ from sklearn.metrics import f1_score
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from addressee.config import compose, datamodule_kwargs
-from addressee.data.datamodule import AddresseeDataModule
+from addressee.config import compose
+from addressee.training.build import build_datamodule
 
 
 def features(poses: np.ndarray, centred: bool) -> np.ndarray:
@@ -33,7 +33,7 @@ def features(poses: np.ndarray, centred: bool) -> np.ndarray:
 
 def main(overrides: list[str]) -> None:
     cfg = compose(overrides)
-    dm = AddresseeDataModule(**datamodule_kwargs(cfg.data), quiet=True)
+    dm = build_datamodule(cfg, quiet=True)
     dm.setup()
     train, test = dm.sets["train"], dm.sets["test"]
     for centred in (False, True):

@@ -1,11 +1,11 @@
-"""Data-layer benchmark (issue 2): start-up and throughput figures, printed, never asserted.
+"""Data-layer benchmark: start-up and throughput figures, printed, never asserted.
 
     python benchmarks/bench_data.py [Hydra overrides]      (make bench)
 
 1. opening a fold's datamodule from the cached store (generation, if the cache is cold, is timed apart);
 2. the loader alone: uint8 crops and raw poses, batches of 10 sequences, as handed to the device;
-3. loader + the on-device transform of a training batch (resize 50→160, invert, sharpness, normalise,
-   pose shift), here on the CPU — on a GPU this part runs there.
+3. loader + the model's input transform of a training batch (resize 50→160, invert, sharpness, normalise,
+   pose shift; `addressee.models.transform`), here on the CPU — on a GPU this part runs there.
 """
 
 from __future__ import annotations
@@ -14,9 +14,12 @@ import sys
 import time
 
 import torch
+from hydra.utils import instantiate
 
-from addressee.config import compose, datamodule_kwargs
-from addressee.data.datamodule import AddresseeDataModule, resolve_store
+from addressee.config import compose
+from addressee.data.datamodule import resolve_store
+from addressee.models.transform import InputTransform
+from addressee.training.build import build_datamodule
 
 
 def rate(loader, epochs: int, transform=None) -> tuple[float, int]:
@@ -24,20 +27,20 @@ def rate(loader, epochs: int, transform=None) -> tuple[float, int]:
     for _ in range(epochs):
         for batch in loader:
             if transform is not None:
-                batch = transform(batch)
+                transform(batch)
             n += len(batch["label"])
     return n / (time.perf_counter() - start), n
 
 
 def main(overrides: list[str]) -> None:
     cfg = compose(overrides)
-    kwargs = datamodule_kwargs(cfg.data)
+    data = cfg.data
     start = time.perf_counter()
-    root = resolve_store(kwargs["source"], kwargs["path"], kwargs.get("synthetic"), kwargs.get("flip"))
+    root = resolve_store(data.source, data.path, data.get("synthetic"), data.get("flip"))
     print(f"store ready (generated if the cache was cold): {time.perf_counter() - start:.1f} s  [{root}]")
 
     start = time.perf_counter()
-    dm = AddresseeDataModule(**kwargs, quiet=True)
+    dm = build_datamodule(cfg, quiet=True)
     dm.setup("fit")
     opened = time.perf_counter() - start
     sizes = {name: len(s) for name, s in dm.sets.items()}
@@ -46,7 +49,8 @@ def main(overrides: list[str]) -> None:
     loader_rate, n = rate(dm.train_dataloader(), epochs=20)
     print(f"loader alone:               {loader_rate:10,.0f} sequences/s  ({n} sequences, uint8 crops + raw poses)")
     # three passes, median reported: this shared 2-core machine's speed drifts by tens of percent
-    passes = [rate(dm.train_dataloader(), epochs=1, transform=lambda b: dm.device_transform(b, train=True))
+    transform: InputTransform = instantiate(cfg.input).train()  # the model's own, as in a training step
+    passes = [rate(dm.train_dataloader(), epochs=1, transform=lambda b: transform(b["faces"], b["poses"]))
               for _ in range(3)]  # fmt: skip
     aug_rate, n = sorted(passes)[1]
     spread = ", ".join(f"{r:,.0f}" for r, _ in passes)
@@ -55,7 +59,8 @@ def main(overrides: list[str]) -> None:
         f"loader + train augmentation:{aug_rate:10,.0f} sequences/s  "
         f"({n} sequences, {threads} CPU threads; passes: {spread})"
     )
-    eval_rate, n = rate(dm.val_dataloader(), epochs=3, transform=lambda b: dm.device_transform(b, train=False))
+    transform.eval()
+    eval_rate, n = rate(dm.val_dataloader(), epochs=3, transform=lambda b: transform(b["faces"], b["poses"]))
     print(f"loader + eval transform:    {eval_rate:10,.0f} sequences/s  ({n} sequences)")
     print(f"loader alone / loader + train augmentation: {loader_rate / aug_rate:.0f}x")
 

@@ -18,10 +18,10 @@ import numpy as np
 from matplotlib import cbook
 
 from addressee.data.synthetic import HEIGHT, WIDTH, SyntheticConfig
-from addressee.data.synthetic_raw import write_raw_corpus
-from addressee.data.video import VideoReader
+from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.paths import cache_dir
-from addressee.preprocess.mediapipe_pose import MediaPipePose
+from addressee.perception.mediapipe import MediaPipePose
+from addressee.perception.video import VideoReader
 
 
 def synthetic_frames(count: int) -> list[np.ndarray]:

@@ -1,4 +1,4 @@
-"""Preprocessing throughput (issue 4): everything but pose estimation — frames read from the video,
+"""Preprocessing throughput: everything but pose estimation — frames read from the video,
 poses parsed, faces cropped, sequences built and written — in sampled frames per second.
 
     python benchmarks/bench_preprocess.py [--scale 0.25] [--n-slots 4] [--codec ffv1 mp4v]   (make bench)
@@ -16,7 +16,7 @@ from pathlib import Path
 
 from addressee.config import compose
 from addressee.data.synthetic import SyntheticConfig
-from addressee.data.synthetic_raw import write_raw_corpus
+from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.paths import cache_dir
 from addressee.preprocess.pipeline import preprocess
 

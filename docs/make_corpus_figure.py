@@ -14,8 +14,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from addressee.data.frames import face_box, order_people  # noqa: E402
 from addressee.data.synthetic import SyntheticConfig, render_slot  # noqa: E402
+from addressee.perception.face import face_box  # noqa: E402
+from addressee.perception.keypoints import order_people  # noqa: E402
 
 # COCO-18 limbs, for drawing
 LIMBS = [

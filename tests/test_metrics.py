@@ -96,3 +96,26 @@ def test_per_class_and_binary_specificity():
     assert s["test/sequence/ADDRESSED/recall"] == pytest.approx(3 / 4)
     assert s["test/sequence/specificity"] == pytest.approx(1 / 2)
     assert s["test/sequence/NOT_ADDRESSED/recall"] == pytest.approx(1 / 2)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_running_vote_gives_the_offline_vote_after_every_sequence(seed):
+    """The streaming vote (one `RunningVote` per utterance, fed window by window) and the offline vote over
+    a predictions table share one NumPy core: after k sequences both give the same class."""
+    from addressee.evaluation.vote import RunningVote
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for utterance in range(40):
+        label = CLASSES[utterance % 3]
+        for position in range(int(rng.integers(1, 6))):
+            rows.append(("s0", utterance, position, label, rng.dirichlet(np.ones(3))))
+    frame = table(rows)
+    for first in (1, 2, 3, None):
+        offline = vote(frame, CLASSES, first=first)["prediction"].to_dict()
+        for utterance, group in frame.groupby("utterance"):
+            running = RunningVote(len(CLASSES))
+            probs = group[[f"prob_{c}" for c in CLASSES]].to_numpy()
+            for probs_so_far in probs[:first]:
+                answer = running.add(probs_so_far)
+            assert CLASSES[answer] == offline[("s0", utterance)]

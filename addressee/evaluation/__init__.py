@@ -1,1 +1,2 @@
-"""Scoring test predictions (SPEC §8): sequence, utterance vote, first sequence, time buckets."""
+"""Evaluation: the metric keys (`keys`), the utterance vote (`vote`, NumPy), the SPEC §8 scores from a
+predictions table (`metrics`) and the test-time callback that writes and logs them (`callback`)."""

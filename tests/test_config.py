@@ -1,0 +1,42 @@
+"""Config composition and the one tracking-URI resolver."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from addressee import tracking
+from addressee.config import compose
+from addressee.paths import PROJECT_DIR
+
+
+def test_sweep_group_with_and_without_plus():
+    with_plus, without = compose(["+sweep=exp1"]), compose(["sweep=exp1"])
+    assert with_plus == without and without.sweep.name == "exp1" and compose([]).sweep.name is None
+
+
+def test_groups_build_from_targets():
+    cfg = compose(["callbacks/stopping=lightning", "callbacks/checkpoint=best", "optim=reference_late"])
+    assert cfg.callbacks.stopping._target_ == "lightning.pytorch.callbacks.EarlyStopping"
+    assert cfg.callbacks.checkpoint.monitor == "val/loss" and list(cfg.optim.frozen) == ["fusion", "head"]
+    assert cfg.data._target_.endswith("AddresseeDataModule") and cfg.input._target_.endswith("InputTransform")
+    assert "_target_" not in compose(["logger=none"]).logger
+
+
+def test_tracking_uri_env_wins_over_config(monkeypatch, tmp_path):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    monkeypatch.setenv("ADDRESSEE_OUTPUTS", str(tmp_path))
+    assert tracking.resolve_uri(None) == f"sqlite:///{tmp_path / 'mlflow.db'}"
+    assert tracking.resolve_uri("http://127.0.0.1:1") == "http://127.0.0.1:1"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", "sqlite:///elsewhere/db.sqlite")
+    assert tracking.resolve_uri("http://127.0.0.1:1") == "sqlite:///elsewhere/db.sqlite"
+    printed = subprocess.run(
+        [sys.executable, "-m", "addressee.tracking", "uri"], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert printed == "sqlite:///elsewhere/db.sqlite"
+
+
+def test_reports_show_project_databases_relative():
+    inside = f"sqlite:///{PROJECT_DIR / 'outputs' / 'mlflow.db'}"
+    assert tracking.display_uri(inside) == "sqlite:///outputs/mlflow.db"
+    assert tracking.display_uri("http://host:5000") == "http://host:5000"
