@@ -34,7 +34,7 @@ $(MP_STAMP): $(STAMP)
 
 mediapipe: $(MP_STAMP)  ## optional: MediaPipe Pose for pose.source=mediapipe (offline; keeps opencv-python-headless)
 
-test: lint  ## the layer contract and style (make lint), then the test suite (what CI runs)
+test: lint $(MP_STAMP)  ## the layer contract and style (make lint), then every test, MediaPipe's too (what CI runs)
 	$(BIN)/python -m pytest
 
 train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)

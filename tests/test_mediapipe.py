@@ -21,6 +21,7 @@ from addressee.perception.mediapipe import MEDIAPIPE_TO_COCO18, MediaPipePose, l
 from addressee.perception.openpose import read_openpose_json
 from addressee.perception.video import VideoReader
 from addressee.preprocess import pipeline
+from addressee.preprocess import slot as preprocess_slot
 
 W, H = 640, 480
 COCO18 = [
@@ -210,7 +211,7 @@ class JsonEstimator:
 def test_mediapipe_source_gives_the_openpose_store_for_the_same_poses(raw_slot, tmp_path, monkeypatch, capsys):
     fake = JsonEstimator(raw_slot / "slot00")
     made = []
-    monkeypatch.setattr(pipeline, "MediaPipePose", lambda **settings: made.append(settings) or fake)
+    monkeypatch.setattr(preprocess_slot, "MediaPipePose", lambda **settings: made.append(settings) or fake)
     root = tmp_path / "corpus"
     shutil.copytree(raw_slot / "slot00", root / "slot00", ignore=shutil.ignore_patterns("openpose"))  # no JSON
     args = ["annotations.format=csv"]

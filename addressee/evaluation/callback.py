@@ -44,7 +44,7 @@ def plot_confusion(matrices: dict[str, np.ndarray], classes: tuple[str, ...], pa
 
 class TestEvaluation(L.Callback):
     """Scores the LightningModule's `test_outputs` (SPEC §8), logs them under the SPEC §10 keys and
-    writes `predictions.csv` and `confusion.png` into `out_dir` (logged as artifacts by the experiment)."""
+    writes `predictions.csv` and `confusion.png` into `out_dir` (logged as artifacts by the training run)."""
 
     def __init__(self, out_dir: str | Path):
         self.out_dir = Path(out_dir)

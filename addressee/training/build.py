@@ -8,8 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import lightning as L
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
 from addressee.data.datamodule import AddresseeDataModule
@@ -41,8 +42,8 @@ def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestE
     callbacks: list[L.Callback] = []
     for node in cfg.callbacks.values():
         if node and "_target_" in node:  # `none` / `last` are empty: no callback
-            extra = {"dirpath": out / "checkpoints"} if node._target_.endswith("ModelCheckpoint") else {}
-            callbacks.append(instantiate(node, **extra))
+            checkpoint = issubclass(get_class(node._target_), ModelCheckpoint)
+            callbacks.append(instantiate(node, **({"dirpath": out / "checkpoints"} if checkpoint else {})))
     if cfg.checkpoint.full_state:  # to resume: model, optimisers, schedulers, callbacks, every epoch
         callbacks.append(ModelCheckpoint(out / "checkpoints", "last-full", save_top_k=0, save_last=True))
     evaluation = TestEvaluation(out)
@@ -83,4 +84,5 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
 
 def is_mlflow(cfg: DictConfig) -> bool:
     """Whether the configured logger is MLflow (sweeps keep their parent/child bookkeeping there)."""
-    return bool(cfg.get("logger")) and str(cfg.logger.get("_target_", "")).endswith("MLFlowLogger")
+    target = cfg.logger.get("_target_") if cfg.get("logger") else None
+    return target is not None and issubclass(get_class(target), MLFlowLogger)
