@@ -121,16 +121,3 @@ def test_sharpen_matches_the_torchvision_kernel():
     smooth = images.clone()
     smooth[..., 1:-1, 1:-1] = F.conv2d(images, (kernel / 13).expand(3, 1, 3, 3), groups=3)
     torch.testing.assert_close(sharpen(images, 2.0), (2 * images - smooth).clamp(0, 1))
-
-
-def test_input_transform_is_float32_under_mixed_precision():
-    """Under bf16 autocast (trainer.precision=bf16-mixed) the network's inputs are still the fp32 ones."""
-    from addressee.models.transform import InputTransform
-
-    faces = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (2, 10, 50, 50, 3), dtype=np.uint8))
-    poses = torch.from_numpy(random_poses(np.random.default_rng(1), (2, 10, 18, 3)))
-    transform = InputTransform().eval()
-    expected = transform(faces, poses)
-    with torch.autocast("cpu", dtype=torch.bfloat16):
-        got = transform(faces, poses)
-    assert got[0].dtype == torch.float32 and torch.equal(got[0], expected[0]) and torch.equal(got[1], expected[1])

@@ -38,15 +38,12 @@ class InputTransform(nn.Module):
         """faces uint8 [B, T, 50, 50, 3], poses float32 [B, T, 18, 3] → faces float [B, T, 3, S, S] (None
         without a face encoder), poses [B, T, 1, 18, 3]."""
         out_faces = None
-        # float32 whatever the trainer's precision: under mixed precision the network's layers run in
-        # bf16, but the pixels and keypoints they are fed are computed exactly as in an fp32 run
-        with torch.autocast(poses.device.type, enabled=False):
-            if self.faces and faces is not None:
-                out_faces = transform_faces(
-                    faces, self.training, self.image_size, self.invert_p, self.sharpness_p, self.sharpness_factor
-                )
-            if self.training and self.pose_shift:
-                poses = shift_poses(poses)
+        if self.faces and faces is not None:
+            out_faces = transform_faces(
+                faces, self.training, self.image_size, self.invert_p, self.sharpness_p, self.sharpness_factor
+            )
+        if self.training and self.pose_shift:
+            poses = shift_poses(poses)
         return out_faces, poses.unsqueeze(2)
 
 
