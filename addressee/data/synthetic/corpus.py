@@ -126,8 +126,8 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
         now_ms += n * FRAME_MS
         if progress is not None:
             progress.update(n)
-    frames = pd.DataFrame(out["rows"], columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
-    slot = SlotData(name, np.concatenate(out["faces"]), np.concatenate(out["poses"]), frames)
+    table = pd.DataFrame(out["rows"], columns=list(FRAME_COLUMNS)).astype(FRAME_COLUMNS)
+    slot = SlotData(name, np.concatenate(out["faces"]), np.concatenate(out["poses"]), table)
     return add_flipped(slot, config.swap_keypoints), report
 
 
