@@ -50,5 +50,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    sys.argv[1:] = normalise_overrides(sys.argv[1:])  # `+sweep=exp1` as well as `sweep=exp1`
+    sys.argv[1:] = normalise_overrides(sys.argv[1:])  # `+sweep=exp1`, and keys of earlier versions
     main()

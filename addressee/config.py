@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from omegaconf import DictConfig, OmegaConf
 
 from addressee.errors import AddresseeError
@@ -15,14 +17,34 @@ OmegaConf.register_new_resolver(
 )
 
 
-#: Groups that used to have no default, so that choosing one took `+group=option`; they now default to
-#: null, where Hydra refuses the `+`. Old command lines keep working: the `+` is dropped.
-OPTIONAL_GROUPS = ("sweep",)
+#: Override spellings of earlier versions → today's (old command lines and scripts keep working). `sweep`
+#: used to have no default, so choosing one took `+sweep=`; it now defaults to null, where Hydra refuses
+#: the `+`. The rest moved when stopping rules and checkpoints became config groups and the face
+#: transform became the model's (docs/training.md, "Renamed keys").
+RENAMED: tuple[tuple[str, str], ...] = (
+    ("+sweep=", "sweep="),
+    ("data.image_size=", "input.image_size="),
+    ("data.augment.", "input."),
+    ("stopping.rule=", "callbacks/stopping="),
+    ("stopping.patience=", "callbacks.stopping.patience="),
+    ("checkpoint.test_weights=", "callbacks/checkpoint="),
+    ("logger.experiment=", "logger.experiment_name="),
+)
 
 
 def normalise_overrides(overrides: list[str]) -> list[str]:
-    """`+sweep=exp1` → `sweep=exp1` (see OPTIONAL_GROUPS); every other override as it is."""
-    return [o[1:] if o.startswith(tuple(f"+{g}=" for g in OPTIONAL_GROUPS)) else o for o in overrides]
+    """Each override in today's spelling (see RENAMED); a renamed one is said on stderr."""
+    out = []
+    for override in overrides:
+        for old, new in RENAMED:
+            if override.startswith(old):
+                renamed = new + override[len(old) :]
+                if old != "+sweep=":  # both spellings of the sweep are current
+                    print(f"note: {override} is now written {renamed}", file=sys.stderr)
+                override = renamed
+                break
+        out.append(override)
+    return out
 
 
 def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:

@@ -15,6 +15,31 @@ def test_sweep_group_with_and_without_plus():
     assert with_plus == without and without.sweep.name == "exp1" and compose([]).sweep.name is None
 
 
+def test_earlier_spellings_still_work(capsys):
+    old = compose(
+        [
+            "data.image_size=64",
+            "data.augment.pose_shift=false",
+            "stopping.rule=lightning",
+            "stopping.patience=3",
+            "checkpoint.test_weights=best",
+            "logger.experiment=other",
+        ]
+    )
+    new = compose(
+        [
+            "input.image_size=64",
+            "input.pose_shift=false",
+            "callbacks/stopping=lightning",
+            "callbacks.stopping.patience=3",
+            "callbacks/checkpoint=best",
+            "logger.experiment_name=other",
+        ]
+    )
+    assert old == new and new.input.image_size == 64 and new.callbacks.stopping.patience == 3
+    assert "note: data.image_size=64 is now written input.image_size=64" in capsys.readouterr().err
+
+
 def test_groups_build_from_targets():
     cfg = compose(["callbacks/stopping=lightning", "callbacks/checkpoint=best", "optim=reference_late"])
     assert cfg.callbacks.stopping._target_ == "lightning.pytorch.callbacks.EarlyStopping"
