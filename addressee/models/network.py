@@ -37,7 +37,7 @@ class FaceEncoder(nn.Module):
         with torch.no_grad():  # flatten size from the input size (16·34·34 = 18,496 at 160)
             flat = self.features(torch.zeros(1, 3, image_size, image_size)).shape[1]
         self.project = nn.Sequential(nn.Linear(flat, hidden), nn.LeakyReLU(), nn.Linear(hidden, embedding))
-        self.out_features = embedding
+        self.image_size, self.out_features = image_size, embedding
 
     def forward(self, faces: torch.Tensor) -> torch.Tensor:
         return self.project(self.features(faces))
