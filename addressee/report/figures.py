@@ -9,8 +9,7 @@ import matplotlib
 import numpy as np
 import pandas as pd
 
-from addressee.evaluation.keys import BUCKET_NAMES as BUCKETS
-from addressee.evaluation.keys import LEVELS
+from addressee.evaluation.keys import BUCKET_NAMES, LEVELS
 from addressee.report import paper
 from addressee.report.tables import METRICS
 
@@ -89,9 +88,9 @@ def incremental_curve(data: pd.DataFrame, fusions: dict[str, str], path: Path, t
     """Weighted F1 of the vote after 0.8 / 1.6 / 2.4 / over 2.4 s of an utterance; the paper's dashed."""
     models = list(dict.fromkeys(data["model"]))
     fig, ax = plt.subplots(figsize=(6, 4))
-    x = np.arange(len(BUCKETS))
+    x = np.arange(len(BUCKET_NAMES))
     for i, model in enumerate(models):
-        rows = data[data["model"] == model].set_index("bucket").reindex(BUCKETS)
+        rows = data[data["model"] == model].set_index("bucket").reindex(BUCKET_NAMES)
         ax.errorbar(x, rows["mean"], yerr=rows["std"], color=COLOURS[i], marker="o", capsize=3, label=model)
         theirs = paper.INCREMENTAL.get(fusions.get(model))
         if theirs:

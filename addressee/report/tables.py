@@ -14,7 +14,6 @@ from addressee.labels import CLASSES
 from addressee.report import paper
 from addressee.report.collect import SweepRuns
 
-BUCKETS = BUCKET_NAMES
 METRICS = ("recall", "precision", "f1")  # the order of the paper's Table III
 
 
@@ -127,13 +126,13 @@ def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
     names = {"0.8s": "0.8 s", "1.6s": "1.6 s", "2.4s": "2.4 s", "over2.4s": "over 2.4 s"}
     lines = [
         "| model | " + " | ".join(names.values()) + " | paper: " + " / ".join(names.values()) + " |",
-        "|---|" + "---|" * (len(BUCKETS) + 1),
+        "|---|" + "---|" * (len(BUCKET_NAMES) + 1),
     ]
     data = []
     for model in sweep.models():
         fusion, head = _fusion_head(sweep, model)
         rows = _model_rows(sweep, model)
-        stats = summarise(rows, {b: bucket_key(b) for b in BUCKETS})
+        stats = summarise(rows, {b: bucket_key(b) for b in BUCKET_NAMES})
         cells = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" else None
         lines.append(
