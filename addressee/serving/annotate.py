@@ -1,0 +1,80 @@
+"""Drawing the estimator's view onto a frame: skeletons, the speaker's face box, a probability bar per
+class and the running answer (the frames of `annotated.mp4`)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from addressee.perception.face import face_box
+from addressee.perception.frame import SIDES
+from addressee.perception.keypoints import order_people
+from addressee.serving.stream import Estimate
+
+#: COCO-18 limbs (keypoint pairs) drawn as the skeleton.
+LIMBS = (
+    (0, 1), (1, 2), (2, 3), (3, 4), (1, 5), (5, 6), (6, 7), (1, 8), (8, 9), (9, 10),
+    (1, 11), (11, 12), (12, 13), (0, 14), (14, 16), (0, 15), (15, 17),
+)  # fmt: skip
+PERSON_COLOURS = ((255, 160, 0), (0, 160, 255))  # BGR: left person blue-ish, right person orange
+BAR_COLOUR, TEXT_COLOUR, SPEAKER_COLOUR = (80, 200, 80), (255, 255, 255), (0, 255, 255)
+
+
+def draw_people(image: np.ndarray, people: list[np.ndarray] | None) -> None:
+    for colour, pose in zip(PERSON_COLOURS, order_people(people or []), strict=False):
+        seen = pose[:, 2] > 0
+        for a, b in LIMBS:
+            if seen[a] and seen[b]:
+                pa, pb = pose[a, :2].round().astype(int), pose[b, :2].round().astype(int)
+                cv2.line(image, tuple(int(v) for v in pa), tuple(int(v) for v in pb), colour, 2, cv2.LINE_AA)
+        for x, y in pose[seen, :2].round().astype(int):
+            cv2.circle(image, (int(x), int(y)), 3, colour, -1, cv2.LINE_AA)
+
+
+def draw_face_box(image: np.ndarray, people: list[np.ndarray] | None, speaker: str | None) -> None:
+    ordered = order_people(people or [])
+    if speaker is None or len(ordered) < 2:
+        return
+    box = face_box(ordered[SIDES[speaker]], image.shape[1], image.shape[0])
+    if box is not None:
+        x0, y0, side = box
+        cv2.rectangle(image, (x0, y0), (x0 + side, y0 + side), SPEAKER_COLOUR, 2)
+
+
+def draw_panel(image: np.ndarray, classes: tuple[str, ...], latest: Estimate | None, speaker: str | None) -> None:
+    """Top-left: who speaks, a bar per class of the latest window, and the utterance's answer so far."""
+    height = 26 + 18 * len(classes) + 22
+    overlay = image.copy()
+    cv2.rectangle(overlay, (0, 0), (250, height), (0, 0, 0), -1)
+    cv2.addWeighted(overlay, 0.55, image, 0.45, 0, dst=image)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(image, f"speaker: {speaker or '-'}", (6, 18), font, 0.5, TEXT_COLOUR, 1, cv2.LINE_AA)
+    for i, name in enumerate(classes):
+        y = 26 + 18 * i
+        p = latest.probs[name] if latest is not None and not latest.reason else float("nan")
+        cv2.putText(image, name[:13], (6, y + 12), font, 0.42, TEXT_COLOUR, 1, cv2.LINE_AA)
+        if np.isfinite(p):
+            cv2.rectangle(image, (112, y + 2), (112 + int(round(120 * p)), y + 14), BAR_COLOUR, -1)
+            cv2.putText(image, f"{p:.2f}", (200, y + 12), font, 0.4, TEXT_COLOUR, 1, cv2.LINE_AA)
+    if latest is None:
+        answer = "answer: -"
+    elif latest.reason:
+        answer = f"answer: {latest.utterance_prediction or '-'} ({latest.reason})"
+    else:
+        answer = f"answer: {latest.utterance_prediction}"
+    cv2.putText(image, answer, (6, height - 8), font, 0.5, SPEAKER_COLOUR, 1, cv2.LINE_AA)
+
+
+def annotate(
+    image: np.ndarray,
+    people: list[np.ndarray] | None,
+    speaker: str | None,
+    classes: tuple[str, ...],
+    latest: Estimate | None,
+) -> np.ndarray:
+    """A copy of `image` with the skeletons, the speaker's face box and the panel drawn on it."""
+    out = image.copy()
+    draw_people(out, people)
+    draw_face_box(out, people, speaker)
+    draw_panel(out, classes, latest, speaker)
+    return out

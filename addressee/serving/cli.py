@@ -1,0 +1,206 @@
+"""`python -m addressee.estimate`: a trained model on a video file or a camera (SPEC §13).
+
+The recording is played into a `StreamingEstimator` frame by frame, as a robot would feed it, with who
+speaks when from an utterance CSV (or one speaker throughout). Out, in the folder `out=`:
+`estimates.csv` (one row per window), `annotated.mp4` and `summary.json`. The folder is written under a
+temporary name and renamed when complete, so an interrupted or failed run never leaves one that looks
+finished.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from addressee.errors import AddresseeError
+from addressee.serving.annotate import annotate
+from addressee.serving.recording import FrameSource, OpenPoseFolder, Turn, read_turns, score_estimates, speech_events
+from addressee.serving.stream import Estimate, StreamingEstimator, estimate_columns
+
+OUTPUTS = ("estimates.csv", "annotated.mp4", "summary.json")
+
+
+def check_output(out: Path) -> None:
+    """`out` may be new, empty or an earlier estimate's folder (replaced); anything else is refused."""
+    if out.exists() and (not out.is_dir() or any(p.name not in OUTPUTS for p in out.iterdir())):
+        raise AddresseeError(out, "exists and is not an earlier output of this command; choose another out=")
+
+
+def turns_from(cfg: DictConfig, duration_ms: float | None) -> tuple[list[Turn], dict[str, int]]:
+    """Who speaks when: the utterance CSV's turns inside the video, or `speaker` throughout."""
+    if (cfg.utterances is None) == (cfg.speaker is None):
+        raise AddresseeError("utterances / speaker", "give exactly one: an utterance CSV, or speaker=left|right")
+    if cfg.speaker is not None:
+        if cfg.speaker not in ("left", "right"):
+            raise AddresseeError("speaker", f"is {cfg.speaker!r}; expected left or right")
+        return [Turn(cfg.speaker, 0.0, duration_ms if duration_ms is not None else float("inf"))], {}
+    speakers = {str(k): str(v) for k, v in cfg.speakers.items()}
+    mapping = OmegaConf.to_container(cfg.addressee_map, resolve=True)
+    turns, drops = read_turns(cfg.utterances, speakers, mapping)
+    if not turns:
+        raise AddresseeError(cfg.utterances, "holds no utterance")
+    if duration_ms is None:
+        return turns, drops
+    late = [i for i, t in enumerate(turns) if t.start_ms >= duration_ms]
+    if late:
+        t = turns[late[0]]
+        raise AddresseeError(
+            cfg.utterances,
+            f"{len(late)} utterance(s) start after the video's end ({duration_ms:.0f} ms), the first at "
+            f"{t.start_ms:.0f} ms: is it the CSV of another video, or in other units?",
+        )
+    # as preprocessing: an utterance whose last 80 ms window the video does not reach is left out
+    inside = [t for t in turns if np.ceil((t.end_ms - t.start_ms) / 80) * 80 + t.start_ms - 40 < duration_ms]
+    drops["outside the video"] = len(turns) - len(inside)
+    return inside, drops
+
+
+def estimate(cfg: DictConfig) -> dict:
+    """The whole command: returns the summary (also written as summary.json)."""
+    out = Path(cfg.out)
+    check_output(out)
+    if cfg.threads:
+        torch.set_num_threads(int(cfg.threads))
+    if cfg.pose.source not in ("openpose", "mediapipe"):
+        raise AddresseeError("pose.source", f"is {cfg.pose.source!r}; expected openpose or mediapipe")
+    video = FrameSource(str(cfg.video), cfg.max_seconds)
+    poses = None
+    if cfg.pose.source == "openpose":
+        if cfg.pose.dir is None:
+            raise AddresseeError("pose.dir", "is not set: pose.source=openpose reads an OpenPose JSON folder")
+        poses = OpenPoseFolder(cfg.pose.dir, video.width, video.height, bool(cfg.pose.normalised))
+    turns, drops = turns_from(cfg, video.duration_ms)
+    mediapipe = OmegaConf.to_container(cfg.pose.mediapipe, resolve=True)
+    estimator = StreamingEstimator.from_run(
+        cfg.run, tracking_uri=cfg.tracking_uri, hop=cfg.hop, bridge=cfg.bridge, mediapipe=mediapipe
+    )
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        summary = _play(cfg, estimator, video, poses, turns, drops, tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        video.close()
+    if out.exists():
+        shutil.rmtree(out)
+    os.replace(tmp, out)
+    print_summary(summary, out)
+    return summary
+
+
+def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, drops, tmp: Path) -> dict:
+    classes = estimator.classes
+    writer = None
+    if cfg.annotate:
+        writer = cv2.VideoWriter(str(tmp / "annotated.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), video.fps,
+                                 (video.width, video.height))  # fmt: skip
+        if not writer.isOpened():
+            raise AddresseeError(tmp / "annotated.mp4", "cannot be written: OpenCV has no MPEG-4 encoder here")
+    events, e = speech_events(turns), 0
+    turn_of: dict[int, int] = {}  # the estimator's utterance id → the turn it replays
+    current: int | None = None  # the turn now speaking
+    estimates: list[Estimate] = []
+    latest: Estimate | None = None
+    total = video.frame_count if not video.camera else None
+    if total is not None and cfg.max_seconds is not None:
+        total = min(total, int(np.ceil(cfg.max_seconds * video.fps)))
+    start = time.perf_counter()
+    frames = 0
+    with tqdm(total=total, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
+        for image, t, k in video:
+            while e < len(events) and events[e][0] <= t:  # SPEC §3.1 events due by this frame's time
+                when, i, is_start = events[e]
+                if is_start:
+                    estimates += estimator.speech(turns[i].speaker, when, split=True)
+                    turn_of[estimator.speaking.id], current = i, i
+                elif current == i:  # the turn still speaking ends (not one another speaker cut short)
+                    estimates += estimator.speech(None, when)
+                    current = None
+                e += 1
+            people = poses(k) if poses is not None else None
+            new = estimator.push(image, t, people)
+            estimates += new
+            latest = new[-1] if new else latest
+            if writer is not None:
+                shown = people if people is not None else estimator.frames[-1].people
+                speaker = estimator.speaking.speaker if estimator.speaking is not None else None
+                writer.write(annotate(image, shown, speaker, classes, latest))
+            frames += 1
+            bar.update(1)
+            if frames % 25 == 0:
+                seconds = time.perf_counter() - start
+                bar.set_postfix_str(f"{t / 1000.0 / seconds:.2f}× real time" if seconds else "")
+    for when, i, is_start in events[e:]:  # the last turn may end after the last frame began
+        if not is_start and current == i:
+            estimates += estimator.speech(None, when)
+            current = None
+    estimates += estimator.close()
+    seconds = time.perf_counter() - start
+    if writer is not None:
+        writer.release()
+    table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
+    table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
+    video_seconds = frames / video.fps
+    scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.net.head_name)
+    summary = {
+        "run": str(cfg.run),
+        "model": estimator.model.name,
+        "video": str(cfg.video),
+        "pose_source": cfg.pose.source,
+        "frames": frames,
+        "fps": video.fps,
+        "video_seconds": round(video_seconds, 3),
+        "seconds": round(seconds, 3),
+        "real_time_factor": round(video_seconds / seconds, 3) if seconds else None,
+        "threads": torch.get_num_threads(),
+        "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
+        "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops},
+        "stream": dict(estimator.stats),
+        "windows_without_estimate": dict(estimator.missing),
+        "scores": None,
+    }
+    if scored is not None:
+        scores, _ = scored
+        summary["scores"] = {k: float(v) for k, v in scores.items()}
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    return summary
+
+
+def print_summary(summary: dict, out: Path) -> None:
+    stream = summary["stream"]
+    print(
+        f"{summary['frames']} frames ({summary['video_seconds']:.1f} s of video) in {summary['seconds']:.1f} s: "
+        f"{summary['real_time_factor']}× real time, {summary['threads']} thread(s)"
+    )
+    t = summary["timings_ms"]
+    print(f"  per frame: pose {t['pose']:.1f} ms, encoding {t['encode']:.1f} ms; per decision {t['decide']:.2f} ms")
+    missing = ", ".join(f"{k} {v}" for k, v in summary["windows_without_estimate"].items()) or "none"
+    print(
+        f"  {stream['utterances']} utterances, {stream['windows']} windows, {stream['estimates']} estimates "
+        f"(without: {missing}; too short: {stream['too_short']}; bridged frames: {stream['bridged']})"
+    )
+    dropped = {k: v for k, v in summary["utterances"]["dropped"].items() if v}
+    if dropped:
+        print(f"  utterances not streamed: {', '.join(f'{k} {v}' for k, v in dropped.items())}")
+    scores = summary["scores"]
+    if scores:
+        print(
+            f"  against the CSV's addressees: accuracy {scores['test/sequence/accuracy']:.3f}, weighted F1 "
+            f"sequences {scores['test/sequence/f1_weighted']:.3f}, "
+            f"utterances {scores['test/utterance/f1_weighted']:.3f}, "
+            f"first window {scores['test/first/f1_weighted']:.3f}"
+        )
+    print(f"  wrote {', '.join(p for p in OUTPUTS if (out / p).exists())} to {out}")

@@ -1,0 +1,163 @@
+"""A recording played into a `StreamingEstimator` as if it were live: its frames in time order, its poses
+(OpenPose JSON, or none: the estimator's pose source runs), who speaks when (an utterance CSV, or one
+speaker throughout), and the labels to score the estimates against when the CSV has them."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from addressee.data.annotations import DEFAULT_MAPPING, Utterance, read_utterance_csv
+from addressee.errors import AddresseeError
+from addressee.evaluation.metrics import score
+from addressee.labels import encode
+from addressee.perception.frame import SIDES
+from addressee.perception.openpose import index_openpose, read_openpose_json
+from addressee.serving.stream import Estimate
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One utterance to replay: `speaker` ("left" | "right") from `start_ms` to `end_ms`, and its
+    addressee when known (for scoring)."""
+
+    speaker: str
+    start_ms: float
+    end_ms: float
+    addressee: str | None = None
+
+
+class FrameSource:
+    """A video file or a camera (an integer index) → `(image BGR, time_ms, frame number)` in order.
+    A file's frame k is at k / fps; a camera's frames at the wall-clock time they were read."""
+
+    def __init__(self, video: str | int, max_seconds: float | None = None):
+        self.camera = isinstance(video, int) or (isinstance(video, str) and video.isdigit())
+        self.name = str(video)
+        if not self.camera and not Path(video).is_file():
+            raise AddresseeError(video, "video file is missing")
+        self.capture = cv2.VideoCapture(int(video) if self.camera else str(video))
+        opened = self.capture.isOpened()
+        self.fps = float(self.capture.get(cv2.CAP_PROP_FPS)) if opened else 0.0
+        self.frame_count = int(self.capture.get(cv2.CAP_PROP_FRAME_COUNT)) if opened else 0
+        self.width = int(self.capture.get(cv2.CAP_PROP_FRAME_WIDTH))
+        self.height = int(self.capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        if self.camera and not opened:
+            raise AddresseeError(f"camera {video}", "cannot be opened (no such device, or it is in use)")
+        if not self.camera and (not opened or self.fps <= 0 or self.frame_count <= 0):
+            raise AddresseeError(video, "is not a readable video (corrupt, empty or an unknown codec)")
+        if self.camera and self.fps <= 0:
+            self.fps = 30.0
+        self.max_seconds = max_seconds
+
+    @property
+    def duration_ms(self) -> float | None:
+        return None if self.camera else 1000.0 * self.frame_count / self.fps
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, float, int]]:
+        start = time.monotonic()
+        k = 0
+        while True:
+            ok, image = self.capture.read()
+            if not ok:
+                if not self.camera and k < self.frame_count:
+                    raise AddresseeError(self.name, f"ends early: frame {k} of {self.frame_count} is unreadable")
+                return
+            t = 1000.0 * (time.monotonic() - start) if self.camera else 1000.0 * k / self.fps
+            if self.max_seconds is not None and t >= 1000.0 * self.max_seconds:
+                return
+            yield image, t, k
+            k += 1
+
+    def close(self) -> None:
+        self.capture.release()
+
+
+class OpenPoseFolder:
+    """The people of each frame from a folder of OpenPose JSON (`<name>_<frame>_keypoints.json`); a frame
+    without a file has nobody in it (the estimator reports `missing pose`)."""
+
+    def __init__(self, folder: str | Path, width: int, height: int, normalised: bool = False):
+        self.index = index_openpose(folder)
+        self.width, self.height, self.normalised = width, height, normalised
+
+    def __call__(self, k: int) -> list[np.ndarray]:
+        path = self.index.get(k)
+        return [] if path is None else read_openpose_json(path, self.width, self.height, self.normalised)
+
+
+def read_turns(
+    path: str | Path, speakers: dict[str, str], mapping: dict[str, str] | None = None
+) -> tuple[list[Turn], dict[str, int]]:
+    """An utterance CSV as preprocessing reads it (`speaker,start_ms,end_ms[,addressee]`) → the turns in
+    time order, the speakers mapped to sides by `speakers` (e.g. person1 → left), and the rows the
+    annotation reader dropped (too short, unknown label). Without an addressee column nothing is scored."""
+    path = Path(path)
+    labelled = True
+    if path.is_file():
+        try:
+            labelled = "addressee" in pd.read_csv(path, nrows=0).columns
+        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+            raise AddresseeError(path, f"is not a readable CSV file ({err})") from None
+    if labelled:
+        utterances, drops = read_utterance_csv(path, {**DEFAULT_MAPPING, **(mapping or {})})
+    else:  # no labels: every row is an utterance of unknown addressee
+        table = pd.read_csv(path)
+        missing = {"speaker", "start_ms", "end_ms"} - set(table.columns)
+        if missing:
+            raise AddresseeError(path, f"missing column(s) {', '.join(sorted(missing))}")
+        utterances = [Utterance(str(r.speaker), int(r.start_ms), int(r.end_ms), "") for r in table.itertuples()]
+        drops = {}
+    turns = []
+    for u in sorted(utterances, key=lambda u: (u.start_ms, u.speaker)):
+        side = speakers.get(u.speaker, u.speaker)
+        if side not in SIDES:
+            raise AddresseeError(
+                path, f"speaker {u.speaker!r} is not in `speakers` ({sorted(speakers)}) nor left/right"
+            )
+        turns.append(Turn(side, float(u.start_ms), float(u.end_ms), u.addressee or None))
+    return turns, {k: int(v) for k, v in dict(drops).items() if not k.startswith("unknown label '")}
+
+
+def speech_events(turns: list[Turn]) -> list[tuple[float, int, bool]]:
+    """Each turn's start and end as `(time_ms, turn index, is_start)`, in time order, ends before starts
+    at the same time (so that back-to-back turns stay two utterances)."""
+    events = [(t.start_ms, i, True) for i, t in enumerate(turns)] + [(t.end_ms, i, False) for i, t in enumerate(turns)]
+    return sorted(events, key=lambda e: (e[0], e[2], e[1]))
+
+
+def score_estimates(
+    estimates: list[Estimate], turns: list[Turn], turn_of: dict[int, int], classes: tuple[str, ...], labeling: str
+) -> tuple[dict[str, float], pd.DataFrame] | None:
+    """The estimates scored against the turns' addressees (SPEC §8, the offline scoring code), or None when
+    there are no labels. Windows without an estimate and addressees outside the task (GROUP for the
+    3-class head) are left out."""
+    rows = []
+    for e in estimates:
+        turn = turns[turn_of[e.utterance]] if e.utterance in turn_of else None
+        if e.reason or turn is None or turn.addressee is None:
+            continue
+        labels, kept = encode(np.array([turn.addressee]), labeling)
+        if not kept[0]:
+            continue
+        row = {
+            "slot": "stream",
+            "speaker": e.speaker,
+            "utterance": e.utterance,
+            "position": e.position,
+            "label": classes[int(labels[0])],
+            "prediction": e.prediction,
+        }
+        rows.append(row | {f"prob_{c}": e.probs[c] for c in classes})
+    if not rows:
+        return None
+    table = pd.DataFrame(rows)
+    scores = score(table, classes)
+    scores["test/sequence/accuracy"] = float((table["label"] == table["prediction"]).mean())
+    return scores, table

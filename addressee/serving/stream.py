@@ -1,0 +1,431 @@
+"""Addressee estimation on a live stream (SPEC §13): camera frames and who-speaks-when in, an estimate per
+0.8 s window out, as soon as the window is complete.
+
+    push(image, time_ms, people) ─ frame history ─┐
+    speech(speaker)  ─ utterances (SPEC §3.1) ────┴─ 80 ms grid (§3.2) ─ speaker_frame (§3.4–3.5)
+        ─ FrameEncoder (once per frame) ─ last 10 embeddings ─ TemporalHead at a window's end ─ Estimate
+
+Timing follows the offline preprocessing exactly, so that a recorded slot streamed frame by frame gives
+the offline test's sequences: an utterance from `start` samples the frame *shown* at start + 40, + 120, …
+ms (the latest frame pushed at or before that time), its length is rounded up to a multiple of 80 ms,
+its windows are the §3.7 sequences (consecutive chunks of 10; a final overlapping or padded one), and
+the answer so far is the §8 vote over its windows. A frame shown at time t is only known once a later
+frame arrives, so each grid sample is taken at the first push after it: an estimate comes out at the
+window's end, at most one camera frame late.
+
+Live, a frame without the speaker's face or pose loses only its window (reported with `reason`), not
+the utterance as offline (§3.6); `bridge=k` holds the last good frame over gaps of up to k frames.
+Memory is bounded: the last 10 embeddings per open utterance and the few frames still to be sampled.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from addressee.data.annotations import FRAME_MS
+from addressee.data.sequences import MIN_FRAMES, sequence_frames
+from addressee.data.store import FRAMES_PER_SEQUENCE
+from addressee.errors import AddresseeError
+from addressee.evaluation.vote import RunningVote
+from addressee.models.parts import split_network
+from addressee.perception.frame import MISSING_POSE, SIDES, speaker_frame
+from addressee.perception.keypoints import N_KEYPOINTS
+from addressee.serving.model import TrainedModel, load_model
+
+#: A pose source: a BGR frame → every person's COCO-18 pose in pixels [18, 3] (e.g. MediaPipePose).
+PoseSource = Callable[[np.ndarray], list[np.ndarray]]
+
+
+def estimate_columns(classes: tuple[str, ...]) -> list[str]:
+    """SPEC §13: the columns of an estimate, in order (also `estimates.csv`'s)."""
+    head = ["time_ms", "speaker", "utterance", "position", "window_start_ms", "window_end_ms", "prediction"]
+    return head + [f"prob_{c}" for c in classes] + ["utterance_prediction", "reason"]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One window's answer (SPEC §13). Without an estimate, `prediction` is empty, the probabilities NaN
+    and `reason` says why (`missing face`, `missing pose`)."""
+
+    time_ms: float  # stream time of the push that completed the window
+    speaker: str  # "left" | "right"
+    utterance: int  # the stream's utterance counter, from 0
+    position: int  # index of the window in its utterance, from 0
+    window_start_ms: float
+    window_end_ms: float
+    prediction: str
+    probs: dict[str, float]
+    utterance_prediction: str  # the §8 vote over the utterance's windows so far ("" before any)
+    reason: str = ""
+
+    def row(self) -> dict[str, object]:
+        values = {k: getattr(self, k) for k in estimate_columns(())[:-2]}
+        values.update({f"prob_{c}": p for c, p in self.probs.items()})
+        return {**values, "utterance_prediction": self.utterance_prediction, "reason": self.reason}
+
+
+@dataclass
+class _Frame:
+    """A pushed camera frame, kept until no open utterance can sample it any more."""
+
+    time_ms: float
+    image: np.ndarray
+    people: list[np.ndarray] | None  # None: the pose source runs on it when first needed
+    encoded: dict[int, tuple[torch.Tensor | None, str]] = field(default_factory=dict)  # side → (embedding, reason)
+
+
+@dataclass
+class _Utterance:
+    id: int
+    speaker: str
+    start_ms: float
+    end_ms: float | None = None  # known once the speech stopped (a pause ≥ 80 ms, another speaker, split)
+    pause_ms: float | None = None  # speech(None) at this time; an end unless speech resumes within 80 ms
+    taken: int = 0  # grid samples taken so far
+    samples: deque = field(default_factory=lambda: deque(maxlen=FRAMES_PER_SEQUENCE))  # (time, embedding, reason)
+    windows: int = 0
+    last_end: int = 0  # frame count at the end of the last regular window
+    vote: RunningVote | None = None
+    held: torch.Tensor | None = None  # the last good embedding, for bridging
+    gap: int = 0  # consecutive frames bridged so far
+
+    @property
+    def side(self) -> int:
+        return SIDES[self.speaker]
+
+    def grid_ms(self, k: int) -> float:
+        """SPEC §3.2: the k-th sample time, the centre of its 80 ms window."""
+        return self.start_ms + FRAME_MS // 2 + FRAME_MS * k
+
+    def n_frames(self, end_ms: float) -> int:
+        """SPEC §3.1: an utterance ending at `end_ms` has its length rounded up to a multiple of 80 ms."""
+        return max(0, math.ceil((end_ms - self.start_ms) / FRAME_MS - 1e-9))
+
+    def certain(self) -> int | None:
+        """How many grid samples surely belong to the utterance (None: every one so far)."""
+        if self.end_ms is not None:
+            return self.n_frames(self.end_ms)
+        if self.pause_ms is not None:
+            return self.n_frames(self.pause_ms)
+        return None
+
+
+class StreamingEstimator:
+    """Frames and who speaks → an `Estimate` per completed 0.8 s window (SPEC §13).
+
+        estimator = StreamingEstimator.from_run("outputs/runs/…")        # or runs:/<id>, models:/<name>/<v>
+        estimator.speech("left")                                          # the left person starts talking
+        for estimate in estimator.push(frame_bgr, time_ms, people):       # people: COCO-18 pixels, or None
+            print(estimate.utterance_prediction)
+        estimator.close()                                                  # the stream ended: last windows
+
+    `hop`: frames between estimates (10, the paper's non-overlapping windows; k < 10: a sliding window,
+    a new estimate every k frames over the last 10). `bridge`: frames without the speaker's face or pose
+    that may be bridged by holding the last good frame (0: none; each lost window is reported).
+    `pose_source`: what finds the people when `push` gets `people=None` (MediaPipe, built when first
+    needed, unless given). `on_estimate`: called with each estimate, besides `push` returning it.
+    Not thread-safe: push and speech from one thread.
+    """
+
+    def __init__(
+        self,
+        model: TrainedModel,
+        hop: int | None = None,
+        bridge: int = 0,
+        pose_source: PoseSource | None = None,
+        on_estimate: Callable[[Estimate], None] | None = None,
+        mediapipe: dict | None = None,
+    ):
+        hop = FRAMES_PER_SEQUENCE if hop is None else int(hop)
+        if not 1 <= hop <= FRAMES_PER_SEQUENCE:
+            raise AddresseeError("hop", f"is {hop}; expected 1 to {FRAMES_PER_SEQUENCE} frames")
+        if not 0 <= int(bridge) < FRAMES_PER_SEQUENCE:
+            raise AddresseeError("bridge", f"is {bridge}; expected 0 to {FRAMES_PER_SEQUENCE - 1} frames")
+        self.model, self.classes = model, model.classes
+        self.encoder, self.temporal = split_network(model.net)
+        self.hop, self.bridge = hop, int(bridge)
+        self.pose_source, self.mediapipe = pose_source, mediapipe or {}
+        self.on_estimate = on_estimate
+        self.frames: deque[_Frame] = deque()
+        self.utterances: list[_Utterance] = []  # open, or closed with grid samples still to take
+        self.speaking: _Utterance | None = None
+        self.next_id = 0
+        self.last_ms: float | None = None
+        self.interval_ms = float(FRAME_MS)  # the camera's frame interval, as last seen
+        self.stats = {
+            "frames": 0,
+            "frames_out_of_order": 0,
+            "samples": 0,
+            "bridged": 0,
+            "utterances": 0,
+            "too_short": 0,
+            "windows": 0,
+            "estimates": 0,
+        }
+        self.missing: dict[str, int] = {}
+        self.seconds = {"pose": 0.0, "encode": 0.0, "decide": 0.0}
+        self.counts = {"pose": 0, "encode": 0, "decide": 0}
+
+    @classmethod
+    def from_run(cls, source, tracking_uri: str | None = None, **options) -> StreamingEstimator:
+        """Built from a run folder (`config.yaml` + `weights.pt`), `runs:/<run_id>` or
+        `models:/<name>/<version>`; `options` as the constructor's."""
+        return cls(load_model(source, tracking_uri), **options)
+
+    # ------------------------------------------------------------------------------------ the inputs
+    def speech(self, speaker: str | None, time_ms: float | None = None, split: bool = False) -> list[Estimate]:
+        """From `time_ms` (default: the last pushed frame's time) `speaker` talks ("left", "right"), or
+        nobody (None). A pause under 80 ms does not end an utterance (SPEC §3.1); another speaker does.
+        `split`: a new utterance starts here even without a pause (an annotation says so)."""
+        if speaker is not None and speaker not in SIDES:
+            raise AddresseeError("speaker", f"is {speaker!r}; expected one of {sorted(SIDES)} or None")
+        now = self._now(time_ms)
+        current = self.speaking
+        if current is not None and current.pause_ms is not None:
+            if speaker is None:
+                return []  # still silent
+            if speaker != current.speaker or split or now - current.pause_ms >= FRAME_MS:
+                self._end(current, current.pause_ms)  # the pause was an end
+                current = None
+        if current is not None:
+            if speaker == current.speaker and not split:
+                current.pause_ms = None  # a short pause, or no change: the utterance goes on
+                return []
+            if speaker is None:
+                current.pause_ms = now
+                return []
+            self._end(current, now)  # another speaker, or a split
+        if speaker is not None:
+            self.speaking = _Utterance(self.next_id, speaker, now, vote=RunningVote(len(self.classes)))
+            self.utterances.append(self.speaking)
+            self.next_id += 1
+            self.stats["utterances"] += 1
+        return self._advance(None)
+
+    def push(self, image: np.ndarray, time_ms: float, people: list[np.ndarray] | None = None) -> list[Estimate]:
+        """One camera frame: BGR uint8 [H, W, 3] as OpenCV reads it, its time (ms, increasing) and every
+        detected person's COCO-18 pose in pixels [18, 3] (any pose source), or None to run the configured
+        one. Returns the estimates this frame completed (often none)."""
+        if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            got = f"{image.dtype} {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
+            raise AddresseeError("push", f"image must be a BGR uint8 array [H, W, 3], got {got}")
+        if people is not None:
+            people = [_check_pose(p) for p in people]
+        time_ms = float(time_ms)
+        if self.last_ms is not None and time_ms <= self.last_ms:
+            self.stats["frames_out_of_order"] += 1  # a camera glitch must not stop the robot: counted, skipped
+            return []
+        if self.last_ms is not None:
+            self.interval_ms = time_ms - self.last_ms
+        self.stats["frames"] += 1
+        out = self._advance(time_ms)  # the grid times before this frame: shown by earlier frames
+        self.frames.append(_Frame(time_ms, image.copy(), people))
+        self.last_ms = time_ms
+        self._encode_ahead(self.frames[-1])
+        self._forget()
+        return out
+
+    def close(self) -> list[Estimate]:
+        """The stream ended: every utterance ends (at the last frame's end), its last windows come out."""
+        if self.speaking is not None:
+            end = self.speaking.pause_ms if self.speaking.pause_ms is not None else self._stream_end()
+            self._end(self.speaking, end)
+        stream_end = self._stream_end()
+        for utterance in self.utterances:  # grid times past the last frame's display were never filmed
+            utterance.end_ms = min(
+                utterance.end_ms, utterance.start_ms + FRAME_MS * _floor_frames(utterance, stream_end)
+            )
+        out = self._advance(math.inf)
+        self.frames.clear()
+        return out
+
+    # ------------------------------------------------------------------------------------ the work
+    def _now(self, time_ms: float | None) -> float:
+        """A speech event's time; one before the last pushed frame counts as that frame's (its grid
+        samples may already be taken)."""
+        last = self.last_ms if self.last_ms is not None else -math.inf
+        if time_ms is None:
+            return last if self.last_ms is not None else 0.0
+        return max(float(time_ms), last)
+
+    def _stream_end(self) -> float:
+        return (self.last_ms + self.interval_ms) if self.last_ms is not None else 0.0
+
+    def _end(self, utterance: _Utterance, end_ms: float) -> None:
+        utterance.end_ms, utterance.pause_ms = max(end_ms, utterance.start_ms), None
+        if self.speaking is utterance:
+            self.speaking = None
+
+    def _advance(self, before_ms: float | None) -> list[Estimate]:
+        """Take every grid sample shown before `before_ms` (None: only what is already known), emit the
+        windows they complete, and retire finished utterances."""
+        out: list[Estimate] = []
+        current = self.speaking
+        if before_ms is not None and current is not None and current.pause_ms is not None:
+            if before_ms - current.pause_ms >= FRAME_MS:  # SPEC §3.1: a pause of 80 ms or more ends it
+                self._end(current, current.pause_ms)
+        horizon = before_ms if before_ms is not None else (self.last_ms if self.last_ms is not None else -math.inf)
+        now = self.last_ms if before_ms is None or math.isinf(before_ms) else before_ms
+        for utterance in list(self.utterances):
+            limit = utterance.certain()
+            while (limit is None or utterance.taken < limit) and utterance.grid_ms(utterance.taken) < horizon:
+                self._take(utterance, self._shown_at(utterance.grid_ms(utterance.taken)))
+                out += self._regular_window(utterance, now)
+            if utterance.end_ms is not None and utterance.taken >= utterance.n_frames(utterance.end_ms):
+                out += self._final_window(utterance, now)
+                self.utterances.remove(utterance)
+        for estimate in out:
+            if self.on_estimate is not None:
+                self.on_estimate(estimate)
+        return out
+
+    def _shown_at(self, t_ms: float) -> _Frame | None:
+        """The frame on screen at `t_ms`: the latest pushed at or before it."""
+        shown = None
+        for frame in self.frames:
+            if frame.time_ms <= t_ms + 1e-6:
+                shown = frame
+            else:
+                break
+        return shown
+
+    def _encode(self, frame: _Frame, side: int) -> tuple[torch.Tensor | None, str]:
+        """The frame's embedding for the speaker at `side` (computed once per frame and side)."""
+        if side not in frame.encoded:
+            if frame.people is None:
+                frame.people = self._estimate_poses(frame.image)
+            cut = speaker_frame(frame.image, frame.people, side)
+            if cut.reason is not None:
+                frame.encoded[side] = (None, cut.reason)
+            else:
+                start = time.perf_counter()
+                with torch.inference_mode():
+                    embedding = self.encoder(torch.from_numpy(cut.face[None]), torch.from_numpy(cut.pose[None]))[0]
+                self.seconds["encode"] += time.perf_counter() - start
+                self.counts["encode"] += 1
+                frame.encoded[side] = (embedding, "")
+        return frame.encoded[side]
+
+    def _estimate_poses(self, image: np.ndarray) -> list[np.ndarray]:
+        if self.pose_source is None:
+            from addressee.perception.mediapipe import MediaPipePose
+
+            self.pose_source = MediaPipePose(**self.mediapipe)
+        start = time.perf_counter()
+        people = [_check_pose(p) for p in self.pose_source(image)]
+        self.seconds["pose"] += time.perf_counter() - start
+        self.counts["pose"] += 1
+        return people
+
+    def _encode_ahead(self, frame: _Frame) -> None:
+        """Encode a new frame at once when it will probably be sampled (an open utterance's next grid time
+        falls before the next frame is due), so that the decision after a window's last frame is only
+        the temporal part. A wrong guess costs nothing but time: sampling encodes what is missing."""
+        for utterance in self.utterances:
+            limit = utterance.certain()
+            if limit is not None and utterance.taken >= limit:
+                continue
+            due = utterance.grid_ms(utterance.taken)
+            if frame.time_ms <= due < frame.time_ms + self.interval_ms:
+                self._encode(frame, utterance.side)
+
+    def _take(self, utterance: _Utterance, frame: _Frame | None) -> None:
+        # no frame shown yet at this time (the utterance began before the stream): nobody was seen
+        embedding, reason = self._encode(frame, utterance.side) if frame is not None else (None, MISSING_POSE)
+        if embedding is None and self.bridge and utterance.held is not None and utterance.gap < self.bridge:
+            embedding, reason = utterance.held, ""
+            utterance.gap += 1
+            self.stats["bridged"] += 1
+        elif embedding is not None:
+            utterance.held, utterance.gap = embedding, 0
+        utterance.samples.append((utterance.grid_ms(utterance.taken), embedding, reason))
+        utterance.taken += 1
+        self.stats["samples"] += 1
+
+    def _regular_window(self, utterance: _Utterance, now: float) -> list[Estimate]:
+        n = utterance.taken
+        if n < FRAMES_PER_SEQUENCE or (n - FRAMES_PER_SEQUENCE) % self.hop:
+            return []
+        utterance.last_end = n
+        return [self._window(utterance, list(utterance.samples), now)]
+
+    def _final_window(self, utterance: _Utterance, now: float) -> list[Estimate]:
+        """SPEC §3.7's last sequence: the final 10 frames when ≥ 5 are new, or a short utterance padded."""
+        n = utterance.taken
+        if n < MIN_FRAMES:
+            self.stats["too_short"] += 1
+            return []
+        if n < FRAMES_PER_SEQUENCE:
+            samples = list(utterance.samples)
+            return [self._window(utterance, [samples[i] for i in sequence_frames(n)[0]], now)]
+        if n - utterance.last_end >= MIN_FRAMES:
+            return [self._window(utterance, list(utterance.samples), now)]
+        return []
+
+    def _window(self, utterance: _Utterance, samples: list[tuple], now: float) -> Estimate:
+        lost = [reason for _, embedding, reason in samples if embedding is None]
+        probs = dict.fromkeys(self.classes, float("nan"))
+        prediction = reason = ""
+        if lost:
+            reason = lost[0]
+            self.missing[reason] = self.missing.get(reason, 0) + 1
+        else:
+            start = time.perf_counter()
+            with torch.inference_mode():
+                log_probs = self.temporal(torch.stack([e for _, e, _ in samples])[None])[0]
+            p = log_probs.float().exp().numpy()
+            self.seconds["decide"] += time.perf_counter() - start
+            self.counts["decide"] += 1
+            probs = {c: float(v) for c, v in zip(self.classes, p, strict=True)}
+            prediction = self.classes[int(p.argmax())]
+            utterance.vote.add(p)
+            self.stats["estimates"] += 1
+        self.stats["windows"] += 1
+        times = [t for t, _, _ in samples]
+        estimate = Estimate(
+            time_ms=now,
+            speaker=utterance.speaker,
+            utterance=utterance.id,
+            position=utterance.windows,
+            window_start_ms=min(times) - FRAME_MS // 2,
+            window_end_ms=max(times) + FRAME_MS // 2,
+            prediction=prediction,
+            probs=probs,
+            utterance_prediction=self.classes[utterance.vote.prediction] if utterance.vote.count else "",
+            reason=reason,
+        )
+        utterance.windows += 1
+        return estimate
+
+    def _forget(self) -> None:
+        """Drop frames no open utterance can sample any more (all but the one shown at the earliest
+        pending grid time, and those after it)."""
+        pending = [u.grid_ms(u.taken) for u in self.utterances]
+        oldest = min(pending) if pending else math.inf
+        while len(self.frames) > 1 and self.frames[1].time_ms <= oldest + 1e-6:
+            self.frames.popleft()
+
+    def timings_ms(self) -> dict[str, float]:
+        """Mean milliseconds per pose estimation, per frame encoding and per decision (temporal part)."""
+        return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in self.seconds}
+
+
+def _floor_frames(utterance: _Utterance, stream_end: float) -> int:
+    """Grid samples of `utterance` whose time lies before the stream's end."""
+    return max(0, math.ceil((stream_end - utterance.start_ms - FRAME_MS // 2) / FRAME_MS - 1e-9))
+
+
+def _check_pose(pose) -> np.ndarray:
+    pose = np.asarray(pose, dtype=np.float32)
+    if pose.shape != (N_KEYPOINTS, 3):
+        raise AddresseeError(
+            "people", f"a person's pose has shape {pose.shape}; expected COCO-18 keypoints [{N_KEYPOINTS}, 3]"
+        )
+    return pose

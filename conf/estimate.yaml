@@ -1,0 +1,37 @@
+# `python -m addressee.estimate`: a trained model on a video or a camera (SPEC §13, docs/serving.md).
+#   python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left) [pose.source=...]
+run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
+video: ???  # a video file, or a camera index (0, 1, …)
+out: ???  # output folder: estimates.csv, annotated.mp4, summary.json
+utterances: null  # who speaks when: an utterance CSV as preprocessing reads it (speaker,start_ms,end_ms[,addressee])
+speaker: null  # or one speaker throughout: left | right
+speakers:  # the CSV's speaker names → where they stand in the robot's view
+  person1: left
+  person2: right
+addressee_map: {}  # the CSV's addressee names → ROBOT / LEFT / RIGHT / GROUP (NAO/PLEFT/PRIGHT/GROUP are known)
+
+pose:
+  source: openpose  # openpose: read OpenPose JSON from pose.dir | mediapipe: estimate the poses in each frame
+  dir: null  # (openpose) folder of *_keypoints.json, one per video frame (frame number in the name)
+  normalised: false  # (openpose) true if written with --keypoint_scale 4
+  mediapipe:  # (mediapipe) as preprocessing's pose.mediapipe (docs/preprocessing.md)
+    max_people: 2
+    model_complexity: 1
+    min_detection_confidence: 0.5
+    min_visibility: 0.5
+    mask_margin: 0.15
+
+hop: 10  # frames between estimates: 10 = the paper's non-overlapping 0.8 s windows; 1–9 = a sliding window
+bridge: 0  # frames without the speaker's face or pose bridged by holding the last good frame (0 = none)
+annotate: true  # write annotated.mp4 (skeletons, face box, a bar per class, the running answer)
+threads: null  # torch CPU threads; null = PyTorch's default
+max_seconds: null  # stop after this much of the video (or, for a camera, of wall-clock time)
+tracking_uri: null  # for runs:/ and models:/ (MLFLOW_TRACKING_URI wins, then this, then the project's store)
+progress: true  # a progress bar over the frames
+
+hydra:
+  run:
+    dir: ${outputs_dir:}/estimate/${now:%Y-%m-%d_%H-%M-%S}
+  output_subdir: null
+  job:
+    chdir: false
