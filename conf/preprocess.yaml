@@ -33,6 +33,10 @@ pose:
     min_detection_confidence: 0.5  # the person detector's threshold
     min_visibility: 0.5  # a landmark less visible than this (or outside the image) is undetected, (0, 0, 0)
     mask_margin: 0.15  # masked box = the visible landmarks' extent + this fraction of its longer side, each side
+    # eyes: nose, eyes and ears reported only when the nose and both eyes are detected and the eyes face the
+    # camera (the person's left eye on the image's right); MediaPipe puts a "visible" face on the back of a
+    # head, a missing face this way | none: every face keypoint as MediaPipe reports it
+    face_rule: eyes
 
 flip:
   swap_keypoints: true  # SPEC §5

@@ -1,5 +1,6 @@
-"""The MediaPipe pose source: the BlazePose → COCO-18 mapping, the two-people masking, the pipeline with
-`pose.source=mediapipe` (a fake estimator), the missing-install error and the real MediaPipe's contract."""
+"""The MediaPipe pose source: the BlazePose → COCO-18 mapping, the face rule (no face keypoints on a head
+seen from behind), the two-people masking, the pipeline with `pose.source=mediapipe` (a fake estimator),
+the missing-install error and the real MediaPipe's contract."""
 
 from __future__ import annotations
 
@@ -17,7 +18,9 @@ from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
-from addressee.perception.mediapipe import MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
+from addressee.perception.face import crop_face
+from addressee.perception.frame import MISSING_FACE, speaker_frame
+from addressee.perception.mediapipe import COCO18_FACE, MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
 from addressee.perception.openpose import read_openpose_json
 from addressee.perception.video import VideoReader
 from addressee.preprocess import pipeline
@@ -34,9 +37,15 @@ BLAZEPOSE |= {"right_shoulder": 12, "left_elbow": 13, "right_elbow": 14, "left_w
 BLAZEPOSE |= {"left_hip": 23, "right_hip": 24, "left_knee": 25, "right_knee": 26, "left_ankle": 27, "right_ankle": 28}
 
 
+#: BlazePose's left/right landmark pairs (left first): eyes (inner, centre, outer), ears, mouth, then the body.
+LEFT_RIGHT = [(1, 4), (2, 5), (3, 6), (7, 8), (9, 10), *((k, k + 1) for k in range(11, 33, 2))]
+BODY = np.delete(np.arange(18), COCO18_FACE)
+
+
 def person(x0: float, y0: float, x1: float, y1: float, visibility: float = 0.9) -> np.ndarray:
-    """33 landmarks [33, 4] spread over the normalised box (x0, y0)–(x1, y1), all equally visible."""
-    u, v = np.meshgrid(np.linspace(0, 1, 11), np.linspace(0, 1, 3))
+    """33 landmarks [33, 4] spread over the normalised box (x0, y0)–(x1, y1), all equally visible, facing
+    the camera: each left landmark on the image's right of its right one (the grid runs right to left)."""
+    u, v = np.meshgrid(np.linspace(1, 0, 11), np.linspace(0, 1, 3))
     landmarks = np.zeros((33, 4), dtype=np.float32)
     landmarks[:, 0] = x0 + u.ravel() * (x1 - x0)
     landmarks[:, 1] = y0 + v.ravel() * (y1 - y0)
@@ -87,8 +96,8 @@ def test_low_visibility_is_undetected_like_openpose():
     landmarks[0, 3] = 0.49  # nose
     landmarks[12, 3] = 0.3  # right shoulder: the neck goes with it
     landmarks[7, 3] = 0.5  # left ear, exactly at the threshold: kept
-    pose = landmarks_to_coco18(landmarks, W, H, min_visibility=0.5)
-    assert (pose[[0, 1, 2]] == 0).all() and pose[17, 2] == pytest.approx(0.5) and pose[5, 2] > 0
+    pose = landmarks_to_coco18(landmarks, W, H, min_visibility=0.5, face_rule="none")  # without the nose the rule
+    assert (pose[[0, 1, 2]] == 0).all() and pose[17, 2] == pytest.approx(0.5) and pose[5, 2] > 0  # drops the ears
     assert (landmarks_to_coco18(landmarks, W, H, min_visibility=0.2)[[0, 1, 2], 2] > 0).all()
     landmarks[:, 3] = 0.0
     assert (landmarks_to_coco18(landmarks, W, H, min_visibility=0.0) == 0).all()  # visibility 0 is never a detection
@@ -99,7 +108,7 @@ def test_outside_the_image_is_undetected(index, x, y):
     landmarks = person(0.2, 0.1, 0.6, 0.9)
     landmarks[index, :2] = x, y
     pose = landmarks_to_coco18(landmarks, W, H)
-    undetected = [0] if index == 0 else [1, 5]  # a shoulder off the image takes the neck along
+    undetected = COCO18_FACE if index == 0 else [1, 5]  # no nose, no face (the rule); no shoulder, no neck
     assert (pose[undetected] == 0).all() and (np.delete(pose, undetected, axis=0)[:, 2] > 0).all()
 
 
@@ -162,6 +171,94 @@ def test_max_people_and_unusable_detections():
         MediaPipePose(max_people=0, detector=colour_detector)
 
 
+# --- the face rule: no face keypoints where MediaPipe cannot see a face ---------------------------------------
+
+
+def turned_away(landmarks: np.ndarray) -> np.ndarray:
+    """The same person as MediaPipe reports them seen from behind (measured on real footage,
+    docs/preprocessing.md): every landmark still ≈ 1.0 visible, the nose on the back of the head, but left
+    and right mirrored: their left eye (and shoulder) on the image's left."""
+    away = landmarks.copy()
+    for left, right in LEFT_RIGHT:
+        away[[left, right], 0] = landmarks[[right, left], 0]
+    return away
+
+
+def test_a_head_seen_from_behind_has_no_face_keypoints_but_keeps_its_body():
+    away = turned_away(person(0.2, 0.1, 0.6, 0.9, visibility=0.99))
+    pose = landmarks_to_coco18(away, W, H)
+    assert (pose[COCO18_FACE] == 0).all()
+    plain = landmarks_to_coco18(away, W, H, face_rule="none")
+    assert (plain[:, 2] > 0).all()  # MediaPipe's own report: a nose and eyes, all visible
+    np.testing.assert_array_equal(pose[BODY], plain[BODY])
+    image = np.zeros((H, W, 3), dtype=np.uint8)
+    assert crop_face(image, pose) is None and crop_face(image, plain) is not None
+
+
+def test_a_face_turned_to_the_camera_is_kept():
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    pose = landmarks_to_coco18(landmarks, W, H)
+    np.testing.assert_array_equal(pose, landmarks_to_coco18(landmarks, W, H, face_rule="none"))
+    np.testing.assert_allclose(pose[0], [landmarks[0, 0] * W, landmarks[0, 1] * H, 0.9], rtol=1e-6)
+    assert (pose[COCO18_FACE, 2] > 0).all()
+
+
+@pytest.mark.parametrize(
+    ("landmark", "column", "value"),
+    [(2, 3, 0.3), (5, 3, 0.49), (0, 3, 0.2), (5, 0, 1.01)],  # an eye or the nose too faint; an eye off the image
+    ids=["faint-left-eye", "faint-right-eye", "faint-nose", "eye-outside"],
+)
+def test_a_face_without_its_nose_and_both_eyes_has_no_face_keypoints(landmark, column, value):
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    landmarks[landmark, column] = value
+    pose = landmarks_to_coco18(landmarks, W, H)
+    assert (pose[COCO18_FACE] == 0).all() and (pose[BODY, 2] > 0).all()
+    plain = landmarks_to_coco18(landmarks, W, H, face_rule="none")  # only the missed landmark's keypoint
+    coco = {0: 0, 2: 15, 5: 14}[landmark]
+    assert plain[coco, 2] == 0 and (np.delete(plain, coco, axis=0)[:, 2] > 0).all()
+
+
+def test_eyes_one_above_the_other_are_not_a_face():
+    landmarks = person(0.2, 0.1, 0.6, 0.9)
+    landmarks[2, 0] = landmarks[5, 0]  # no left-right order: a head in profile or seen from behind
+    assert (landmarks_to_coco18(landmarks, W, H)[COCO18_FACE] == 0).all()
+    landmarks[2, 0] += 1 / W  # one pixel in the facing order
+    assert (landmarks_to_coco18(landmarks, W, H)[COCO18_FACE, 2] > 0).all()
+
+
+def test_face_rule_none_gives_mediapipes_face_back():
+    away = turned_away(person(0.2, 0.1, 0.6, 0.9))
+    pose = landmarks_to_coco18(away, W, H, face_rule="none")
+    a = MEDIAPIPE_TO_COCO18[:, 0]
+    np.testing.assert_allclose(pose[COCO18_FACE, :2], away[a[COCO18_FACE], :2] * [W, H], rtol=1e-6)
+    np.testing.assert_allclose(pose[COCO18_FACE, 2], 0.9, rtol=1e-6)
+    assert pose[15, 0] < pose[14, 0]  # the mirrored eyes, as MediaPipe placed them
+
+
+def test_the_estimator_reports_a_person_seen_from_behind_as_a_missing_face():
+    def detector(image_rgb):  # the colour detector, the person on the image's right seen from behind
+        landmarks = colour_detector(image_rgb)
+        if landmarks is not None and landmarks[:, 0].mean() > 0.5:
+            return turned_away(landmarks)
+        return landmarks
+
+    frame = two_people_frame()
+    people = MediaPipePose(detector=detector)(frame)
+    left, right = speaker_frame(frame, people, 0), speaker_frame(frame, people, 1)
+    assert left.face is not None and right.reason == MISSING_FACE
+    plain = MediaPipePose(face_rule="none", detector=detector)(frame)
+    assert speaker_frame(frame, plain, 1).face is not None
+    for ruled, unruled in zip(people, plain, strict=True):
+        np.testing.assert_array_equal(ruled[BODY], unruled[BODY])
+
+
+def test_an_unknown_face_rule_is_one_line():
+    with pytest.raises(AddresseeError, match=r"^pose.mediapipe.face_rule: is 'nose'; expected eyes or none$"):
+        MediaPipePose(face_rule="nose", detector=colour_detector)
+    with pytest.raises(AddresseeError, match="face_rule: is 'off'"):
+        landmarks_to_coco18(person(0.2, 0.1, 0.6, 0.9), W, H, face_rule="off")
+
+
 def test_missing_mediapipe_is_one_clear_line(monkeypatch):
     for name in ["mediapipe", *(m for m in sys.modules if m.startswith("mediapipe."))]:
         monkeypatch.setitem(sys.modules, name, None)  # importing it (or any of it, even if imported) now fails
@@ -220,7 +317,7 @@ def test_mediapipe_source_gives_the_openpose_store_for_the_same_poses(raw_slot, 
     overrides = [f"corpus.root={root}", f"output={tmp_path / 'mp'}", "pose.source=mediapipe", *args]
     summary = pipeline.preprocess(compose([*overrides, "pose.mediapipe.max_people=3"], "preprocess"), quiet=True)
     assert made == [{"max_people": 3, "model_complexity": 1, "min_detection_confidence": 0.5, "min_visibility": 0.5,
-                     "mask_margin": 0.15}] and fake.closed  # fmt: skip
+                     "mask_margin": 0.15, "face_rule": "eyes"}] and fake.closed  # fmt: skip
     a, b = SequenceStore(tmp_path / "op").slots[0], SequenceStore(tmp_path / "mp").slots[0]
     np.testing.assert_array_equal(a.faces, b.faces)
     np.testing.assert_array_equal(a.poses, b.poses)
@@ -254,8 +351,9 @@ def assert_contract(people: list[np.ndarray], width: int, height: int) -> None:
 
 def test_real_mediapipe_finds_two_photographed_people_and_keeps_the_contract(raw_slot):
     """Two copies of a portrait photograph (matplotlib's sample image) side by side: two real people, found
-    one per half. The synthetic corpus's drawn people are checked for the contract only: MediaPipe finds
-    nobody in most of its frames (README)."""
+    one per half, each with a nose (the face rule, on by default, keeps a face turned to the camera). The
+    synthetic corpus's drawn people are checked for the contract only: MediaPipe finds nobody in most of
+    its frames (README)."""
     pytest.importorskip("mediapipe")
     from matplotlib import cbook
 

@@ -6,6 +6,11 @@ MediaPipe Pose finds one person per pass. Two people are found by masking: a pas
 found person's box (the extent of their visible landmarks plus a margin) covered with the frame's mean
 colour, another pass — up to `max_people` passes, stopping at the first that finds nobody new.
 
+MediaPipe places a nose and eyes on every head, the back of one included, and calls them visible: with
+`face_rule="eyes"` (the default) a person's face keypoints (nose, eyes, ears) are reported only where
+the face is turned to the camera (`face_seen`), so a head seen from behind is a missing face, not a crop
+of hair. The body keypoints are kept either way.
+
 MediaPipe is optional (`make mediapipe`, docs/preprocessing.md): it is imported only when a real estimator
 is built.
 """
@@ -48,6 +53,12 @@ MEDIAPIPE_TO_COCO18 = np.array(
     ]
 )
 N_LANDMARKS = 33
+#: BlazePose's nose and eyes: what `face_seen` looks at.
+NOSE, LEFT_EYE, RIGHT_EYE = 0, 2, 5
+#: COCO-18's face keypoints (nose, REye, LEye, REar, LEar): blanked together when the face is not seen.
+COCO18_FACE = [0, 14, 15, 16, 17]
+#: `face_rule`: "eyes" reports the face keypoints only where `face_seen`; "none" reports what MediaPipe says.
+FACE_RULES = ("eyes", "none")
 #: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
 MODEL_FILES = {0: "pose_landmark_lite.tflite", 1: "pose_landmark_full.tflite", 2: "pose_landmark_heavy.tflite"}
 
@@ -69,17 +80,42 @@ def landmark_pixels(
     return xy, visibility, detected
 
 
-def landmarks_to_coco18(landmarks: np.ndarray, width: int, height: int, min_visibility: float = 0.5) -> np.ndarray:
+def face_seen(xy: np.ndarray, detected: np.ndarray) -> bool:
+    """Whether a person's face is turned to the camera, from their landmarks' pixels [33, 2] and detections
+    [33] (`landmark_pixels`): the nose and both eyes detected, and the person's left eye on the image's
+    right of their right eye.
+
+    Visibility alone cannot tell: on a head seen from behind MediaPipe still rates the nose and eyes
+    ≈ 1.0 visible, but it mirrors the eyes (their left eye on the image's left), as it does the
+    shoulders of a person turned away (docs/preprocessing.md, "Faces MediaPipe cannot see")."""
+    if not detected[[NOSE, LEFT_EYE, RIGHT_EYE]].all():
+        return False
+    return bool(xy[LEFT_EYE, 0] > xy[RIGHT_EYE, 0])
+
+
+def _check_face_rule(face_rule: str) -> None:
+    if face_rule not in FACE_RULES:
+        raise AddresseeError("pose.mediapipe.face_rule", f"is {face_rule!r}; expected eyes or none")
+
+
+def landmarks_to_coco18(
+    landmarks: np.ndarray, width: int, height: int, min_visibility: float = 0.5, face_rule: str = "eyes"
+) -> np.ndarray:
     """One person's BlazePose landmarks → a pixel-space COCO-18 pose float32 [18, 3] (x, y, confidence).
 
     Confidence is BlazePose's visibility (the neck's: the smaller of the shoulders'); a keypoint whose
-    landmark(s) are not detected (see `landmark_pixels`) is (0, 0, 0), as OpenPose writes a missed one."""
+    landmark(s) are not detected (see `landmark_pixels`) is (0, 0, 0), as OpenPose writes a missed one.
+    With `face_rule="eyes"` the face keypoints (`COCO18_FACE`) are all (0, 0, 0) unless `face_seen`:
+    no nose, so no face crop (SPEC §3.5)."""
+    _check_face_rule(face_rule)
     xy, visibility, detected = landmark_pixels(landmarks, width, height, min_visibility)
     a, b = MEDIAPIPE_TO_COCO18.T
     pose = np.zeros((18, 3), dtype=np.float32)
     pose[:, :2] = (xy[a] + xy[b]) / 2
     pose[:, 2] = np.minimum(visibility[a], visibility[b])
     pose[~(detected[a] & detected[b])] = 0.0
+    if face_rule == "eyes" and not face_seen(xy, detected):
+        pose[COCO18_FACE] = 0.0
     return pose
 
 
@@ -148,8 +184,9 @@ class MediaPipePose:
     """A frame (BGR) → every person found in it (up to `max_people`) as a pixel-space COCO-18 pose float32
     [18, 3], undetected keypoints (0, 0, 0): what `read_openpose_json` returns for an OpenPose frame.
 
-    `detector` replaces MediaPipe (tests); `frames`, `passes` and `seconds` count the work done, for the
-    preprocessing report."""
+    `face_rule` ("eyes" or "none"): see `landmarks_to_coco18`; it changes only the face keypoints
+    reported, never who is found. `detector` replaces MediaPipe (tests); `frames`, `passes` and `seconds`
+    count the work done, for the preprocessing report."""
 
     def __init__(
         self,
@@ -158,14 +195,17 @@ class MediaPipePose:
         min_detection_confidence: float = 0.5,
         min_visibility: float = 0.5,
         mask_margin: float = 0.15,
+        face_rule: str = "eyes",
         detector: Detector | None = None,
     ):
         if max_people < 1:
             raise AddresseeError("pose.mediapipe.max_people", f"is {max_people!r}; expected 1 or more")
+        _check_face_rule(face_rule)  # before MediaPipe loads its graph
         self.detector = detector if detector is not None else BlazePose(model_complexity, min_detection_confidence)
         self.max_people = max_people
         self.min_visibility = min_visibility
         self.mask_margin = mask_margin
+        self.face_rule = face_rule
         self.frames = self.passes = 0
         self.seconds = 0.0
 
@@ -184,7 +224,7 @@ class MediaPipePose:
             # nothing usable, or someone already masked found again (a part the margin left visible)
             if not detected.any() or _inside_any(xy[detected].mean(axis=0), boxes):
                 break
-            poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility))
+            poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
             boxes.append(mask_box(xy[detected], width, height, self.mask_margin))
             x0, y0, x1, y1 = boxes[-1]
             image[y0:y1, x0:x1] = fill
