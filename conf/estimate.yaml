@@ -20,6 +20,7 @@ pose:
     min_detection_confidence: 0.5
     min_visibility: 0.5
     mask_margin: 0.15
+    face_rule: eyes  # the face only where MediaPipe sees it: nose and both eyes, facing the camera (none: off)
 
 hop: 10  # frames between estimates: 10 = the paper's non-overlapping 0.8 s windows; 1–9 = a sliding window
 bridge: 0  # frames without the speaker's face or pose bridged by holding the last good frame (0 = none)

@@ -172,6 +172,14 @@ class StreamingEstimator:
         self.missing: dict[str, int] = {}
         self.seconds = {"pose": 0.0, "encode": 0.0, "decide": 0.0}
         self.counts = {"pose": 0, "encode": 0, "decide": 0}
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One dummy frame and window through both parts: PyTorch prepares its kernels on a first call
+        (tens of ms), which must not delay the first real answer."""
+        with torch.inference_mode():
+            embedding = self.encoder(torch.zeros(1, 50, 50, 3, dtype=torch.uint8), torch.zeros(1, N_KEYPOINTS, 3))
+            self.temporal(embedding.expand(FRAMES_PER_SEQUENCE, -1)[None])
 
     @classmethod
     def from_run(cls, source, tracking_uri: str | None = None, **options) -> StreamingEstimator:
