@@ -25,7 +25,7 @@ from tqdm import tqdm
 from addressee.errors import AddresseeError
 from addressee.serving.annotate import annotate
 from addressee.serving.recording import FrameSource, OpenPoseFolder, Turn, read_turns, score_estimates, speech_events
-from addressee.serving.stream import Estimate, StreamingEstimator, estimate_columns
+from addressee.serving.stream import Estimate, StreamingEstimator, UtteranceEnd, estimate_columns
 
 OUTPUTS = ("estimates.csv", "annotated.mp4", "summary.json")
 
@@ -81,14 +81,20 @@ def estimate(cfg: DictConfig) -> dict:
         poses = OpenPoseFolder(cfg.pose.dir, video.width, video.height, bool(cfg.pose.normalised))
     turns, drops = turns_from(cfg, video.duration_ms)
     mediapipe = OmegaConf.to_container(cfg.pose.mediapipe, resolve=True)
+    ended: list[UtteranceEnd] = []
     estimator = StreamingEstimator.from_run(
-        cfg.run, tracking_uri=cfg.tracking_uri, hop=cfg.hop, bridge=cfg.bridge, mediapipe=mediapipe
+        cfg.run,
+        tracking_uri=cfg.tracking_uri,
+        hop=cfg.hop,
+        bridge=cfg.bridge,
+        mediapipe=mediapipe,
+        on_utterance=ended.append,
     )
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     try:
-        summary = _play(cfg, estimator, video, poses, turns, drops, tmp)
+        summary = _play(cfg, estimator, video, poses, turns, drops, tmp, ended)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -101,7 +107,7 @@ def estimate(cfg: DictConfig) -> dict:
     return summary
 
 
-def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, drops, tmp: Path) -> dict:
+def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, drops, tmp: Path, ended) -> dict:
     classes = estimator.classes
     writer = None
     if cfg.annotate:
@@ -171,10 +177,15 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
         "stream": dict(estimator.stats),
         "windows_without_estimate": dict(estimator.missing),
         "scores": None,
+        "scores_as_offline": None,
     }
     if scored is not None:
-        scores, _ = scored
-        summary["scores"] = {k: float(v) for k, v in scores.items()}
+        summary["scores"] = {k: float(v) for k, v in scored[0].items()}
+        # SPEC §3.6, as offline: only utterances with no frame lacking the speaker's face or pose
+        whole = {u.utterance for u in ended if u.lost_frames == 0}
+        offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.net.head_name, whole)
+        summary["scores_as_offline"] = {k: float(v) for k, v in offline[0].items()} if offline else None
+        summary["utterances"]["with_lost_frames"] = sum(u.lost_frames > 0 for u in ended)
     (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
 
@@ -195,12 +206,13 @@ def print_summary(summary: dict, out: Path) -> None:
     dropped = {k: v for k, v in summary["utterances"]["dropped"].items() if v}
     if dropped:
         print(f"  utterances not streamed: {', '.join(f'{k} {v}' for k, v in dropped.items())}")
-    scores = summary["scores"]
-    if scores:
-        print(
-            f"  against the CSV's addressees: accuracy {scores['test/sequence/accuracy']:.3f}, weighted F1 "
-            f"sequences {scores['test/sequence/f1_weighted']:.3f}, "
-            f"utterances {scores['test/utterance/f1_weighted']:.3f}, "
-            f"first window {scores['test/first/f1_weighted']:.3f}"
-        )
+    for key, what in (("scores", "every estimated window"), ("scores_as_offline", "as offline, SPEC §3.6")):
+        scores = summary[key]
+        if scores:
+            print(
+                f"  against the CSV's addressees ({what}): accuracy {scores['test/sequence/acc']:.3f}, "
+                f"weighted F1 sequences {scores['test/sequence/f1_weighted']:.3f}, "
+                f"utterances {scores['test/utterance/f1_weighted']:.3f}, "
+                f"first window {scores['test/first/f1_weighted']:.3f}"
+            )
     print(f"  wrote {', '.join(p for p in OUTPUTS if (out / p).exists())} to {out}")

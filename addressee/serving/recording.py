@@ -133,13 +133,20 @@ def speech_events(turns: list[Turn]) -> list[tuple[float, int, bool]]:
 
 
 def score_estimates(
-    estimates: list[Estimate], turns: list[Turn], turn_of: dict[int, int], classes: tuple[str, ...], labeling: str
+    estimates: list[Estimate],
+    turns: list[Turn],
+    turn_of: dict[int, int],
+    classes: tuple[str, ...],
+    labeling: str,
+    utterances: set[int] | None = None,
 ) -> tuple[dict[str, float], pd.DataFrame] | None:
     """The estimates scored against the turns' addressees (SPEC §8, the offline scoring code), or None when
     there are no labels. Windows without an estimate and addressees outside the task (GROUP for the
-    3-class head) are left out."""
+    3-class head) are left out; `utterances`: score only these."""
     rows = []
     for e in estimates:
+        if utterances is not None and e.utterance not in utterances:
+            continue
         turn = turns[turn_of[e.utterance]] if e.utterance in turn_of else None
         if e.reason or turn is None or turn.addressee is None:
             continue
@@ -158,6 +165,4 @@ def score_estimates(
     if not rows:
         return None
     table = pd.DataFrame(rows)
-    scores = score(table, classes)
-    scores["test/sequence/accuracy"] = float((table["label"] == table["prediction"]).mean())
-    return scores, table
+    return score(table, classes), table

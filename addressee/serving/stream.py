@@ -71,6 +71,20 @@ class Estimate:
         return {**values, "utterance_prediction": self.utterance_prediction, "reason": self.reason}
 
 
+@dataclass(frozen=True)
+class UtteranceEnd:
+    """An utterance whose last window is out: its span, its grid frames and how many of them lacked the
+    speaker's face or pose (SPEC §3.6 would have dropped it offline for any)."""
+
+    utterance: int
+    speaker: str
+    start_ms: float
+    end_ms: float
+    frames: int
+    lost_frames: int
+    windows: int
+
+
 @dataclass
 class _Frame:
     """A pushed camera frame, kept until no open utterance can sample it any more."""
@@ -95,6 +109,7 @@ class _Utterance:
     vote: RunningVote | None = None
     held: torch.Tensor | None = None  # the last good embedding, for bridging
     gap: int = 0  # consecutive frames bridged so far
+    lost: int = 0  # frames without the speaker's face or pose (bridged or not)
 
     @property
     def side(self) -> int:
@@ -130,7 +145,8 @@ class StreamingEstimator:
     a new estimate every k frames over the last 10). `bridge`: frames without the speaker's face or pose
     that may be bridged by holding the last good frame (0: none; each lost window is reported).
     `pose_source`: what finds the people when `push` gets `people=None` (MediaPipe, built when first
-    needed, unless given). `on_estimate`: called with each estimate, besides `push` returning it.
+    needed, unless given). `on_estimate`: called with each estimate, besides `push` returning it;
+    `on_utterance`: called with an `UtteranceEnd` when an utterance's last window is out.
     Not thread-safe: push and speech from one thread.
     """
 
@@ -142,6 +158,7 @@ class StreamingEstimator:
         pose_source: PoseSource | None = None,
         on_estimate: Callable[[Estimate], None] | None = None,
         mediapipe: dict | None = None,
+        on_utterance: Callable[[UtteranceEnd], None] | None = None,
     ):
         hop = FRAMES_PER_SEQUENCE if hop is None else int(hop)
         if not 1 <= hop <= FRAMES_PER_SEQUENCE:
@@ -152,7 +169,7 @@ class StreamingEstimator:
         self.encoder, self.temporal = split_network(model.net)
         self.hop, self.bridge = hop, int(bridge)
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
-        self.on_estimate = on_estimate
+        self.on_estimate, self.on_utterance = on_estimate, on_utterance
         self.frames: deque[_Frame] = deque()
         self.utterances: list[_Utterance] = []  # open, or closed with grid samples still to take
         self.speaking: _Utterance | None = None
@@ -289,6 +306,11 @@ class StreamingEstimator:
             if utterance.end_ms is not None and utterance.taken >= utterance.n_frames(utterance.end_ms):
                 out += self._final_window(utterance, now)
                 self.utterances.remove(utterance)
+                if self.on_utterance is not None:
+                    self.on_utterance(
+                        UtteranceEnd(utterance.id, utterance.speaker, utterance.start_ms, utterance.end_ms,
+                                     utterance.taken, utterance.lost, utterance.windows)
+                    )  # fmt: skip
         for estimate in out:
             if self.on_estimate is not None:
                 self.on_estimate(estimate)
@@ -347,6 +369,7 @@ class StreamingEstimator:
     def _take(self, utterance: _Utterance, frame: _Frame | None) -> None:
         # no frame shown yet at this time (the utterance began before the stream): nobody was seen
         embedding, reason = self._encode(frame, utterance.side) if frame is not None else (None, MISSING_POSE)
+        utterance.lost += embedding is None
         if embedding is None and self.bridge and utterance.held is not None and utterance.gap < self.bridge:
             embedding, reason = utterance.held, ""
             utterance.gap += 1
