@@ -21,7 +21,7 @@ from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
-from addressee.evaluation.metrics import vote
+from addressee.evaluation.metrics import score, vote
 from addressee.models import build_model
 from addressee.models.parts import split_network
 from addressee.models.transform import InputTransform
@@ -164,7 +164,11 @@ def test_estimates_csv_mp4_and_summary(recording, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == n and summary["real_time_factor"] > 0
     assert summary["stream"]["windows"] == len(table)
-    assert 0 <= summary["scores"]["test/sequence/f1_weighted"] <= 1
+    offline = offline_table(run, recording.parents[1] / "store")
+    offline = offline[offline["label"].isin(("ROBOT", "LEFT", "RIGHT"))]
+    expected = score(offline, ("ROBOT", "LEFT", "RIGHT"))
+    for key in ("test/sequence/f1_weighted", "test/utterance/f1_weighted", "test/first/f1_weighted"):
+        assert summary["scores_as_offline"][key] == pytest.approx(expected[key], abs=1e-6)
     assert not list(tmp_path.glob(".out.tmp-*"))
 
 

@@ -1,0 +1,157 @@
+"""Serving latency and real-time factor (`StreamingEstimator`, `python -m addressee.estimate`).
+
+    python benchmarks/bench_serving.py [--run RUN] [--video VIDEO] [--repeats 40]      (make bench)
+
+1. Per-frame encoding (face CNN + pose CNN, input transform included) and the decision after a window's
+   10th frame (the temporal part only), median ms over `--repeats` calls after warm-up, for each fusion,
+   with 1 and 2 torch threads. Weights do not change the cost: seeded random ones unless `--run`.
+2. MediaPipe pose estimation per 640×480 frame (when `make mediapipe` was run).
+3. The real-time factor of the whole command (decoding, poses, estimator, annotated MP4): on a synthetic
+   recording with its OpenPose JSON, and with MediaPipe on `--video` resized to 640×480 (any video of
+   people; without one, the synthetic recording, where MediaPipe finds few people).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from addressee.config import compose
+from addressee.data.synthetic import SyntheticConfig
+from addressee.data.synthetic.raw import write_raw_corpus
+from addressee.models import build_model
+from addressee.models.parts import split_network
+from addressee.paths import cache_dir
+from addressee.serving.cli import estimate
+
+FUSIONS = ("intermediate", "late", "face", "pose")
+
+
+def median_ms(fn, repeats: int) -> float:
+    for _ in range(3):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(1000 * (time.perf_counter() - start))
+    return statistics.median(times)
+
+
+def latency(repeats: int) -> None:
+    print("per-frame encoding and decision, median ms (paper's networks, 160×160 faces)")
+    print(f"  {'fusion':<14}{'threads':>8}{'encode/frame':>14}{'decide/window':>15}")
+    face = torch.randint(0, 256, (1, 50, 50, 3), dtype=torch.uint8)
+    pose = torch.rand(1, 18, 3) * 2 - 1
+    for fusion in FUSIONS:
+        torch.manual_seed(0)
+        encoder, temporal = split_network(build_model(fusion, "three_class").eval())
+        with torch.inference_mode():
+            window = encoder(face, pose).expand(10, -1)[None].clone()
+            for threads in (1, 2):
+                torch.set_num_threads(threads)
+                encode = median_ms(lambda e=encoder: e(face, pose), repeats)
+                decide = median_ms(lambda t=temporal, w=window: t(w), repeats)
+                print(f"  {fusion:<14}{threads:>8}{encode:>14.2f}{decide:>15.2f}")
+    torch.set_num_threads(2)
+
+
+def mediapipe_latency(image: np.ndarray, repeats: int) -> None:
+    try:
+        from addressee.perception.mediapipe import MediaPipePose
+
+        poses = MediaPipePose()
+    except Exception as err:  # not installed: say so, measure the rest
+        print(f"mediapipe: skipped ({err})")
+        return
+    found = len(poses(image))
+    ms = median_ms(lambda: poses(image), repeats)  # MediaPipe runs its own threads: torch's setting is not theirs
+    print(f"mediapipe pose estimation per 640×480 frame ({found} people found, {poses.passes} passes): {ms:.1f} ms")
+    poses.close()
+
+
+def random_run(folder: Path, fusion: str = "intermediate") -> Path:
+    cfg = compose([f"fusion={fusion}"])
+    torch.manual_seed(0)
+    net = build_model(cfg.fusion.name, cfg.head.name, **cfg.fusion.params)
+    folder.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
+    torch.save(net.state_dict(), folder / "weights.pt")
+    return folder
+
+
+def resized(video: Path, out: Path, max_seconds: float) -> Path:
+    """`video` resized to 640×480 (MPEG-4), at most `max_seconds` of it."""
+    capture = cv2.VideoCapture(str(video))
+    fps = capture.get(cv2.CAP_PROP_FPS) or 25.0
+    writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), fps, (640, 480))
+    for _ in range(int(max_seconds * fps)):
+        ok, image = capture.read()
+        if not ok:
+            break
+        writer.write(cv2.resize(image, (640, 480), interpolation=cv2.INTER_AREA))
+    writer.release()
+    return out
+
+
+def real_time(run: Path, slot: Path, video: Path | None, tmp: Path, seconds: float) -> None:
+    print("real-time factor of python -m addressee.estimate (video seconds / wall seconds; ≥ 1 keeps up)")
+    jobs = [("openpose JSON, synthetic 640×480 recording", slot / "naovideo.avi", [f"pose.dir={slot / 'openpose'}",
+             f"utterances={slot / 'utterances.csv'}"])]  # fmt: skip
+    mediapipe_video = resized(video, tmp / "people.mp4", seconds) if video else slot / "naovideo.avi"
+    what = f"{video.name} resized to 640×480" if video else "the synthetic recording (few people found)"
+    jobs.append((f"mediapipe, {what}", mediapipe_video, ["pose.source=mediapipe", "speaker=left"]))
+    for name, path, extra in jobs:
+        for threads in (1, 2):
+            out = tmp / f"out-{threads}"
+            cfg = compose(
+                [f"run={run}", f"video={path}", f"out={out}", f"threads={threads}", f"max_seconds={seconds}",
+                 "progress=false", *extra],
+                "estimate",
+            )  # fmt: skip
+            with contextlib.redirect_stdout(io.StringIO()):  # its own report: the line below is enough
+                summary = estimate(cfg)
+            t = summary["timings_ms"]
+            print(
+                f"  {name}, {threads} thread(s): {summary['real_time_factor']:.2f}× real time "
+                f"({summary['frames']} frames at {summary['fps']:.1f} fps; pose {t['pose']:.1f} ms, "
+                f"encoding {t['encode']:.1f} ms a frame, decision {t['decide']:.2f} ms)"
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--run", type=Path, help="a run folder (default: the paper's intermediate model, random)")
+    parser.add_argument("--video", type=Path, help="a video of people for the MediaPipe real-time factor")
+    parser.add_argument("--repeats", type=int, default=40)
+    parser.add_argument("--seconds", type=float, default=60.0, help="seconds of each video to run")
+    args = parser.parse_args()
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads available")
+    latency(args.repeats)
+    config = SyntheticConfig(scale=0.25, n_slots=4)  # the recording bench_preprocess.py uses (cached)
+    raw = cache_dir() / f"raw-{config.key()}"
+    if not (raw / f"slot{config.n_slots - 1:02d}" / "utterances.csv").is_file():
+        write_raw_corpus(config, raw, quiet=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        frame_source = resized(args.video, tmp / "one.mp4", 1.0) if args.video else raw / "slot00" / "naovideo.avi"
+        capture = cv2.VideoCapture(str(frame_source))
+        ok, image = capture.read()
+        if ok:
+            mediapipe_latency(image, args.repeats)
+        run = args.run or random_run(tmp / "run")
+        real_time(run, raw / "slot00", args.video, tmp, args.seconds)
+
+
+if __name__ == "__main__":
+    main()
