@@ -1,7 +1,10 @@
 """MLflow tracking, in one place: the tracking URI, the client, the experiment, a sweep's parent and child
-runs, and the git commit a run was made from. Imported by training and by the report, importing neither.
+runs, the git commit a run was made from, and trained models (logged, registered, downloaded). Imported
+by training, serving and the report, importing none of them.
 
     python -m addressee.tracking uri      # the URI every command here uses (`make ui` opens it)
+    python -m addressee.tracking register --run RUN_ID --name NAME        # its model → models:/NAME/<v>
+    python -m addressee.tracking register --sweep SWEEP --name NAME       # the sweep's best run's model
 
 Sweeps (one parent run per sweep, one child run per configuration):
 - the parent is found by its sweep name — a rerun of the same sweep reuses it — and is created in the
@@ -12,15 +15,21 @@ Sweeps (one parent run per sweep, one child run per configuration):
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
+import re
+import shutil
 import subprocess
-import sys
+import tempfile
 from pathlib import Path
 
+import mlflow
 from mlflow import MlflowClient
-from mlflow.entities import Run
+from mlflow.entities import LoggedModel, Run
+from mlflow.exceptions import MlflowException
 
+from addressee.errors import AddresseeError, exit_on_error
 from addressee.paths import PROJECT_DIR, outputs_dir
 
 ROLE_TAG = "addressee.role"  # "sweep" on a parent, "run" on a child
@@ -28,6 +37,10 @@ SWEEP_TAG = "addressee.sweep"  # the sweep's name, on both
 HASH_TAG = "addressee.config_hash"  # on a child: what "the same config" means for resuming
 EXPECTED_TAG = "addressee.expected"  # on a parent: JSON list of the swept combinations
 PARENT_TAG = "mlflow.parentRunId"  # MLflow's own nesting tag
+
+MODEL_NAME = "model"  # the name a training run logs its MLflow model under (checkpoint.log_model)
+MODEL_FILES = ("config.yaml", "weights.pt")  # the model's own artifacts: all that loading it needs
+DEFAULT_METRIC = "test/sequence/f1_weighted"  # what `register --sweep` picks the best run by
 
 
 def default_uri() -> str:
@@ -154,7 +167,189 @@ def sweep_names(client: MlflowClient, exp_id: str) -> list[str]:
     return sorted({r.data.tags.get(SWEEP_TAG) for r in runs})
 
 
+# ----------------------------------------------------------------------------------------- trained models
+
+
+def model_folder(uri: str, tracking_uri: str | None = None) -> Path:
+    """`runs:/<run_id>` (the model the run logged) or `models:/<name>/<version>` (also `models:/<name>@<alias>`
+    and `models:/<model_id>`) → a local folder holding the model's `config.yaml` and `weights.pt`.
+
+    `tracking_uri`: the store to ask (None: `resolve_uri()`, where `$MLFLOW_TRACKING_URI` wins). Downloaded
+    once into `<outputs>/models/<model_id>` (a logged model's id is unique across stores); a complete
+    folder is reused, and a download lands under a temporary name first, so that an interrupted one is
+    never taken for a model."""
+    resolved = tracking_uri or resolve_uri()
+    client = MlflowClient(resolved)
+    model = _guard(uri, resolved, lambda: logged_model(client, uri))
+    folder = outputs_dir() / "models" / model.model_id
+    if all((folder / name).is_file() for name in MODEL_FILES):
+        return folder
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder.parent, prefix=f".{model.model_id}-") as tmp:
+        from mlflow.artifacts import download_artifacts
+
+        source = f"{model.artifact_location.rstrip('/')}/artifacts"  # the pyfunc model's own artifacts
+        _guard(uri, resolved, lambda: download_artifacts(artifact_uri=source, dst_path=tmp, tracking_uri=resolved))
+        fetched = Path(tmp) / "artifacts"
+        missing = [name for name in MODEL_FILES if not (fetched / name).is_file()]
+        if missing:
+            raise AddresseeError(uri, f"its MLflow model {model.model_id} holds no {', '.join(missing)}")
+        shutil.rmtree(folder, ignore_errors=True)  # an incomplete folder left by hand
+        try:
+            fetched.rename(folder)
+        except OSError:  # another process finished the same download first
+            if not all((folder / name).is_file() for name in MODEL_FILES):
+                raise
+    return folder
+
+
+def logged_model(client: MlflowClient, uri: str) -> LoggedModel:
+    """The MLflow model (a LoggedModel) that `uri` names; AddresseeError when there is none."""
+    runs = re.fullmatch(r"runs:/([^/]+)(?:/([^/]+))?/?", uri)
+    models = re.fullmatch(r"models:/([^/@]+)(?:/([^/]+)|@([^/]+))?/?", uri)
+    if runs:
+        run = client.get_run(runs.group(1))
+        found = run_model(client, run, runs.group(2) or MODEL_NAME)
+        if found is None:
+            raise AddresseeError(
+                uri,
+                "the run logged no model: it was trained with checkpoint.log_model=false (the default in a "
+                "sweep); pass its run folder instead",
+            )
+        return found
+    if models and (models.group(2) or models.group(3)):
+        name, version, alias = models.groups()
+        found = client.get_model_version(name, version) if version else client.get_model_version_by_alias(name, alias)
+        # MLflow 3's SQL registry keeps a version's logged model only in its source, `models:/<model_id>`
+        source = re.fullmatch(r"models:/(m-[0-9a-f]+)/?", found.source or "")
+        model_id = found.model_id or (source.group(1) if source else None)
+        if model_id is None:
+            raise AddresseeError(uri, f"version {found.version} of {name} was not registered from a logged model")
+        return client.get_logged_model(model_id)
+    if models:
+        return client.get_logged_model(models.group(1))
+    raise AddresseeError(uri, "is not runs:/<run_id> or models:/<name>/<version>")
+
+
+def run_model(client: MlflowClient, run: Run, name: str = MODEL_NAME) -> LoggedModel | None:
+    """The last READY model named `name` that `run` logged, if any."""
+    models = [m for m in logged_models(client, run.info.experiment_id, name) if m.source_run_id == run.info.run_id]
+    return max(models, key=lambda m: m.creation_timestamp) if models else None
+
+
+def logged_models(client: MlflowClient, exp_id: str, name: str = MODEL_NAME) -> list[LoggedModel]:
+    """Every READY model named `name` in the experiment (all pages)."""
+    found, token = [], None
+    while True:
+        page = client.search_logged_models(
+            experiment_ids=[exp_id], filter_string=f"name = '{name}' AND status = 'READY'", page_token=token
+        )
+        found.extend(page)
+        token = page.token
+        if not token:
+            return found
+
+
+def _guard(uri: str, tracking_uri: str, call):
+    """MLflow's errors as one sentence: the thing does not exist, or the store cannot be reached."""
+    try:
+        return call()
+    except MlflowException as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else err.error_code
+        if err.error_code in ("RESOURCE_DOES_NOT_EXIST", "NOT_FOUND", "INVALID_PARAMETER_VALUE"):
+            raise AddresseeError(uri, f"no such run or model in {display_uri(tracking_uri)} ({first})") from None
+        if "Max retries exceeded" in first or "timed out" in first.lower():  # MLflow's wording for no answer
+            raise AddresseeError(uri, f"cannot reach the MLflow tracking server {display_uri(tracking_uri)}") from None
+        raise AddresseeError(uri, f"MLflow at {display_uri(tracking_uri)} failed: {first[:300]}") from None
+    except OSError:  # requests' connection errors are OSErrors too
+        raise AddresseeError(uri, f"cannot reach the MLflow tracking server {display_uri(tracking_uri)}") from None
+
+
+def register(
+    name: str,
+    run_id: str | None = None,
+    sweep: str | None = None,
+    metric: str = DEFAULT_METRIC,
+    experiment: str = "addressee",
+    tracking_uri: str | None = None,
+) -> tuple[str, Run]:
+    """Register the model of run `run_id` — or of the FINISHED child of `sweep` with the highest `metric`
+    that logged one — as a new version of `name`; returns `models:/<name>/<version>` and the run. Sets
+    MLflow's global tracking URI (the registry resolves the model's source there)."""
+    uri = tracking_uri or resolve_uri()
+    client = MlflowClient(uri)
+    where = f"runs:/{run_id}" if run_id else f"sweep {sweep}"
+    if run_id:
+        run = _guard(where, uri, lambda: client.get_run(run_id))
+        model = _guard(where, uri, lambda: run_model(client, run))
+        if model is None:
+            raise AddresseeError(where, "the run logged no model: it was trained with checkpoint.log_model=false")
+    else:
+        run, model = _guard(where, uri, lambda: best_child(client, experiment, sweep, metric))
+    source = f"models:/{model.model_id}"
+    # MLflow resolves a `models:/<model_id>` source on the global tracking URI, not on the client's
+    mlflow.set_tracking_uri(uri)
+
+    def create():
+        try:
+            client.create_registered_model(name)
+        except MlflowException as err:
+            if err.error_code != "RESOURCE_ALREADY_EXISTS":
+                raise
+        return client.create_model_version(name, source, run_id=run.info.run_id, model_id=model.model_id)
+
+    version = _guard(where, uri, create)
+    return f"models:/{name}/{version.version}", run
+
+
+def best_child(client: MlflowClient, experiment: str, sweep: str, metric: str) -> tuple[Run, LoggedModel]:
+    """The FINISHED child of the sweep with the highest `metric` among those that logged a model."""
+    found = client.get_experiment_by_name(experiment)
+    parent = find_parent(client, found.experiment_id, sweep) if found else None
+    if parent is None:
+        raise AddresseeError(f"sweep {sweep}", f"no such sweep in experiment {experiment}")
+    exp_id = found.experiment_id
+    models = {m.source_run_id: m for m in sorted(logged_models(client, exp_id), key=lambda m: m.creation_timestamp)}
+    done = [r for r in children(client, exp_id, parent.info.run_id) if r.info.status == "FINISHED"]
+    candidates = [r for r in done if r.info.run_id in models and metric in r.data.metrics]
+    if not candidates:
+        raise AddresseeError(
+            f"sweep {sweep}",
+            f"none of its {len(done)} finished runs logged a model with {metric} "
+            "(sweeps default to checkpoint.log_model=false; register a single run with --run)",
+        )
+    best = max(candidates, key=lambda r: r.data.metrics[metric])
+    return best, models[best.info.run_id]
+
+
+# ------------------------------------------------------------------------------------------------ commands
+
+
+@exit_on_error
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m addressee.tracking",
+        description="The MLflow tracking URI in effect, and registering a training run's logged model.",
+        epilog="A registered version loads with StreamingEstimator.from_run('models:/NAME/VERSION').",
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("uri", help="print $MLFLOW_TRACKING_URI, or the project's default")
+    reg = commands.add_parser("register", help="register a run's logged model as a new version of a model")
+    which = reg.add_mutually_exclusive_group(required=True)
+    which.add_argument("--run", metavar="RUN_ID", help="the training run whose model to register")
+    which.add_argument("--sweep", metavar="SWEEP_NAME", help="register the model of the sweep's best run")
+    reg.add_argument("--metric", default=DEFAULT_METRIC, help=f"--sweep: higher is better (default {DEFAULT_METRIC})")
+    reg.add_argument("--name", required=True, metavar="MODEL_NAME", help="the registered model (created on first use)")
+    reg.add_argument("--experiment", default="addressee", help="--sweep: the experiment (default addressee)")
+    args = parser.parse_args(argv)
+    if args.command == "uri":
+        print(resolve_uri())
+        return
+    uri, run = register(args.name, args.run, args.sweep, args.metric, args.experiment)
+    value = run.data.metrics.get(args.metric)
+    score = f"{args.metric} {value:.4f}" if value is not None else f"no {args.metric}"
+    print(f"registered {uri} (run {run.info.run_id}, {score})")
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] != ["uri"]:
-        sys.exit("usage: python -m addressee.tracking uri   (prints $MLFLOW_TRACKING_URI, or the project's default)")
-    print(resolve_uri())
+    main()

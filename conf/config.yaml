@@ -32,6 +32,7 @@ checkpoint:
   save: true  # write the tested weights as weights.pt (network only; ~350 MB with a face encoder)
   full_state: false  # also keep checkpoints/last-full.ckpt with optimiser state every epoch, to resume
   resume_from: null  # a last-full.ckpt to resume from
+  log_model: auto  # also log weights.pt as the run's MLflow model `model` (true/false; auto = not in a multirun or sweep)
 
 output_dir: null  # null = Hydra's run directory
 

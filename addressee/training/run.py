@@ -13,6 +13,7 @@ import lightning as L
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from addressee.errors import AddresseeError
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
 from addressee.models.module import VAL_LOSS
 from addressee.tracking import git_commit
@@ -22,6 +23,7 @@ from addressee.training.build import (
     build_logger,
     build_module,
     build_trainer,
+    is_mlflow,
     tested_weights,
 )
 from addressee.training.sweeps import sweep_membership
@@ -88,15 +90,46 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     trainer.test(module, datamodule=datamodule, ckpt_path=tested_weights(callbacks), verbose=False)
 
     artifacts = [*evaluation.artifacts, out / "config.yaml"]
+    model = None
     if cfg.checkpoint.save:
         weights = out / "weights.pt"  # the tested weights, network only (load with build_model + load_state_dict)
         torch.save(module.net.state_dict(), weights)
+        if logger and log_model_wanted(cfg):
+            from addressee.models.mlflow_model import log_model
+
+            model = log_model(logger.experiment, logger.run_id, out, module.net)
     scores = {**evaluation.scores, VAL_LOSS: val_loss, "epochs": float(trainer.current_epoch)}
     scores["seconds"] = time.perf_counter() - start
     if logger:
         log_results(logger, artifacts, scores["seconds"])
     print_results(cfg, scores, module.net.classes, out, bool(logger))
+    if model:
+        run_id = logger.run_id
+        register = f"python -m addressee.tracking register --run {run_id} --name NAME"
+        print(f"  MLflow model: {model} of run {run_id}  (register: {register})")
     return scores
+
+
+def log_model_wanted(cfg: DictConfig) -> bool:
+    """`checkpoint.log_model`: true, false, or auto — on for a single run, off in a multirun or a named
+    sweep, where every run would store its weights (≈ 350 MB with a face encoder) a second time. Only
+    with `checkpoint.save` and the MLflow logger."""
+    option = cfg.checkpoint.get("log_model", "auto")
+    if option not in ("auto", True, False):
+        raise AddresseeError("checkpoint.log_model", f"must be auto, true or false, not {option!r}")
+    if not (cfg.checkpoint.save and is_mlflow(cfg)):
+        return False
+    return not in_sweep(cfg) if option == "auto" else option
+
+
+def in_sweep(cfg: DictConfig) -> bool:
+    """Whether this run is one of many: a named sweep, or a job of a Hydra multirun (`-m`)."""
+    if cfg.get("sweep", {}).get("name"):
+        return True
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
 def log_params(cfg: DictConfig, logger, n_params: int, commit: str) -> None:
