@@ -26,6 +26,7 @@ from addressee import tracking
 from addressee.config import compose
 from addressee.errors import AddresseeError
 from addressee.paths import CONF_DIR, PROJECT_DIR
+from addressee.serving import StreamingEstimator
 from addressee.training.build import build_datamodule, build_module
 from addressee.training.run import log_model_wanted
 
@@ -105,6 +106,23 @@ def test_register_then_models_uri_gives_the_same(store, capsys):
     assert_same_weights(tracking.model_folder("models:/tiny-pose/1"), out / "run")
     tracking.main(["register", "--run", run.info.run_id, "--name", "tiny-pose"])  # an existing name: a new version
     assert capsys.readouterr().out.startswith("registered models:/tiny-pose/2 ")
+
+
+def test_streaming_estimator_from_runs_and_models_uris(store):
+    """`StreamingEstimator.from_run` on all three forms of a run: the same network, the same answers."""
+    out, _, run = store
+    tracking.main(["register", "--run", run.info.run_id, "--name", "tiny-serving"])
+    people = [np.array([[x + i % 3, 20 + 4 * i, 0.9] for i in range(18)], np.float32) for x in (30, 90)]
+    image = np.full((96, 128, 3), 90, np.uint8)
+    answers = []
+    for source in (out / "run", f"runs:/{run.info.run_id}", "models:/tiny-serving/1"):
+        estimator = StreamingEstimator.from_run(source)
+        estimator.speech("left", 0.0)
+        estimates = [e for k in range(12) for e in estimator.push(image, 80.0 * k, people)]
+        answers.append([e.probs for e in estimates])
+        reference = torch.load(out / "run" / "weights.pt")
+        assert all(torch.equal(v, reference[k]) for k, v in estimator.model.net.state_dict().items())
+    assert len(answers[0]) == 1 and answers[0] == answers[1] == answers[2]
 
 
 def test_pyfunc_predicts_what_the_tested_module_predicts(store, tiny_data_overrides):

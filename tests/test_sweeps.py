@@ -230,6 +230,11 @@ def test_config_hash_ignores_where_a_run_goes_not_what_it_computes():
     moved = OmegaConf.merge(base, {"output_dir": "b", "logger": {"tracking_uri": "y"}, "sweep": {"name": "s"}})
     other = OmegaConf.merge(base, {"fold": 1})
     assert sweeps.config_hash(base) == sweeps.config_hash(moved) != sweeps.config_hash(other)
+    # logging the model or not changes nothing computed: a sweep begun before the option resumes
+    checkpoint = OmegaConf.merge(base, {"checkpoint": {"save": True}})
+    logged = OmegaConf.merge(checkpoint, {"checkpoint": {"log_model": "auto"}})
+    unsaved = OmegaConf.merge(checkpoint, {"checkpoint": {"save": False}})
+    assert sweeps.config_hash(checkpoint) == sweeps.config_hash(logged) != sweeps.config_hash(unsaved)
 
 
 @pytest.mark.parametrize(

@@ -23,14 +23,20 @@ from omegaconf import DictConfig, OmegaConf
 from addressee import tracking
 from addressee.training.build import is_mlflow
 
-#: Config keys that say where a run is written or logged, not what it computes.
-NOT_HASHED = ("output_dir", "logger", "sweep")
+#: Config keys that say where a run is written or logged, not what it computes (dotted: a nested key).
+NOT_HASHED = ("output_dir", "logger", "sweep", "checkpoint.log_model")
 
 
 def config_hash(cfg: DictConfig) -> str:
     """A short hash of everything that determines a run's result (the resolved config, minus where it goes)."""
-    resolved = OmegaConf.to_container(cfg, resolve=True)
-    kept = {k: v for k, v in resolved.items() if k not in NOT_HASHED}
+    kept = OmegaConf.to_container(cfg, resolve=True)
+    for key in NOT_HASHED:
+        *parents, leaf = key.split(".")
+        node = kept
+        for parent in parents:
+            node = node.get(parent) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
     return hashlib.sha256(json.dumps(kept, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
