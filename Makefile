@@ -48,10 +48,11 @@ lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter
 	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
 	$(BIN)/lint-imports
 
-bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, preprocessing frames/s
+bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, preprocessing frames/s, serving latency
 	$(BIN)/python benchmarks/bench_data.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_preprocess.py
+	$(BIN)/python benchmarks/bench_serving.py $(if $(VIDEO),--video $(VIDEO))
 	@if [ -f $(MP_STAMP) ]; then $(BIN)/python benchmarks/bench_mediapipe.py; \
 	else echo "bench_mediapipe.py skipped: MediaPipe is not installed (make mediapipe)"; fi
 

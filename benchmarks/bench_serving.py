@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import io
 import statistics
 import tempfile
@@ -110,7 +111,10 @@ def real_time(run: Path, slot: Path, video: Path | None, tmp: Path, seconds: flo
              f"utterances={slot / 'utterances.csv'}"])]  # fmt: skip
     mediapipe_video = resized(video, tmp / "people.mp4", seconds) if video else slot / "naovideo.avi"
     what = f"{video.name} resized to 640×480" if video else "the synthetic recording (few people found)"
-    jobs.append((f"mediapipe, {what}", mediapipe_video, ["pose.source=mediapipe", "speaker=left"]))
+    if importlib.util.find_spec("mediapipe") is not None:
+        jobs.append((f"mediapipe, {what}", mediapipe_video, ["pose.source=mediapipe", "speaker=left"]))
+    else:
+        print("  mediapipe: skipped (not installed: make mediapipe)")
     for name, path, extra in jobs:
         for threads in (1, 2):
             out = tmp / f"out-{threads}"
