@@ -2,6 +2,7 @@
 #   python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left) [pose.source=...]
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 video: ???  # a video file, or a camera index (0, 1, …)
+backend: torch  # torch (a run) | onnxruntime (run= an ONNX export folder: python -m addressee.export)
 out: ???  # output folder: estimates.csv, annotated.mp4, summary.json
 utterances: null  # who speaks when: an utterance CSV as preprocessing reads it (speaker,start_ms,end_ms[,addressee])
 speaker: null  # or one speaker throughout: left | right

@@ -395,3 +395,24 @@ def test_push_refuses_what_is_not_a_frame_or_a_pose(pose_run):
         est.speech("middle")
     est.push(np.zeros((4, 4, 3), np.uint8), 80.0, [])
     assert est.push(np.zeros((4, 4, 3), np.uint8), 40.0, []) == [] and est.stats["frames_out_of_order"] == 1
+
+
+def test_people_none_runs_the_pose_source_only_on_sampled_frames(pose_run):
+    """`push(image, t)` without people: the configured pose source finds them, once per frame the grid
+    samples (a 25 fps stream: every other frame), never in silence."""
+    calls = []
+
+    def pose_source(image):
+        calls.append(image.shape)
+        return two_people()
+
+    est = StreamingEstimator.from_run(pose_run, pose_source=pose_source)
+    image = np.full((96, 128, 3), 90, np.uint8)
+    for k in range(10):  # 0.4 s of silence
+        est.push(image, 40.0 * k)
+    assert calls == []
+    est.speech("left")
+    out = [e for k in range(10, 40) for e in est.push(image, 40.0 * k)]
+    assert (
+        len(out) == 1 and out[0].reason == "" and len(calls) == est.stats["samples"] == 15
+    )  # grid 400, 480, …, 1520 ms

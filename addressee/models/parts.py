@@ -7,7 +7,8 @@
 embedding is the face embedding followed by the pose embedding (either absent when the fusion does not
 use it). `TemporalHead` is the fusion and the head. Both share the weights of the `AddresseeNet` they
 are cut from, and together compute exactly its forward pass: a live stream encodes each frame once, when
-it arrives, and runs only the temporal part when a window is complete.
+it arrives, and runs only the temporal part when a window is complete. `SequenceModel` is the input
+transform and the whole network in one, as the offline test runs it (the export's third graph).
 """
 
 from __future__ import annotations
@@ -62,3 +63,19 @@ def split_network(net: AddresseeNet) -> tuple[FrameEncoder, TemporalHead]:
     """`net` as its per-frame and temporal parts (sharing its weights), both in evaluation mode."""
     encoder = FrameEncoder(net).eval()
     return encoder, TemporalHead(net, encoder.face_features).eval()
+
+
+class SequenceModel(nn.Module):
+    """Store-format sequences → log-probabilities: the evaluation input transform and the whole network,
+    as the offline test runs them (one graph, for runtimes that score whole sequences)."""
+
+    def __init__(self, net: AddresseeNet):
+        super().__init__()
+        self.net = net
+        image_size = net.face_encoder.image_size if net.face_encoder is not None else 160
+        self.transform = InputTransform(image_size, faces=net.face_encoder is not None).eval()
+
+    def forward(self, faces: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
+        """faces uint8 [B, T, 50, 50, 3] RGB, poses float32 [B, T, 18, 3] → log-probabilities [B, C]."""
+        self.transform.eval()
+        return self.net(*self.transform(faces, poses))

@@ -85,6 +85,8 @@ def estimate(cfg: DictConfig) -> dict:
     estimator = StreamingEstimator.from_run(
         cfg.run,
         tracking_uri=cfg.tracking_uri,
+        backend=cfg.backend,
+        **({"threads": cfg.threads} if cfg.backend == "onnxruntime" else {}),
         hop=cfg.hop,
         bridge=cfg.bridge,
         mediapipe=mediapipe,
@@ -160,7 +162,7 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
     table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
     table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
     video_seconds = frames / video.fps
-    scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.net.head_name)
+    scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.head)
     summary = {
         "run": str(cfg.run),
         "model": estimator.model.name,
@@ -183,7 +185,7 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
         summary["scores"] = {k: float(v) for k, v in scored[0].items()}
         # SPEC §3.6, as offline: only utterances with no frame lacking the speaker's face or pose
         whole = {u.utterance for u in ended if u.lost_frames == 0}
-        offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.net.head_name, whole)
+        offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.head, whole)
         summary["scores_as_offline"] = {k: float(v) for k, v in offline[0].items()} if offline else None
         summary["utterances"]["with_lost_frames"] = sum(u.lost_frames > 0 for u in ended)
     (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")

@@ -11,6 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from addressee.errors import AddresseeError
 from addressee.models import AddresseeNet, build_model
+from addressee.models.parts import split_network
 
 MLFLOW_SCHEMES = ("runs:/", "models:/")
 
@@ -31,6 +32,14 @@ class TrainedModel:
     @property
     def name(self) -> str:
         return f"{self.net.fusion_name} fusion, {self.net.head_name} head"
+
+    @property
+    def head(self) -> str:
+        return self.net.head_name
+
+    def parts(self):
+        """The per-frame encoder and the temporal head a stream calls (PyTorch, sharing `net`'s weights)."""
+        return split_network(self.net)
 
 
 def model_folder(source: str | Path, tracking_uri: str | None = None) -> Path:

@@ -34,7 +34,6 @@ from addressee.data.sequences import MIN_FRAMES, sequence_frames
 from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
 from addressee.evaluation.vote import RunningVote
-from addressee.models.parts import split_network
 from addressee.perception.frame import MISSING_POSE, SIDES, speaker_frame
 from addressee.perception.keypoints import N_KEYPOINTS
 from addressee.serving.model import TrainedModel, load_model
@@ -166,7 +165,7 @@ class StreamingEstimator:
         if not 0 <= int(bridge) < FRAMES_PER_SEQUENCE:
             raise AddresseeError("bridge", f"is {bridge}; expected 0 to {FRAMES_PER_SEQUENCE - 1} frames")
         self.model, self.classes = model, model.classes
-        self.encoder, self.temporal = split_network(model.net)
+        self.encoder, self.temporal = model.parts()
         self.hop, self.bridge = hop, int(bridge)
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
         self.on_estimate, self.on_utterance = on_estimate, on_utterance
@@ -199,9 +198,17 @@ class StreamingEstimator:
             self.temporal(embedding.expand(FRAMES_PER_SEQUENCE, -1)[None])
 
     @classmethod
-    def from_run(cls, source, tracking_uri: str | None = None, **options) -> StreamingEstimator:
+    def from_run(cls, source, tracking_uri: str | None = None, backend: str = "torch", **options) -> StreamingEstimator:
         """Built from a run folder (`config.yaml` + `weights.pt`), `runs:/<run_id>` or
-        `models:/<name>/<version>`; `options` as the constructor's."""
+        `models:/<name>/<version>` (`backend="torch"`), or from an ONNX export folder
+        (`python -m addressee.export`; `backend="onnxruntime"`, with `threads=` for its sessions).
+        Other `options` as the constructor's."""
+        if backend == "onnxruntime":
+            from addressee.serving.export import load_export
+
+            return cls(load_export(source, options.pop("threads", None)), **options)
+        if backend != "torch":
+            raise AddresseeError("backend", f"is {backend!r}; expected torch or onnxruntime")
         return cls(load_model(source, tracking_uri), **options)
 
     # ------------------------------------------------------------------------------------ the inputs
