@@ -65,3 +65,15 @@ def test_reports_show_project_databases_relative():
     inside = f"sqlite:///{PROJECT_DIR / 'outputs' / 'mlflow.db'}"
     assert tracking.display_uri(inside) == "sqlite:///outputs/mlflow.db"
     assert tracking.display_uri("http://host:5000") == "http://host:5000"
+
+
+def test_the_cpu_fast_and_gpu_presets_compose():
+    from addressee.training.build import build_module
+
+    fast = compose(["trainer=cpu_fast", "input.image_size=64"])
+    assert fast.trainer.precision == "bf16-mixed" and fast.trainer.channels_last
+    assert build_module(fast).net.face_encoder.channels_last
+    paper = compose(["experiment=paper"])
+    assert paper.trainer.precision == "32-true" and not paper.trainer.channels_last  # the paper's numerics
+    gpu = compose(["trainer=gpu"])
+    assert gpu.trainer.accelerator == "gpu" and gpu.trainer.precision == "bf16-mixed"

@@ -59,3 +59,17 @@ def test_overrides_reach_the_fusion():
 def test_unknown_fusion():
     with pytest.raises(ValueError, match="unknown fusion 'attention'"):
         build_model("attention", "three_class")
+
+
+def test_channels_last_face_encoder_computes_the_same():
+    """The fast path's memory format changes the layout, not the numbers or the state dict."""
+    torch.manual_seed(0)
+    plain = build_model("face", "three_class", image_size=64).eval()
+    fast = build_model("face", "three_class", image_size=64).eval()
+    fast.load_state_dict(plain.state_dict())
+    fast.face_encoder.use_channels_last()
+    assert fast.face_encoder.features[0].weight.is_contiguous(memory_format=torch.channels_last)
+    faces = torch.randn(2, 10, 3, 64, 64)
+    with torch.inference_mode():
+        assert torch.allclose(plain(faces, None), fast(faces, None), atol=1e-5)
+    assert all(torch.equal(v, plain.state_dict()[k]) for k, v in fast.state_dict().items())

@@ -38,8 +38,18 @@ class FaceEncoder(nn.Module):
             flat = self.features(torch.zeros(1, 3, image_size, image_size)).shape[1]
         self.project = nn.Sequential(nn.Linear(flat, hidden), nn.LeakyReLU(), nn.Linear(hidden, embedding))
         self.image_size, self.out_features = image_size, embedding
+        self.channels_last = False
+
+    def use_channels_last(self) -> FaceEncoder:
+        """Convolutions in channels-last memory format (NHWC): oneDNN's fast layout on CPUs, no reorders
+        around every convolution and pooling. Same parameters, same state dict."""
+        self.features.to(memory_format=torch.channels_last)
+        self.channels_last = True
+        return self
 
     def forward(self, faces: torch.Tensor) -> torch.Tensor:
+        if self.channels_last:
+            faces = faces.contiguous(memory_format=torch.channels_last)
         return self.project(self.features(faces))
 
 

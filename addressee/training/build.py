@@ -28,6 +28,8 @@ def build_datamodule(cfg: DictConfig, quiet: bool = False) -> AddresseeDataModul
 def build_module(cfg: DictConfig) -> AddresseeModule:
     """conf/fusion + conf/head → the network; `input` → its input transform; conf/optim → its optimisers."""
     net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.input.image_size, **cfg.fusion.params)
+    if cfg.trainer.get("channels_last") and net.face_encoder is not None:
+        net.face_encoder.use_channels_last()
     transform = instantiate(cfg.input, faces=net.face_encoder is not None)
     optim = cfg.optim
     scheduler = instantiate(optim.scheduler) if optim.get("scheduler") else None
@@ -73,8 +75,10 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     """conf/trainer → the Trainer. Only the checkpoints asked for: Lightning's default one would store
     88 M parameters plus optimiser state (≈ 700 MB) every run."""
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
+    arguments = OmegaConf.to_container(cfg.trainer, resolve=True)
+    arguments.pop("channels_last", None)  # the face CNN's memory format (build_module), not a Trainer argument
     return L.Trainer(
-        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        **arguments,
         callbacks=callbacks,
         logger=logger,
         default_root_dir=out,

@@ -11,3 +11,4 @@ enable_model_summary: false
 limit_train_batches: null
 limit_val_batches: null
 limit_test_batches: null
+channels_last: false  # not a Trainer argument: the face CNN's memory format (training/build.py)
