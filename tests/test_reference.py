@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from addressee.data.augment import flip_poses
-from addressee.data.reference import import_reference
+from addressee.data.reference import EXPORT_LABEL_FILE, export_reference, import_reference
 from addressee.data.store import SequenceStore
 from addressee.errors import AddresseeError
 
@@ -127,3 +127,43 @@ def test_missing_face_file_is_one_line_through_the_cli(tmp_path):
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == f"error: {victim}: face image is missing or not a readable image"
     assert not (tmp_path / "store").exists()
+
+
+def test_export_round_trips_through_the_importer(tiny_store, tmp_path):
+    written = export_reference(tiny_store, tmp_path / "dataset_slots", quiet=True)
+    original = SequenceStore(tiny_store)
+    assert written == original.sequences.groupby("slot_name", sort=False).size().to_dict()
+    import_reference(tmp_path / "dataset_slots", tmp_path / "back", label_file=EXPORT_LABEL_FILE, quiet=True)
+    back = SequenceStore(tmp_path / "back")
+    assert back.slot_names == original.slot_names
+    for ours, theirs in zip(original.slots, back.slots, strict=True):
+        same = ["slot", "utterance", "position", "frame", "time_ms", "addressee", "flipped"]
+        pd.testing.assert_frame_equal(theirs.frames[same], ours.frames[same])
+        # The reference numbers sequences per slot and speakers 1, 2 within a slot.
+        assert (theirs.frames["sequence"].to_numpy() == np.arange(len(ours.frames)) // 10).all()
+        assert (theirs.frames["speaker"] == ours.frames["speaker"].str.replace("-person", "-sp")).all()
+        np.testing.assert_array_equal(theirs.poses, ours.poses)
+        error = np.abs(theirs.faces.astype(np.int16) - ours.faces.astype(np.int16))
+        assert error.max() <= 8 and error.mean() < 1.0  # JPEG at quality 100, no chroma subsampling
+
+
+def test_export_for_three_classes_is_what_the_reference_reads(tiny_store, tmp_path):
+    export_reference(tiny_store, tmp_path / "ds", "labels_3.csv", addressees=("ROBOT", "LEFT", "RIGHT"), quiet=True)
+    original = SequenceStore(tiny_store).sequences
+    for name in original["slot_name"].unique():
+        table = pd.read_csv(tmp_path / "ds" / name / "labels_3.csv", sep="\t", index_col="index")
+        expected = original[(original["slot_name"] == name) & (original["addressee"] != "GROUP")]
+        assert len(table) == 10 * len(expected)
+        assert table["SEQUENCE"].tolist() == [k // 10 for k in range(len(table))]  # what join_slot counts on
+        assert set(table["LABEL"]) <= {0, 1, 2}
+        assert (table["LABEL"] == table["ADDRESSEE"].map(ADDRESSEES)).all()
+        flipped = table["FACE_SPEAKER"].str.endswith("_flipped.jpg")
+        assert flipped.sum() == 10 * expected["flipped"].sum()
+        assert all((tmp_path / "ds" / name / "pose_s" / f).is_file() for f in table["POSE_SPEAKER"])
+        assert table["FACE_SPEAKER"].is_unique  # overlapping sequences get files of their own
+
+
+def test_export_of_an_unknown_addressee_writes_nothing(tiny_store, tmp_path):
+    with pytest.raises(AddresseeError, match=r"unknown addressee\(s\) \['NAO'\]"):
+        export_reference(tiny_store, tmp_path / "ds", addressees=("NAO",), quiet=True)
+    assert not (tmp_path / "ds").exists()

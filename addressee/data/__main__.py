@@ -1,4 +1,5 @@
-"""`python -m addressee.data summary [Hydra overrides]` and `python -m addressee.data import-reference SRC DEST`."""
+"""`python -m addressee.data summary [Hydra overrides]`, `python -m addressee.data import-reference SRC DEST`
+and `python -m addressee.data export-reference STORE DEST`."""
 
 from __future__ import annotations
 
@@ -67,6 +68,15 @@ def import_reference_command(args: argparse.Namespace) -> None:
 
 
 @exit_on_error
+def export_reference_command(args: argparse.Namespace) -> None:
+    from addressee.data.reference import export_reference
+
+    addressees = ("ROBOT", "LEFT", "RIGHT") if args.three_class else None
+    written = export_reference(args.store, args.dest, args.labels, addressees)
+    print(f"wrote {args.dest}: {sum(written.values())} sequences in {len(written)} slots ({args.labels})")
+
+
+@exit_on_error
 def raw_synthetic_command(args: argparse.Namespace) -> None:
     from addressee.data.synthetic import SyntheticConfig
     from addressee.data.synthetic.raw import write_raw_corpus
@@ -87,6 +97,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--no-swap", action="store_true", help="flip without swapping left/right keypoints (the reference's flip)"
     )
+    p = sub.add_parser("export-reference", help="write a store as the reference implementation's dataset_slots/")
+    p.add_argument("store", help="the store directory to read")
+    p.add_argument("dest", help="the dataset_slots/ folder to write")
+    p.add_argument(
+        "--labels", default="lstm_label_augmented_no_doubles.csv", help="label file name in each slot folder"
+    )
+    p.add_argument("--three-class", action="store_true", help="leave out GROUP sequences (the reference's 3 classes)")
     p = sub.add_parser("raw-synthetic", help="write the synthetic corpus as videos + OpenPose JSON + annotations")
     p.add_argument("dest", help="the corpus folder to write (one folder per slot)")
     p.add_argument("--scale", type=float, default=1.0)
@@ -99,6 +116,7 @@ def main(argv: list[str] | None = None) -> None:
     commands = {
         "summary": lambda: summary(args.overrides),
         "import-reference": lambda: import_reference_command(args),
+        "export-reference": lambda: export_reference_command(args),
         "raw-synthetic": lambda: raw_synthetic_command(args),
     }
     commands[args.command]()

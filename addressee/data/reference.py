@@ -1,4 +1,4 @@
-"""Import the reference implementation's layout into a sequence store.
+"""Import the reference implementation's layout into a sequence store, and export a store to it.
 
     dataset_slots/<slot>/face_s/*.jpg          the speaker's face crops
     dataset_slots/<slot>/pose_s/*.npy          the speaker's poses, float [18, 3], normalised
@@ -9,11 +9,16 @@ Rows of one SEQUENCE are its 10 frames in order; N_INTERVAL is the utterance. SP
 are used where present, else read from the file names (`..._sp<k>_...msec_<t>.jpg`). Rows whose files
 end in `_flipped` are the reference's own flipped copies (its augmented label file): they are kept as
 such; a label file without them is flipped here, the project's way (SPEC §5).
+
+`export_reference` writes a store in the same layout, so that the reference's own training code can
+read our corpora (benchmarks/bench_vs_reference.py) and `import_reference` gives the store back.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
 from pathlib import Path
 
 import cv2
@@ -22,12 +27,25 @@ import pandas as pd
 from tqdm import tqdm
 
 from addressee.data.augment import add_flipped
-from addressee.data.store import FACE_SHAPE, FRAME_COLUMNS, FRAMES_PER_SEQUENCE, SlotData, write_store
+from addressee.data.store import (
+    FACE_SHAPE,
+    FRAME_COLUMNS,
+    FRAMES_PER_SEQUENCE,
+    SequenceStore,
+    SlotData,
+    _replace_dir,
+    write_store,
+)
 from addressee.errors import AddresseeError
 from addressee.labels import REFERENCE_NAMES
 
 REQUIRED = ("LABEL", "ADDRESSEE", "SEQUENCE", "SLOT", "N_INTERVAL", "FACE_SPEAKER", "POSE_SPEAKER")
 DEFAULT_LABEL_FILE = "lstm_label_no_doubles.csv"
+#: The reference's name for a label file that holds its flipped copies, as every exported slot does.
+EXPORT_LABEL_FILE = "lstm_label_augmented_no_doubles.csv"
+#: The reference's class indices (its LABEL column); 3-class training uses the first three.
+REFERENCE_LABELS = {"NAO": 0, "PLEFT": 1, "PRIGHT": 2, "GROUP": 3}
+_TRAILING_NUMBER = re.compile(r"(\d+)$")
 _SPEAKER = re.compile(r"_sp(\d+)_")
 _MSEC = re.compile(r"msec_(\d+)")
 
@@ -150,3 +168,98 @@ def import_reference(
     }
     write_store(dest, slots(), meta)
     return reports
+
+
+# ----------------------------------------------------------------------------------------------- export
+
+
+def _speaker_numbers(speakers: pd.Series) -> dict[str, int]:
+    """The reference numbers speakers inside a slot: keep a trailing number where every id has a
+    distinct one (`slot00-person2` → 2), else number them in order of appearance from 1."""
+    names = list(dict.fromkeys(speakers))
+    numbers = [_TRAILING_NUMBER.search(name) for name in names]
+    if all(numbers) and len({int(m[1]) for m in numbers}) == len(names):
+        return {name: int(m[1]) for name, m in zip(names, numbers, strict=True)}
+    return {name: k + 1 for k, name in enumerate(names)}
+
+
+def export_slot(slot: SlotData, slot_dir: Path, label_file: str, keep: np.ndarray, quality: int) -> int:
+    """Write one slot's kept sequences (`keep`: bool per sequence) as the reference's slot folder."""
+    to_reference = {ours: theirs for theirs, ours in REFERENCE_NAMES.items()}
+    (slot_dir / "face_s").mkdir(parents=True)
+    (slot_dir / "pose_s").mkdir()
+    frames = slot.frames
+    first = frames.iloc[::FRAMES_PER_SEQUENCE]
+    speakers = _speaker_numbers(first["speaker"])
+    # The importer gives a flipped row the utterance N_INTERVAL + (largest N_INTERVAL + 1); writing a
+    # flipped copy's id less that offset makes the round trip give the stored ids back.
+    unflipped = first.loc[~first["flipped"].to_numpy(), "utterance"]
+    offset = int(unflipped.max()) + 1 if len(unflipped) else 0
+    params = [cv2.IMWRITE_JPEG_QUALITY, quality, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
+    rows = []
+    # SEQUENCE runs 0, 1, 2, ... in file order: the reference's join_slot and shuffle_dataset count on it.
+    for sequence, block in enumerate(np.flatnonzero(keep)):
+        info = first.iloc[block]
+        addressee = to_reference[info["addressee"]]
+        speaker = speakers[info["speaker"]]
+        utterance = int(info["utterance"]) - (offset if info["flipped"] else 0)
+        tag = "_flipped" if info["flipped"] else ""
+        for frame in range(FRAMES_PER_SEQUENCE):
+            i = block * FRAMES_PER_SEQUENCE + frame
+            time_ms = int(frames["time_ms"].iat[i])
+            # Sequences overlap and pad by repeating frames (SPEC §3.7): one file per row keeps names unique.
+            stem = f"{slot.name}_sp{speaker}_add{addressee}_seq{sequence}_{frame}_video_frame_msec_{time_ms}{tag}"
+            face, pose = f"face_speaker_{stem}.jpg", f"pose_speaker_{stem}.npy"
+            bgr = cv2.cvtColor(np.asarray(slot.faces[i]), cv2.COLOR_RGB2BGR)
+            if not cv2.imwrite(str(slot_dir / "face_s" / face), bgr, params):
+                raise AddresseeError(slot_dir / "face_s" / face, "could not be written")
+            np.save(slot_dir / "pose_s" / pose, np.asarray(slot.poses[i], dtype=np.float32))
+            rows.append(
+                (REFERENCE_LABELS[addressee], addressee, sequence, slot.name, speaker, utterance, time_ms, face, pose)
+            )
+    columns = ["LABEL", "ADDRESSEE", "SEQUENCE", "SLOT", "SPEAKER", "N_INTERVAL", "FRAME_MSEC"]
+    table = pd.DataFrame(rows, columns=[*columns, "FACE_SPEAKER", "POSE_SPEAKER"])
+    table.to_csv(slot_dir / label_file, sep="\t", index_label="index")  # the reference reads index_col='index'
+    return len(table) // FRAMES_PER_SEQUENCE
+
+
+def export_reference(
+    store_path: str | Path,
+    out_dir: str | Path,
+    label_file: str = EXPORT_LABEL_FILE,
+    addressees: tuple[str, ...] | None = None,
+    quality: int = 100,
+    quiet: bool = False,
+) -> dict[str, int]:
+    """Write the store at `store_path` as the reference's `dataset_slots/` folder `out_dir`: one slot
+    folder per slot with face JPEGs, pose .npy files and a tab-separated label file; returns the
+    sequences written per slot.
+
+    Flipped copies are written as the reference writes its own (files ending in `_flipped`), so
+    `import_reference(out_dir, ..., label_file=label_file)` gives back the store's sequences: poses,
+    labels, utterances, positions, times and flags exactly, sequence ids as 0, 1, ... per slot, speaker
+    ids as `<slot>-sp<k>`, and faces through JPEG (quality 100, 4:4:4: a few grey levels).
+    `addressees` keeps only those sequences (("ROBOT", "LEFT", "RIGHT") for the reference's 3-class
+    label file). The folder is built under a temporary name and renamed into place when complete.
+    """
+    store = SequenceStore(store_path)
+    out_dir = Path(out_dir)
+    unknown = sorted(set(addressees or ()) - set(REFERENCE_NAMES.values()))
+    if unknown:
+        raise AddresseeError(out_dir, f"cannot export unknown addressee(s) {unknown}")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir.with_name(f".{out_dir.name}.tmp-{os.getpid()}")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    written = {}
+    try:
+        for slot in tqdm(store.slots, desc="exporting slots", unit="slot", disable=quiet):
+            stored = slot.frames["addressee"].to_numpy()[::FRAMES_PER_SEQUENCE].astype(str)
+            keep = np.isin(stored, list(addressees)) if addressees is not None else np.ones(len(stored), dtype=bool)
+            written[slot.name] = export_slot(slot, tmp / slot.name, label_file, keep, quality)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # nothing half written
+        raise
+    _replace_dir(tmp, out_dir)
+    return written
