@@ -24,6 +24,8 @@ _TO_CLASS: dict[str, dict[str, str]] = {
 MIRRORED: dict[str, str] = {"LEFT": "RIGHT", "RIGHT": "LEFT", "ROBOT": "ROBOT", "GROUP": "GROUP"}
 #: Names the reference implementation uses (its CSVs, Vernissage annotations).
 REFERENCE_NAMES: dict[str, str] = {"NAO": "ROBOT", "PLEFT": "LEFT", "PRIGHT": "RIGHT", "GROUP": "GROUP"}
+#: The reference's class indices (its label files' LABEL column); its 3-class training uses the first three.
+REFERENCE_LABELS: dict[str, int] = {"NAO": 0, "PLEFT": 1, "PRIGHT": 2, "GROUP": 3}
 
 
 def class_names(labeling: Labeling) -> tuple[str, ...]:

@@ -33,18 +33,16 @@ from addressee.data.store import (
     FRAMES_PER_SEQUENCE,
     SequenceStore,
     SlotData,
-    _replace_dir,
+    replace_dir,
     write_store,
 )
 from addressee.errors import AddresseeError
-from addressee.labels import REFERENCE_NAMES
+from addressee.labels import REFERENCE_LABELS, REFERENCE_NAMES
 
 REQUIRED = ("LABEL", "ADDRESSEE", "SEQUENCE", "SLOT", "N_INTERVAL", "FACE_SPEAKER", "POSE_SPEAKER")
 DEFAULT_LABEL_FILE = "lstm_label_no_doubles.csv"
 #: The reference's name for a label file that holds its flipped copies, as every exported slot does.
 EXPORT_LABEL_FILE = "lstm_label_augmented_no_doubles.csv"
-#: The reference's class indices (its LABEL column); 3-class training uses the first three.
-REFERENCE_LABELS = {"NAO": 0, "PLEFT": 1, "PRIGHT": 2, "GROUP": 3}
 _TRAILING_NUMBER = re.compile(r"(\d+)$")
 _SPEAKER = re.compile(r"_sp(\d+)_")
 _MSEC = re.compile(r"msec_(\d+)")
@@ -261,5 +259,5 @@ def export_reference(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)  # nothing half written
         raise
-    _replace_dir(tmp, out_dir)
+    replace_dir(tmp, out_dir)
     return written

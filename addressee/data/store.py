@@ -162,7 +162,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def _replace_dir(tmp: Path, final: Path) -> None:
+def replace_dir(tmp: Path, final: Path) -> None:
     """Move a finished directory into place, replacing an older one."""
     if final.exists():
         old = final.with_name(f".{final.name}.old-{os.getpid()}")
@@ -200,7 +200,7 @@ class StoreWriter:
         slot.frames.to_parquet(tmp / "frames.parquet", index=False)
         if report is not None:
             (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
-        _replace_dir(tmp, final)
+        replace_dir(tmp, final)
 
     def slot_report(self, name: str) -> dict | None:
         path = self.root / "slots" / name / "report.json"
@@ -229,7 +229,7 @@ def write_store(root: str | Path, slots: Iterable[SlotData], meta: dict | None =
         writer.write_slot(slot)
         names.append(slot.name)
     writer.finish(names, meta)
-    _replace_dir(tmp, root)
+    replace_dir(tmp, root)
     return root
 
 
