@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -22,35 +21,13 @@ import numpy as np
 import pandas as pd
 import torch
 from omegaconf import OmegaConf
+from timing import median_ms
 
-from addressee.config import compose
 from addressee.evaluation.metrics import f1_weighted
-from addressee.models import build_model
 from addressee.models.parts import SequenceModel, split_network
 from addressee.serving.export import _OnnxPart, export
-from addressee.serving.model import load_model
+from addressee.serving.model import load_model, untrained_run
 from addressee.training.build import build_datamodule
-
-
-def median_ms(fn, repeats: int) -> float:
-    for _ in range(3):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(1000 * (time.perf_counter() - start))
-    return statistics.median(times)
-
-
-def random_run(folder: Path) -> Path:
-    cfg = compose(["fusion=intermediate"])
-    torch.manual_seed(0)
-    net = build_model(cfg.fusion.name, cfg.head.name, **cfg.fusion.params)
-    folder.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
-    torch.save(net.state_dict(), folder / "weights.pt")
-    return folder
 
 
 def main() -> None:
@@ -61,7 +38,7 @@ def main() -> None:
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        run = args.run or random_run(tmp / "run")
+        run = args.run or untrained_run(tmp / "run", "intermediate")
         model = load_model(run)
         exports = {}
         for name, quantize in (("fp32", None), ("int8", "int8")):

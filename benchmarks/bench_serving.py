@@ -17,15 +17,13 @@ import argparse
 import contextlib
 import importlib.util
 import io
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
-from omegaconf import OmegaConf
+from timing import median_ms
 
 from addressee.config import compose
 from addressee.data.synthetic import SyntheticConfig
@@ -34,19 +32,9 @@ from addressee.models import build_model
 from addressee.models.parts import split_network
 from addressee.paths import cache_dir
 from addressee.serving.cli import estimate
+from addressee.serving.model import untrained_run
 
 FUSIONS = ("intermediate", "late", "face", "pose")
-
-
-def median_ms(fn, repeats: int) -> float:
-    for _ in range(3):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(1000 * (time.perf_counter() - start))
-    return statistics.median(times)
 
 
 def latency(repeats: int) -> None:
@@ -79,16 +67,6 @@ def mediapipe_latency(image: np.ndarray, repeats: int) -> None:
     ms = median_ms(lambda: poses(image), repeats)  # MediaPipe runs its own threads: torch's setting is not theirs
     print(f"mediapipe pose estimation per 640×480 frame ({found} people found, {poses.passes} passes): {ms:.1f} ms")
     poses.close()
-
-
-def random_run(folder: Path, fusion: str = "intermediate") -> Path:
-    cfg = compose([f"fusion={fusion}"])
-    torch.manual_seed(0)
-    net = build_model(cfg.fusion.name, cfg.head.name, **cfg.fusion.params)
-    folder.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
-    torch.save(net.state_dict(), folder / "weights.pt")
-    return folder
 
 
 def resized(video: Path, out: Path, max_seconds: float) -> Path:
@@ -153,7 +131,7 @@ def main() -> None:
         ok, image = capture.read()
         if ok:
             mediapipe_latency(image, args.repeats)
-        run = args.run or random_run(tmp / "run")
+        run = args.run or untrained_run(tmp / "run", "intermediate")
         real_time(run, raw / "slot00", args.video, tmp, args.seconds)
 
 

@@ -10,27 +10,21 @@ import sys
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 
-from addressee.config import compose
 from addressee.data.store import SequenceStore
 from addressee.errors import AddresseeError
-from addressee.models import build_model
 from addressee.models.parts import SequenceModel, split_network
-from addressee.serving import StreamingEstimator
+from addressee.serving import StreamingEstimator, load_model
 from addressee.serving.export import example_inputs, export, run_graph
+from addressee.serving.model import untrained_run
 
 IMAGE_SIZE = 64  # the same graphs as at 160, a fraction of the size
 
 
 def make_run(folder, fusion, head="three_class", seed=0):
-    cfg = compose([f"fusion={fusion}", f"head={head}", f"input.image_size={IMAGE_SIZE}"])
-    torch.manual_seed(seed)
-    net = build_model(cfg.fusion.name, cfg.head.name, image_size=IMAGE_SIZE, **cfg.fusion.params)
-    folder.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
-    torch.save(net.state_dict(), folder / "weights.pt")
-    return folder, net.eval()
+    """A seeded random run folder, and its network as loaded back."""
+    run = untrained_run(folder, fusion, head, image_size=IMAGE_SIZE, seed=seed)
+    return run, load_model(run).net
 
 
 def real_inputs(store_path, n: int = 6) -> dict[str, np.ndarray]:

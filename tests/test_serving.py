@@ -14,7 +14,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 from addressee.config import compose
 from addressee.data.store import SequenceStore
@@ -29,6 +28,7 @@ from addressee.perception.openpose import index_openpose, read_openpose_json
 from addressee.preprocess.pipeline import preprocess
 from addressee.serving import StreamingEstimator, estimate_columns, load_model
 from addressee.serving.cli import estimate
+from addressee.serving.model import untrained_run
 from addressee.serving.recording import read_turns
 
 RAW = SyntheticConfig(seed=0, scale=0.15, n_slots=1)
@@ -46,13 +46,7 @@ def recording(tmp_path_factory) -> Path:
 
 def make_run(folder: Path, fusion: str, head: str = "three_class", seed: int = 0) -> Path:
     """A run folder as train.py leaves it (config.yaml + weights.pt), with seeded random weights."""
-    cfg = compose([f"fusion={fusion}", f"head={head}", f"input.image_size={IMAGE_SIZE}"])
-    torch.manual_seed(seed)
-    net = build_model(cfg.fusion.name, cfg.head.name, image_size=IMAGE_SIZE, **cfg.fusion.params)
-    folder.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
-    torch.save(net.state_dict(), folder / "weights.pt")
-    return folder
+    return untrained_run(folder, fusion, head, image_size=IMAGE_SIZE, seed=seed)
 
 
 def estimate_cfg(run: Path, recording: Path, out: Path, *extra: str):

@@ -91,3 +91,20 @@ def load_model(source: str | Path, tracking_uri: str | None = None) -> TrainedMo
             weights, f"does not fit the {cfg.fusion.name} fusion, {cfg.head.name} head of its config.yaml ({detail})"
         ) from None
     return TrainedModel(net.eval(), cfg, str(source), folder)
+
+
+def untrained_run(
+    folder: str | Path, fusion: str, head: str = "three_class", image_size: int = 160, seed: int = 0
+) -> Path:
+    """A run folder as `train.py` leaves one (`config.yaml` + `weights.pt`) with seeded random weights:
+    what latency benchmarks and tests need, where the cost, not the answer, matters."""
+    from addressee.config import compose
+
+    cfg = compose([f"fusion={fusion}", f"head={head}", f"input.image_size={image_size}"])
+    torch.manual_seed(seed)
+    net = build_model(cfg.fusion.name, cfg.head.name, image_size=image_size, **cfg.fusion.params)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
+    torch.save(net.state_dict(), folder / "weights.pt")
+    return folder
