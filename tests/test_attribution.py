@@ -49,3 +49,29 @@ def test_a_single_modality_model_has_all_the_share(batch, fusion, face, pose):
     result = attribute(model(fusion), *batch, steps=8)
     assert np.allclose(result.face_share, face) and np.allclose(result.pose_share, pose)
     assert (result.saliency is None) == (fusion == "pose") and (result.keypoints is None) == (fusion == "face")
+
+
+def test_explain_cli_end_to_end(tmp_path, tiny_store):
+    """`python -m addressee.explain` on a run: one row per test sequence, shares that sum to one, the
+    summary's keys, the figures; a second run with the same seed writes the same table."""
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    from addressee.serving.model import untrained_run
+
+    run = untrained_run(tmp_path / "run", "intermediate", image_size=48)
+    command = [sys.executable, "-m", "addressee.explain", f"run={run}", "data.source=store", f"data.path={tiny_store}",
+               "data.val_per_class=3", "max_sequences=6", "steps=4"]  # fmt: skip
+    for out in ("a", "b"):
+        done = subprocess.run([*command, f"out={tmp_path / out}"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr[-2000:]
+    table = pd.read_csv(tmp_path / "a" / "explain.csv")
+    assert len(table) == 6 and np.allclose(table["face_share"] + table["pose_share"], 1.0)
+    assert np.allclose(table[[f"frame_{t}" for t in range(10)]].sum(axis=1), 1.0)
+    assert (tmp_path / "a" / "explain.csv").read_bytes() == (tmp_path / "b" / "explain.csv").read_bytes()
+    summary = (tmp_path / "a" / "explain_summary.json").read_text()
+    assert '"explain/modality/face_share"' in summary
+    for figure in ("modality.png", "frames.png", "keypoints.png", "saliency.png"):
+        assert (tmp_path / "a" / figure).stat().st_size > 0

@@ -1,0 +1,21 @@
+# `python -m addressee.explain`: why a trained model decided, per test sequence (SPEC §13, docs/explain.md).
+#   python -m addressee.explain run=RUN [out=DIR] [fold=K] [data.path=STORE ...]
+run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
+out: null  # output folder; null = <the run folder>/explain
+fold: null  # null = the run's own fold
+data:  # set keys are merged over the run's data config (null: the run's own)
+  source: null  # synthetic | store
+  path: null  # a store directory (with data.source=store)
+  val_per_class: null
+steps: 32  # integration steps of integrated gradients
+batch_size: 4  # sequences attributed at once
+max_sequences: null  # attribute only the first N test sequences (null = all)
+saliency_per_class: 2  # face saliency overlays per true class in saliency.png
+tracking_uri: null  # for runs:/ and models:/
+
+hydra:
+  run:
+    dir: ${outputs_dir:}/explain/${now:%Y-%m-%d_%H-%M-%S}
+  output_subdir: null
+  job:
+    chdir: false
