@@ -119,40 +119,36 @@ def summarise(table: pd.DataFrame, classes: tuple[str, ...], seconds: float, ste
     return {"sequences": len(table), "seconds": round(seconds, 2), "steps": steps, "metrics": metrics}
 
 
+def _save(fig, ax, what: str, title: str, path: Path, ylabel: str = "share of |attribution|") -> None:
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{what}\n{title}", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def plot(table: pd.DataFrame, classes: tuple[str, ...], out: Path, title: str) -> None:
     frames = [c for c in table.columns if c.startswith("frame_")]
     fig, ax = plt.subplots(figsize=(5, 3.2))
     shares = [table.loc[table["label"] == c, "face_share"].mean() for c in classes]
     ax.bar(classes, shares, color="#4c72b0", label="face")
     ax.bar(classes, [1 - s for s in shares], bottom=shares, color="#dd8452", label="pose")
-    ax.set_ylabel("share of |attribution|")
-    ax.set_title(f"modality share per true class\n{title}", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "modality.png", dpi=90)
-    plt.close(fig)
+    _save(fig, ax, "modality share per true class", title, out / "modality.png")
     fig, ax = plt.subplots(figsize=(5, 3.2))
     for c in classes:
         rows = table["label"] == c
         if rows.any():
             ax.plot(range(len(frames)), table.loc[rows, frames].mean(), marker="o", label=c)
     ax.set_xlabel("frame of the 0.8 s window")
-    ax.set_ylabel("share of |attribution|")
-    ax.set_title(f"frame importance per true class\n{title}", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "frames.png", dpi=90)
-    plt.close(fig)
+    _save(fig, ax, "frame importance per true class", title, out / "frames.png")
     joints = [c for c in table.columns if c.startswith("kp_")]
     if joints:
         fig, ax = plt.subplots(figsize=(7, 3.2))
         ax.bar([j[3:] for j in joints], table[joints].mean(), color="#55a868")
-        ax.set_ylabel("share of the pose's |attribution|")
-        ax.set_title(f"keypoint importance\n{title}", fontsize=9)
         ax.tick_params(axis="x", rotation=70, labelsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "keypoints.png", dpi=90)
-        plt.close(fig)
+        _save(fig, ax, "keypoint importance", title, out / "keypoints.png", "share of the pose's |attribution|")
 
 
 def plot_saliency(saliency, faces, table, classes, per_class: int, out: Path) -> None:
