@@ -53,8 +53,7 @@ def attribute(
 ) -> Attributions:
     """Integrated gradients of each sequence's predicted class, in store format (SPEC §13's inputs)."""
     net = net.eval()
-    face_encoder = net.face_encoder
-    transform = InputTransform(face_encoder.image_size if face_encoder else 160, faces=face_encoder is not None).eval()
+    transform = InputTransform.for_network(net).eval()
     with torch.no_grad():
         face_in, pose_in = transform(faces, poses)
     uses_face, uses_pose = net.face_encoder is not None, net.pose_encoder is not None

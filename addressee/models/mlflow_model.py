@@ -46,8 +46,7 @@ def load_network(config: str | Path, weights: str | Path) -> AddresseeNet:
 def probabilities(net: AddresseeNet, faces: np.ndarray, poses: np.ndarray) -> pd.DataFrame:
     """faces uint8 [B, 10, 50, 50, 3], poses float32 [B, 10, 18, 3] → one `prob_<CLASS>` column per class,
     through the evaluation input transform (SPEC §5: resize, normalise; no augmentation)."""
-    face = net.face_encoder
-    transform = InputTransform(face.image_size if face is not None else 160, faces=face is not None).eval()
+    transform = InputTransform.for_network(net).eval()
     with torch.inference_mode():
         x_faces, x_poses = transform(torch.as_tensor(np.asarray(faces, np.uint8)), torch.as_tensor(poses).float())
         log_probs = net(x_faces, x_poses if net.pose_encoder is not None else None)

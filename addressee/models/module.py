@@ -43,10 +43,7 @@ class AddresseeModule(L.LightningModule):
         super().__init__()
         self.automatic_optimization = False  # two optimisers, one backward (SPEC §7)
         self.net = net
-        if transform is None:  # SPEC §5 defaults, at the image size the face encoder was built for
-            face = net.face_encoder
-            transform = InputTransform(face.image_size if face is not None else 160, faces=face is not None)
-        self.transform = transform
+        self.transform = transform if transform is not None else InputTransform.for_network(net)
         self.face_optimizer, self.other_optimizer, self.scheduler = face_optimizer, other_optimizer, scheduler
         self.frozen = tuple(f"{name}." for name in frozen)  # module names → parameter-name prefixes
         self.n_params = count_parameters(net)

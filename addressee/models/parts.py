@@ -26,8 +26,7 @@ class FrameEncoder(nn.Module):
     def __init__(self, net: AddresseeNet):
         super().__init__()
         self.face_encoder, self.pose_encoder = net.face_encoder, net.pose_encoder
-        image_size = net.face_encoder.image_size if net.face_encoder is not None else 160
-        self.transform = InputTransform(image_size, faces=net.face_encoder is not None).eval()
+        self.transform = InputTransform.for_network(net).eval()
         self.face_features = net.face_encoder.out_features if net.face_encoder is not None else 0
         self.pose_features = net.pose_encoder.out_features if net.pose_encoder is not None else 0
         self.out_features = self.face_features + self.pose_features
@@ -72,8 +71,7 @@ class SequenceModel(nn.Module):
     def __init__(self, net: AddresseeNet):
         super().__init__()
         self.net = net
-        image_size = net.face_encoder.image_size if net.face_encoder is not None else 160
-        self.transform = InputTransform(image_size, faces=net.face_encoder is not None).eval()
+        self.transform = InputTransform.for_network(net).eval()
 
     def forward(self, faces: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
         """faces uint8 [B, T, 50, 50, 3] RGB, poses float32 [B, T, 18, 3] → log-probabilities [B, C]."""

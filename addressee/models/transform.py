@@ -34,6 +34,12 @@ class InputTransform(nn.Module):
         self.image_size, self.faces, self.pose_shift = int(image_size), bool(faces), bool(pose_shift)
         self.invert_p, self.sharpness_p, self.sharpness_factor = invert_p, sharpness_p, sharpness_factor
 
+    @classmethod
+    def for_network(cls, net: nn.Module) -> InputTransform:
+        """SPEC §5 defaults at the image size `net`'s face encoder was built for (no faces without one)."""
+        face = net.face_encoder
+        return cls(face.image_size if face is not None else 160, faces=face is not None)
+
     def forward(self, faces: torch.Tensor | None, poses: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         """faces uint8 [B, T, 50, 50, 3], poses float32 [B, T, 18, 3] → faces float [B, T, 3, S, S] (None
         without a face encoder), poses [B, T, 1, 18, 3]."""

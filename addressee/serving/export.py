@@ -109,28 +109,30 @@ def _quantize(path: Path) -> None:
     os.replace(tmp, path)
 
 
-def run_graph(path: Path, inputs: dict[str, np.ndarray]) -> np.ndarray:
-    """One exported graph on the inputs it names (ONNX Runtime, or TorchScript for `.pt`)."""
-    if path.suffix == ".pt":
-        module = torch.jit.load(str(path))
-        graph = path.stem
-        with torch.no_grad():
-            return module(*(torch.from_numpy(inputs[n]) for n in GRAPH_IO[graph][0])).numpy()
-    session = onnx_session(path)
-    wanted = {i.name for i in session.get_inputs()}
-    return session.run(None, {k: v for k, v in inputs.items() if k in wanted})[0]
+class Graph:
+    """One exported graph, loaded once (ONNX Runtime, or TorchScript for `.pt`): `inputs` names what it
+    takes, and a call runs it on a dict of arrays holding at least those."""
 
-
-def graph_inputs(graphs: dict[str, Path]) -> dict[str, list[str]]:
-    """The inputs each graph takes: a model without a face (or pose) encoder has no use for that input,
-    and ONNX drops an unused one (TorchScript keeps it, ignored)."""
-    out = {}
-    for graph, path in graphs.items():
-        if path.suffix == ".onnx":
-            out[graph] = [i.name for i in onnx_session(path).get_inputs()]
+    def __init__(self, path: Path, threads: int | None = None):
+        self.name = path.stem
+        self.session = self.module = None
+        if path.suffix == ".pt":
+            self.module = torch.jit.load(str(path))
+            self.inputs = list(GRAPH_IO[self.name][0])  # TorchScript keeps an unused input, ignored
         else:
-            out[graph] = list(GRAPH_IO[graph][0])
-    return out
+            self.session = onnx_session(path, threads)
+            self.inputs = [i.name for i in self.session.get_inputs()]  # ONNX drops an unused one
+
+    def __call__(self, arrays: dict[str, np.ndarray]) -> np.ndarray:
+        if self.session is None:
+            with torch.no_grad():
+                return self.module(*(torch.from_numpy(arrays[n]) for n in self.inputs)).numpy()
+        return self.session.run(None, {n: arrays[n] for n in self.inputs})[0]
+
+
+def run_graph(path: Path, inputs: dict[str, np.ndarray]) -> np.ndarray:
+    """One exported graph on the inputs it names."""
+    return Graph(path)(inputs)
 
 
 def onnx_session(path: Path, threads: int | None = None):
@@ -169,7 +171,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
             if quantize:
                 _quantize(path)
             graphs[graph] = path
-        parity = check_parity(modules, graphs, inputs)
+        parity, graph_inputs = check_parity(modules, graphs, inputs)
         if not quantize and max(parity.values()) > FP32_TOLERANCE:
             raise AddresseeError(tmp, f"an exported graph differs from PyTorch by {max(parity.values()):.2g} (> 1e-4)")
         OmegaConf.save(model.cfg, tmp / "config.yaml", resolve=True)
@@ -183,7 +185,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
             "quantize": quantize,
             "opset": OPSET if fmt == "onnx" else None,
             "graphs": {g: p.name for g, p in graphs.items()},
-            "inputs": graph_inputs(graphs),
+            "inputs": graph_inputs,
             "bytes": {g: p.stat().st_size for g, p in graphs.items()},
             "max_abs_difference_vs_pytorch": parity,
             "seconds": round(time.perf_counter() - start, 2),
@@ -199,15 +201,20 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
     return manifest
 
 
-def check_parity(modules: dict[str, torch.nn.Module], graphs: dict[str, Path], inputs: dict) -> dict[str, float]:
-    """Max |exported − PyTorch| of each graph's output on `inputs` (log-probabilities, embeddings)."""
+def check_parity(
+    modules: dict[str, torch.nn.Module], graphs: dict[str, Path], inputs: dict
+) -> tuple[dict[str, float], dict[str, list[str]]]:
+    """Max |exported − PyTorch| of each graph's output on `inputs` (log-probabilities, embeddings), and
+    the inputs each graph takes."""
     arrays = {k: v.numpy() for k, v in inputs.items()}
-    out = {}
+    parity, names = {}, {}
     with torch.inference_mode():
         for graph, module in modules.items():
             expected = module(*(inputs[n] for n in GRAPH_IO[graph][0])).numpy()
-            out[graph] = float(np.abs(run_graph(graphs[graph], arrays) - expected).max())
-    return out
+            loaded = Graph(graphs[graph])
+            parity[graph] = float(np.abs(loaded(arrays) - expected).max())
+            names[graph] = loaded.inputs
+    return parity, names
 
 
 def print_manifest(manifest: dict, out: str | Path) -> None:
@@ -223,14 +230,11 @@ class _OnnxPart:
     """One exported graph as a stream calls it: torch tensors in, a torch tensor out."""
 
     def __init__(self, path: Path, threads: int | None = None):
-        self.session = onnx_session(path, threads)
-        self.names = [i.name for i in self.session.get_inputs()]
-        self.graph = path.stem
+        self.graph = Graph(path, threads)
 
     def __call__(self, *tensors: torch.Tensor) -> torch.Tensor:
-        feeds = dict(zip(GRAPH_IO[self.graph][0], tensors, strict=True))
-        out = self.session.run(None, {n: feeds[n].numpy() for n in self.names})[0]
-        return torch.from_numpy(out)
+        feeds = {n: t.numpy() for n, t in zip(GRAPH_IO[self.graph.name][0], tensors, strict=True)}
+        return torch.from_numpy(self.graph(feeds))
 
 
 class ExportedModel:
