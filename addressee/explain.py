@@ -1,178 +1,54 @@
 """`python -m addressee.explain run=RUN [out=DIR] [fold=K] [data overrides]`: which modality, which frames,
-which joints and which pixels decided each test sequence of a trained run (integrated gradients,
-`addressee/evaluation/attribution.py`; `--help`; docs/explain.md).
+which joints and which pixels decided each test sequence of a trained run (`--help`; docs/explain.md).
 
-Out: `explain.csv` (one row per test sequence: its label, prediction, modality shares, frame and
-keypoint importance), `explain_summary.json` (means per true class and per correct/incorrect, under
-`explain/...` keys), and figures: `modality.png`, `frames.png`, `keypoints.png`, `saliency.png`."""
+RUN is a run folder, `runs:/<run_id>` or `models:/<name>/<version>`. The work is
+`addressee.evaluation.explanations.explain_network`; this loads the model and finds the MLflow run to
+log to (`log=auto`: where the run is known to MLflow)."""
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import time
 from pathlib import Path
 
 import hydra
-import matplotlib
-import numpy as np
-import pandas as pd
-import torch
-from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
+from omegaconf import DictConfig
 
 import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
+from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
-from addressee.evaluation.attribution import attribute
+from addressee.evaluation.explanations import explain_network
 from addressee.paths import CONF_DIR
-from addressee.perception.keypoints import N_KEYPOINTS
-from addressee.serving.model import load_model
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-JOINTS = ("nose", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_elbow", "l_wrist", "r_hip",
-          "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle", "r_eye", "l_eye", "r_ear", "l_ear")  # fmt: skip
+from addressee.serving.model import TrainedModel, load_model
 
 
 def explain(cfg: DictConfig) -> dict:
     model = load_model(cfg.run, cfg.tracking_uri)
-    run_cfg = model.cfg.copy()
-    OmegaConf.set_struct(run_cfg, False)
-    if cfg.fold is not None:
-        run_cfg.fold = cfg.fold
-    run_cfg.data = OmegaConf.merge(run_cfg.data, {k: v for k, v in (cfg.data or {}).items() if v is not None})
-    run_cfg.data.fold, run_cfg.data.num_workers = run_cfg.fold, 0
     out = Path(cfg.out) if cfg.out else model.folder / "explain"
-    if out.exists() and any(p.suffix not in (".csv", ".json", ".png", ".npz") for p in out.iterdir()):
-        raise AddresseeError(out, "exists and is not an earlier output of this command; choose another out=")
-    datamodule = instantiate(run_cfg.data, _convert_="all", quiet=True)
-    datamodule.setup("test")
-    test = datamodule.sets["test"]
-    n = len(test) if cfg.max_sequences is None else min(len(test), int(cfg.max_sequences))
-    classes = model.classes
-    start = time.perf_counter()
-    parts = []
-    with tqdm(total=n, unit="sequence", desc="explain") as bar:
-        for i in range(0, n, cfg.batch_size):
-            j = min(i + cfg.batch_size, n)
-            parts.append(attribute(model.net, test.faces[i:j], test.poses[i:j], steps=cfg.steps))
-            bar.update(j - i)
-    seconds = time.perf_counter() - start
-    cat = {
-        k: np.concatenate([getattr(p, k) for p in parts])
-        for k in ("target", "face_share", "pose_share", "frames", "delta")
-    }
-    table = pd.DataFrame(
-        {
-            "slot": np.asarray(datamodule.store.slot_names)[test.info["slot"][:n].numpy()],
-            "utterance": test.info["utterance"][:n].numpy(),
-            "position": test.info["position"][:n].numpy(),
-            "label": np.asarray(classes)[test.labels[:n].numpy()],
-            "prediction": np.asarray(classes)[cat["target"]],
-            "face_share": cat["face_share"],
-            "pose_share": cat["pose_share"],
-            "ig_delta": cat["delta"],
-        }
-    )
-    table["correct"] = table["label"] == table["prediction"]
-    for t in range(cat["frames"].shape[1]):
-        table[f"frame_{t}"] = cat["frames"][:, t]
-    keypoints = np.concatenate([p.keypoints for p in parts]) if parts[0].keypoints is not None else None
-    if keypoints is not None:
-        for k, name in enumerate(JOINTS[:N_KEYPOINTS]):
-            table[f"kp_{name}"] = keypoints[:, k]
-    summary = summarise(table, classes, seconds, cfg.steps)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    table.to_csv(tmp / "explain.csv", index=False, float_format="%.6f")
-    (tmp / "explain_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plot(table, classes, tmp, model.name)
-    saliency = [p.saliency for p in parts]
-    if saliency[0] is not None:
-        plot_saliency(
-            np.concatenate(saliency), test.faces[:n].numpy(), table, classes, int(cfg.saliency_per_class), tmp
-        )
-    if out.exists():
-        shutil.rmtree(out)
-    os.replace(tmp, out)
-    print(f"explained {n} test sequences of fold {run_cfg.fold} ({model.name}) in {seconds:.0f} s → {out}")
-    for c in classes:
-        key = f"explain/modality/face_share/{c}"
-        if key in summary["metrics"]:
-            print(f"  {c:<14} face share {summary['metrics'][key]:.3f}")
-    return summary
+    return explain_network(model.net, model.cfg, cfg, out, model.name, mlflow_target(cfg, model))
 
 
-def summarise(table: pd.DataFrame, classes: tuple[str, ...], seconds: float, steps: int) -> dict:
-    metrics = {"explain/modality/face_share": float(table["face_share"].mean())}
-    groups = [(c, table["label"] == c) for c in classes]
-    groups += [("correct", table["correct"]), ("incorrect", ~table["correct"])]
-    for name, rows in groups:
-        if rows.any():
-            metrics[f"explain/modality/face_share/{name}"] = float(table.loc[rows, "face_share"].mean())
-            frames = table.loc[rows, [c for c in table.columns if c.startswith("frame_")]].mean()
-            metrics.update({f"explain/frames/{name}/{k}": float(v) for k, v in frames.items()})
-    return {"sequences": len(table), "seconds": round(seconds, 2), "steps": steps, "metrics": metrics}
+def mlflow_target(cfg: DictConfig, model: TrainedModel) -> tuple[str, str] | None:
+    """(tracking URI, run id) to log to, or None. `log`: auto logs where the run is known to MLflow (a
+    runs:/ or models:/ source, or a run folder whose run.json names its run); true insists; false never."""
+    option = cfg.get("log", "auto")
+    if option not in ("auto", True, False):
+        raise AddresseeError("log", f"must be auto, true or false, not {option!r}")
+    if option is False:
+        return None
+    uri = cfg.tracking_uri or tracking.resolve_uri()
+    source = str(cfg.run) if cfg.get("run") else ""
+    record = tracking.read_run_record(model.folder)
+    run_id = None
+    if source.startswith("runs:/"):
+        run_id = source.removeprefix("runs:/").split("/")[0]
+    elif source.startswith("models:/"):
+        from mlflow import MlflowClient
 
-
-def _save(fig, ax, what: str, title: str, path: Path, ylabel: str = "share of |attribution|") -> None:
-    ax.set_ylabel(ylabel)
-    ax.set_title(f"{what}\n{title}", fontsize=9)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
-def plot(table: pd.DataFrame, classes: tuple[str, ...], out: Path, title: str) -> None:
-    frames = [c for c in table.columns if c.startswith("frame_")]
-    fig, ax = plt.subplots(figsize=(5, 3.2))
-    shares = [table.loc[table["label"] == c, "face_share"].mean() for c in classes]
-    ax.bar(classes, shares, color="#4c72b0", label="face")
-    ax.bar(classes, [1 - s for s in shares], bottom=shares, color="#dd8452", label="pose")
-    _save(fig, ax, "modality share per true class", title, out / "modality.png")
-    fig, ax = plt.subplots(figsize=(5, 3.2))
-    for c in classes:
-        rows = table["label"] == c
-        if rows.any():
-            ax.plot(range(len(frames)), table.loc[rows, frames].mean(), marker="o", label=c)
-    ax.set_xlabel("frame of the 0.8 s window")
-    _save(fig, ax, "frame importance per true class", title, out / "frames.png")
-    joints = [c for c in table.columns if c.startswith("kp_")]
-    if joints:
-        fig, ax = plt.subplots(figsize=(7, 3.2))
-        ax.bar([j[3:] for j in joints], table[joints].mean(), color="#55a868")
-        ax.tick_params(axis="x", rotation=70, labelsize=7)
-        _save(fig, ax, "keypoint importance", title, out / "keypoints.png", "share of the pose's |attribution|")
-
-
-def plot_saliency(saliency, faces, table, classes, per_class: int, out: Path) -> None:
-    """The middle frame's crop of `per_class` sequences per true class, saliency overlaid."""
-    picks = [(c, i) for c in classes for i in np.flatnonzero(table["label"].to_numpy() == c)[:per_class]]
-    if not picks:
-        return
-    fig, axes = plt.subplots(1, len(picks), figsize=(1.8 * len(picks), 2.2), squeeze=False)
-    for ax, (c, i) in zip(axes[0], picks, strict=True):
-        t = saliency.shape[1] // 2
-        face = faces[i, t]
-        heat = saliency[i, t]
-        heat = np.asarray(
-            torch.nn.functional.interpolate(torch.from_numpy(heat)[None, None], size=face.shape[:2], mode="bilinear")[
-                0, 0
-            ]
-        )
-        ax.imshow(face)
-        ax.imshow(heat / (heat.max() or 1.0), cmap="jet", alpha=0.45)
-        ax.set_title(f"{c}\npred {table['prediction'].iloc[i]}", fontsize=7)
-        ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(out / "saliency.png", dpi=90)
-    plt.close(fig)
+        run_id = tracking.logged_model(MlflowClient(uri), source).source_run_id
+    elif record is not None:
+        run_id, uri = record["run_id"], cfg.tracking_uri or record["tracking_uri"]
+    if run_id is None and option is True:
+        raise AddresseeError(cfg.run, "names no MLflow run (no run.json in the run folder); log=true cannot log")
+    return (uri, run_id) if run_id else None
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="explain")

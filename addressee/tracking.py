@@ -57,6 +57,31 @@ def resolve_uri(configured: str | None = None) -> str:
     return uri
 
 
+RUN_RECORD = "run.json"  # in a run folder: the MLflow run it was logged to
+
+
+def write_run_record(folder: Path, run_id: str, tracking_uri: str, experiment_id: str) -> None:
+    """Note in a run folder which MLflow run holds it, so that later commands (explain) can log to it."""
+    record = {"run_id": run_id, "tracking_uri": tracking_uri, "experiment_id": experiment_id}
+    tmp = folder / f".{RUN_RECORD}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps(record, indent=2) + "\n")
+    os.replace(tmp, folder / RUN_RECORD)
+
+
+def read_run_record(folder: Path) -> dict | None:
+    """The record `write_run_record` left in `folder`, or None (a run trained with logger=none)."""
+    path = Path(folder) / RUN_RECORD
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise AddresseeError(path, f"is not valid JSON ({err})") from None
+    if not isinstance(record, dict) or not {"run_id", "tracking_uri"} <= set(record):
+        raise AddresseeError(path, "is not a run record: it lacks run_id or tracking_uri")
+    return record
+
+
 def display_uri(uri: str) -> str:
     """The URI as a report prints it: a SQLite database inside the project as a relative path, so that a
     generated report does not carry the machine's folders."""

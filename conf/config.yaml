@@ -36,6 +36,10 @@ checkpoint:
 
 output_dir: null  # null = Hydra's run directory
 
+evaluation:
+  explain: false  # after testing, explain the tested weights' decisions into <run>/explain, logged to the run (docs/explain.md)
+  explain_args: {}  # options of python -m addressee.explain (conf/explain.yaml), e.g. {steps: 16, max_sequences: 40}
+
 sweep:  # set by the files in sweeps/ (python train.py -m sweep=exp1); see addressee/training/sweeps.py
   name: null  # a named sweep gets one MLflow parent run; its runs become children of it
   skip_finished: true  # a rerun skips configs that already FINISHED under the parent (resume)

@@ -11,7 +11,8 @@ steps: 32  # integration steps of integrated gradients
 batch_size: 4  # sequences attributed at once
 max_sequences: null  # attribute only the first N test sequences (null = all)
 saliency_per_class: 2  # face saliency overlays per true class in saliency.png
-tracking_uri: null  # for runs:/ and models:/
+tracking_uri: null  # for runs:/ and models:/ (null: $MLFLOW_TRACKING_URI, else outputs/mlflow.db)
+log: auto  # log the outputs to the run's MLflow run: auto = where it is known (runs:/, models:/, a run folder's run.json)
 
 hydra:
   run:

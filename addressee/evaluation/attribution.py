@@ -1,30 +1,36 @@
-"""Which inputs decided: integrated gradients (Captum) over a sequence's face crops and poses.
+"""Which inputs decided: Captum attributions of a sequence's prediction to its face crops and poses.
 
     faces uint8 [B, T, 50, 50, 3], poses [B, T, 18, 3] ─ InputTransform (eval) ─ network inputs
-        ─ IntegratedGradients(target = the predicted class) ─ attributions, same shapes as the inputs
+        ─ attributions of the predicted class's log-probability f, against one baseline per modality
 
-Integrated gradients attribute the difference between the model's output (the predicted class's
-log-probability) at the input and at a baseline, path-integrated from the baseline to the input; the
-attributions sum to that difference up to the integration error Captum reports (`delta`). Baselines:
-a zero face (the normalised mean image: no face information) and a zero pose (every keypoint
-undetected, as OpenPose writes a missed one).
+Baselines: a zero face (the normalised mean image: no face information) and a zero pose (every
+keypoint undetected, as OpenPose writes a missed one). Each question is answered at its own grain,
+with the method that passed the sanity checks at that grain (docs/explain.md):
 
-The summaries use absolute attributions: a feature that argues against the decision still decided it.
-- modality share: the face's and the pose's summed |attribution| over their total (a model without one
-  of them has a share of 1 for the other);
-- frame importance: each of the T frames' summed |attribution| (both modalities) over the total;
-- keypoint importance: each COCO-18 joint's |attribution| summed over x, y, confidence and frames,
-  over the pose's total;
-- face saliency: |attribution| summed over colour channels, per frame [T, S, S].
+- modality share: the exact two-player Shapley values of {face, pose} (`ShapleyValues`, one feature
+  group per modality: 4 forward passes). φ_face = ½[(f(x_f, x_p) − f(b_f, x_p)) + (f(x_f, b_p) −
+  f(b_f, b_p))]; the share is |φ_face| / (|φ_face| + |φ_pose|). A model without one modality has a
+  share of 1 for the other. Summed pixel attributions would instead favour the face for its size
+  (76,800 input values a frame against the pose's 54);
+- frame importance: occlusion (`FeatureAblation`): frame t's face and pose both set to their
+  baselines, |f(x) − f(x without frame t)|, as shares of the T frames' total;
+- keypoint importance: occlusion of one COCO-18 joint (x, y, confidence, in every frame) to
+  undetected, as shares of the 18 joints' total. Integrated gradients summed per joint were tried
+  first and failed the model-randomisation check: they ranked the joints almost as a re-initialised
+  network's did (Spearman 0.86), i.e. by the coordinates' magnitude rather than by the model;
+- face saliency: integrated gradients (`IntegratedGradients`) on the face pixels, |attribution|
+  summed over colour channels, per frame [T, S, S]. IG's attributions over both inputs sum to
+  f(x) − f(baseline) up to the integration error Captum reports (`delta`): completeness.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import torch
-from captum.attr import IntegratedGradients
+from captum.attr import FeatureAblation, IntegratedGradients, ShapleyValues
 
 from addressee.models.network import AddresseeNet
 from addressee.models.transform import InputTransform
@@ -35,44 +41,84 @@ class Attributions:
     """Per sequence (B of them): the predicted class, the summaries, and IG's convergence delta."""
 
     target: np.ndarray  # [B] predicted class index
-    face_share: np.ndarray  # [B]
-    pose_share: np.ndarray  # [B]
-    frames: np.ndarray  # [B, T], rows sum to 1
+    face_share: np.ndarray  # [B] |φ_face| / (|φ_face| + |φ_pose|)
+    pose_share: np.ndarray  # [B] 1 − face_share
+    frames: np.ndarray  # [B, T], rows sum to 1 (all zero where no frame changes the output)
     keypoints: np.ndarray | None  # [B, 18], rows sum to 1 (None without a pose encoder)
     saliency: np.ndarray | None  # [B, T, S, S] (None without a face encoder)
-    delta: np.ndarray  # [B] sum of attributions − (f(input) − f(baseline))
-    output_difference: np.ndarray  # [B] f(input) − f(baseline), the predicted class's log-probability
+    delta: np.ndarray  # [B] Σ IG attributions − (f(input) − f(baseline))
+    output_difference: np.ndarray  # [B] f(input) − f(baseline)
 
 
 def _share(part: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
     return torch.where(total > 0, part / total.clamp_min(torch.finfo(total.dtype).tiny), torch.zeros_like(part))
 
 
+def _group_mask(x: torch.Tensor, axis: int, n: int) -> torch.Tensor:
+    """A feature mask broadcastable to `x` (batch dim 1) whose value is the index along `axis`."""
+    shape = [1] * x.dim()
+    shape[axis] = n
+    return torch.arange(n).view(shape).expand(1, *x.shape[1:])
+
+
+def _per_group(attribution: torch.Tensor, axis: int) -> torch.Tensor:
+    """Ablation attributions repeat a group's value over its elements: take one element per group."""
+    index = [slice(None)] + [0] * (attribution.dim() - 1)
+    index[axis] = slice(None)
+    return attribution[tuple(index)]
+
+
 def attribute(
     net: AddresseeNet, faces: torch.Tensor, poses: torch.Tensor, steps: int = 32, internal_batch_size: int | None = None
 ) -> Attributions:
-    """Integrated gradients of each sequence's predicted class, in store format (SPEC §13's inputs)."""
+    """Attributions of each sequence's predicted class, inputs in store format (SPEC §13's inputs)."""
     net = net.eval()
     transform = InputTransform.for_network(net).eval()
     with torch.no_grad():
         face_in, pose_in = transform(faces, poses)
-    uses_face, uses_pose = net.face_encoder is not None, net.pose_encoder is not None
-    inputs = tuple(x for x, used in ((face_in, uses_face), (pose_in, uses_pose)) if used)
+    uses = (net.face_encoder is not None, net.pose_encoder is not None)
+    inputs = tuple(x for x, used in zip((face_in, pose_in), uses, strict=True) if used)
+    baselines = tuple(torch.zeros_like(x) for x in inputs)
 
     def forward(*xs: torch.Tensor) -> torch.Tensor:
         it = iter(xs)
-        face = next(it) if uses_face else None
-        pose = next(it) if uses_pose else None
+        face = next(it) if uses[0] else None
+        pose = next(it) if uses[1] else None
         return net(face, pose)
 
     with torch.no_grad():
         target = forward(*inputs).argmax(dim=1)
-        baselines = tuple(torch.zeros_like(x) for x in inputs)
-        difference = (
-            forward(*inputs).gather(1, target[:, None])[:, 0] - forward(*baselines).gather(1, target[:, None])[:, 0]
+        difference = (forward(*inputs) - forward(*baselines)).gather(1, target[:, None])[:, 0]
+    b, t = faces.shape[:2]
+
+    if all(uses):
+        modality = ShapleyValues(forward).attribute(
+            inputs, baselines=baselines, target=target,
+            feature_mask=(torch.zeros(1, *face_in.shape[1:], dtype=torch.long),
+                          torch.ones(1, *pose_in.shape[1:], dtype=torch.long)),
+        )  # fmt: skip
+        phi = torch.stack([m.flatten(1)[:, 0] for m in modality], 1).abs()  # [B, 2]
+        face_share = _share(phi[:, 0], phi.sum(1))
+    else:
+        face_share = torch.full((b,), 1.0 if uses[0] else 0.0)
+    pose_share = torch.where(phi.sum(1) > 0, 1 - face_share, 0.0) if all(uses) else 1 - face_share
+
+    frame_ablation = FeatureAblation(forward).attribute(
+        inputs, baselines=baselines, target=target, feature_mask=tuple(_group_mask(x, 1, t) for x in inputs)
+    )
+    frames = _per_group(frame_ablation[0], 1).abs()  # [B, T]
+
+    keypoints = None
+    if uses[1]:
+        pose_only: Callable[[torch.Tensor], torch.Tensor] = lambda p: forward(*inputs[:-1], p)  # noqa: E731
+        joint_ablation = FeatureAblation(pose_only).attribute(
+            pose_in, baselines=0.0, target=target, feature_mask=_group_mask(pose_in, 3, pose_in.shape[3])
         )
+        joints = _per_group(joint_ablation, 3).abs()  # [B, 18]
+        keypoints = _share(joints, joints.sum(1, keepdim=True)).numpy()
+
     ig = IntegratedGradients(forward)
-    attributions, delta = ig.attribute(
+    gradients, delta = ig.attribute(
         inputs,
         baselines=baselines,
         target=target,
@@ -80,27 +126,14 @@ def attribute(
         internal_batch_size=internal_batch_size,
         return_convergence_delta=True,
     )
-    it = iter(attributions)
-    face_attr = next(it).detach().abs() if uses_face else None  # [B, T, 3, S, S]
-    pose_attr = next(it).detach().abs() if uses_pose else None  # [B, T, 1, 18, 3]
-    b, t = faces.shape[:2]
-    zero = torch.zeros(b, t)
-    face_frames = face_attr.flatten(2).sum(2) if uses_face else zero
-    pose_frames = pose_attr.flatten(2).sum(2) if uses_pose else zero
-    face_total, pose_total = face_frames.sum(1), pose_frames.sum(1)
-    total = face_total + pose_total
-    frames = face_frames + pose_frames
-    keypoints = None
-    if uses_pose:
-        joints = pose_attr[:, :, 0].sum(dim=(1, 3))  # [B, 18]
-        keypoints = _share(joints, joints.sum(1, keepdim=True)).numpy()
+    saliency = gradients[0].detach().abs().sum(2).numpy() if uses[0] else None  # [B, T, S, S]
     return Attributions(
         target=target.numpy(),
-        face_share=_share(face_total, total).numpy(),
-        pose_share=_share(pose_total, total).numpy(),
+        face_share=face_share.numpy(),
+        pose_share=pose_share.numpy(),
         frames=_share(frames, frames.sum(1, keepdim=True)).numpy(),
         keypoints=keypoints,
-        saliency=face_attr.sum(2).numpy() if uses_face else None,
+        saliency=saliency,
         delta=delta.detach().numpy(),
         output_difference=difference.numpy(),
     )

@@ -16,7 +16,8 @@ from omegaconf import DictConfig, OmegaConf
 from addressee.errors import AddresseeError
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
 from addressee.models.module import VAL_LOSS
-from addressee.tracking import git_commit
+from addressee.paths import CONF_DIR
+from addressee.tracking import git_commit, write_run_record
 from addressee.training.build import (
     build_callbacks,
     build_datamodule,
@@ -83,6 +84,7 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     trainer = build_trainer(cfg, callbacks, logger, out)
     OmegaConf.save(cfg, out / "config.yaml", resolve=True)
     if logger:
+        write_run_record(out, logger.run_id, logger.experiment.tracking_uri, logger.experiment_id)
         log_params(cfg, logger, module.n_params, commit)
 
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.checkpoint.resume_from)
@@ -99,6 +101,8 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
 
             model = log_model(logger.experiment, logger.run_id, out, module.net)
     scores = {**evaluation.scores, VAL_LOSS: val_loss, "epochs": float(trainer.current_epoch)}
+    if cfg.get("evaluation", {}).get("explain"):
+        explain_tested(cfg, module.net, out, logger)
     scores["seconds"] = time.perf_counter() - start
     if logger:
         log_results(logger, artifacts, scores["seconds"])
@@ -108,6 +112,19 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
         register = f"python -m addressee.tracking register --run {run_id} --name NAME"
         print(f"  MLflow model: {model} of run {run_id}  (register: {register})")
     return scores
+
+
+def explain_tested(cfg: DictConfig, net, out: Path, logger) -> None:
+    """`evaluation.explain=true`: the explanations of `python -m addressee.explain` for the tested weights,
+    into <run>/explain and logged to this run (docs/explain.md); `evaluation.explain_args` are its options."""
+    from addressee.evaluation.explanations import explain_network
+
+    options = OmegaConf.load(CONF_DIR / "explain.yaml")
+    options.pop("hydra")
+    options.merge_with(cfg.evaluation.get("explain_args") or {})
+    log_to = (logger.experiment.tracking_uri, logger.run_id) if logger else None
+    name = f"{cfg.fusion.name} fusion, {cfg.head.name} head"
+    explain_network(net.eval(), cfg, options, out / "explain", name, log_to)
 
 
 def log_model_wanted(cfg: DictConfig) -> bool:

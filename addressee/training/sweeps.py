@@ -24,7 +24,7 @@ from addressee import tracking
 from addressee.training.build import is_mlflow
 
 #: Config keys that say where a run is written or logged, not what it computes (dotted: a nested key).
-NOT_HASHED = ("output_dir", "logger", "sweep", "checkpoint.log_model")
+NOT_HASHED = ("output_dir", "logger", "sweep", "checkpoint.log_model", "evaluation")
 
 
 def config_hash(cfg: DictConfig) -> str:
