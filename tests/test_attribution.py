@@ -3,7 +3,10 @@ and sums, single-modality shares."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -168,3 +171,50 @@ def test_randomised_weights_change_the_explanations(planted_runs):
     )
     print(f"wrists: trained {wrists:.3f}, fresh {fresh_wrists:.3f}")
     assert wrists > 2 * fresh_wrists, (wrists, fresh_wrists)
+
+
+def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
+    """`evaluation.explain=true`: the run folder gets explain/, and its MLflow run the explain/ artifacts and
+    metrics; `python -m addressee.explain run=<that folder>` finds the same run through run.json."""
+    import json
+    import subprocess
+    import sys
+
+    from mlflow import MlflowClient
+
+    from addressee.config import compose
+    from addressee.training.run import train
+
+    uri, run = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "run"
+    overrides = [*tiny_data_overrides, "fusion=pose", "trainer.max_epochs=1", f"logger.tracking_uri={uri}",
+                 f"logger.artifact_location={tmp_path}/artifacts", f"output_dir={run}", "evaluation.explain=true",
+                 "+evaluation.explain_args={steps: 2, max_sequences: 5}"]  # fmt: skip
+    train(compose(overrides))
+    record = json.loads((run / "run.json").read_text())
+    client = MlflowClient(uri)
+    logged = client.get_run(record["run_id"])
+    assert logged.info.status == "FINISHED"
+    assert logged.data.metrics["explain/modality/face_share"] == 0.0  # a pose-only model
+    assert "explain/keypoints/l_wrist" in logged.data.metrics
+    assert {a.path for a in client.list_artifacts(record["run_id"], "explain")} >= {
+        "explain/explain.csv",
+        "explain/explain_summary.json",
+        "explain/frames.png",
+    }
+    assert len(pd.read_csv(run / "explain" / "explain.csv")) == 5
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "addressee.explain",
+            f"run={run}",
+            "steps=2",
+            "max_sequences=3",
+            f"out={tmp_path / 'again'}",
+        ],
+        capture_output=True,
+        text=True,
+        env={k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"},
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"logged to MLflow run {record['run_id']}" in done.stdout
