@@ -188,7 +188,7 @@ def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
     uri, run = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "run"
     overrides = [*tiny_data_overrides, "fusion=pose", "trainer.max_epochs=1", f"logger.tracking_uri={uri}",
                  f"logger.artifact_location={tmp_path}/artifacts", f"output_dir={run}", "evaluation.explain=true",
-                 "+evaluation.explain_args={steps: 2, max_sequences: 5}"]  # fmt: skip
+                 "evaluation.explain_args.steps=2", "evaluation.explain_args.max_sequences=5"]  # fmt: skip
     train(compose(overrides))
     record = json.loads((run / "run.json").read_text())
     client = MlflowClient(uri)

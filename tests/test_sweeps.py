@@ -68,9 +68,10 @@ class Sweeper:
 
 @pytest.fixture(scope="module")
 def tiny_sweep(tmp_path_factory, tiny_data_overrides):
-    """2 fusions × 2 folds, one short epoch each."""
+    """2 fusions × 2 folds, one short epoch each, each explained on 4 test sequences."""
     sweeper = Sweeper(tmp_path_factory.mktemp("sweep"), tiny_data_overrides)
-    result = sweeper.run("sweep.name=tiny", "fusion=pose,late", "fold=0,1")
+    explain = ["evaluation.explain=true", "evaluation.explain_args.steps=2", "evaluation.explain_args.max_sequences=4"]
+    result = sweeper.run("sweep.name=tiny", "fusion=pose,late", "fold=0,1", *explain)
     assert result.returncode == 0, result.stderr[-3000:]
     return sweeper, result
 
@@ -114,10 +115,20 @@ def test_report_numbers_are_the_child_runs_metrics(tiny_sweep, tmp_path):
         values = 100 * np.array([r.data.metrics["test/incremental/0.8s/f1_weighted"] for r in mine])
         row = buckets[(buckets["model"] == fusion) & (buckets["bucket"] == "0.8s")]
         assert row["mean"].iloc[0] == pytest.approx(values.mean())
+    explained = pd.read_csv(tmp_path / "report" / "explanations.csv")
+    for fusion in ("pose", "late"):
+        mine = [r for r in runs if r.data.params["fusion"] == fusion]
+        for group, key in [("all", "explain/modality/face_share"), ("LEFT", "explain/modality/face_share/LEFT"),
+                           ("frame_9", "explain/frames/all/frame_9")]:  # fmt: skip
+            values = 100 * np.array([r.data.metrics[key] for r in mine if key in r.data.metrics])
+            row = explained[(explained["model"] == fusion) & (explained["group"] == group)].iloc[0]
+            assert row["mean"] == pytest.approx(values.mean()) and row["folds"] == len(values) > 0
+    assert explained[(explained["model"] == "pose") & (explained["group"] == "all")]["mean"].iloc[0] == 0.0
     markdown = (tmp_path / "report" / "report.md").read_text()
+    assert "### Explanations" in markdown
     assert "72.60 ± 6.75" in markdown  # the paper's pose-only Table II entry, beside ours
     assert "⚠ " not in markdown.split("\n", 3)[3]  # below the header line: nothing missing
-    for figure in ("table2.png", "per_class.png", "incremental.png"):
+    for figure in ("table2.png", "per_class.png", "incremental.png", "explanations.png"):
         assert (tmp_path / "report" / figure).stat().st_size > 10_000
     logged = {f.path for f in client.list_artifacts(parent.info.run_id, "report")}
     assert "report/report.md" in logged and "report/table2.png" in logged

@@ -31,6 +31,14 @@ SYNTHETIC_NOTE = (
 )
 
 
+EXPLAIN_NOTE = (
+    "Face share: the face's exact Shapley value over the two modalities, |φ_face| / (|φ_face| + |φ_pose|), "
+    "averaged over a run's explained test sequences; the pose holds the rest. Peak frame: the frame of the "
+    "0.8 s window whose occlusion changes the decision most, on average. Methods and sanity checks: "
+    "docs/explain.md."
+)
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="python -m addressee.report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -91,6 +99,13 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
         binary = figures.bars(levels, references, out / f"{prefix}exp2.png", f"{sweep.name}: binary head, weighted F1")
         lines += ["### Exp. 2: binary head (ADDRESSED is the positive class), %", "", text, ""]
         lines += [f"![Exp. 2]({binary.name})", ""]
+    explained = tables.explanations(sweep)
+    if explained is not None:
+        text, data = explained
+        data.to_csv(out / f"{prefix}explanations.csv", index=False)
+        figure = figures.explanations(data, out / f"{prefix}explanations.png", f"{sweep.name}: what decided")
+        lines += ["### Explanations: which modality and which frames decided (%), mean ± std over folds", ""]
+        lines += [EXPLAIN_NOTE, "", text, "", f"![explanations]({figure.name})", ""]
     lines += ["### Every fold: sequence weighted F1 (%)", "", tables.per_fold(sweep), ""]
     if len(sweep.problems):
         lines += ["### ⚠ Expected runs without a result", "", "| run | status |", "|---|---|"]

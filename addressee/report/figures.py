@@ -101,3 +101,28 @@ def incremental_curve(data: pd.DataFrame, fusions: dict[str, str], path: Path, t
     ax.set_title(title + "\n(dashed: the paper)", fontsize=10)
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def explanations(data: pd.DataFrame, path: Path, title: str) -> Path:
+    """Left: the face's share of the decisions per model (the rest is the pose's); right: each model's
+    frame-importance profile over the 0.8 s window. Means over folds, in percent, ± std."""
+    models = list(dict.fromkeys(data["model"]))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8))
+    shares = data[(data["what"] == "face share") & (data["group"] == "all")].set_index("model").reindex(models)
+    left.bar(models, shares["mean"], yerr=shares["std"], color=COLOURS[0], capsize=3, label="face")
+    left.bar(models, 100 - shares["mean"], bottom=shares["mean"], color=COLOURS[1], label="pose")
+    left.set_ylabel("share of the decision (%)")
+    left.set_ylim(0, 100)
+    left.tick_params(axis="x", rotation=20, labelsize=8)
+    left.legend(fontsize=8)
+    left.set_title("modality share (Shapley values)", fontsize=10)
+    for i, model in enumerate(models):
+        rows = data[(data["model"] == model) & (data["what"] == "frame")]
+        x = rows["group"].str.removeprefix("frame_").astype(int)
+        right.errorbar(x, rows["mean"], yerr=rows["std"], color=COLOURS[i], marker="o", capsize=3, label=model)
+    right.set_xlabel("frame of the 0.8 s window")
+    right.set_ylabel("share of |occlusion effect| (%)")
+    right.set_title("frame importance", fontsize=10)
+    right.legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)

@@ -196,3 +196,36 @@ def per_fold(sweep: SweepRuns) -> str:
 
 def has_head(sweep: SweepRuns, head: str) -> bool:
     return bool(np.any(sweep.runs["head"] == head)) if len(sweep.runs) else False
+
+
+def explanations(sweep: SweepRuns) -> tuple[str, pd.DataFrame] | None:
+    """The runs' explanation summaries (`evaluation.explain=true` or `python -m addressee.explain`): the
+    face's share of each decision, overall and per true class, and the frame-importance profile, mean ±
+    std over folds; None when no run of the sweep was explained."""
+    key = "explain/modality/face_share"
+    if key not in sweep.runs or sweep.runs[key].isna().all():
+        return None
+    classes = [c for c in CLASSES["three_class"] + CLASSES["binary"] if f"{key}/{c}" in sweep.runs]
+    groups = {"all": key, **{c: f"{key}/{c}" for c in classes}}
+    frames = sorted(
+        {k for k in sweep.runs.columns if k.startswith("explain/frames/all/frame_")},
+        key=lambda k: int(k.rsplit("_")[-1]),
+    )
+    header = " | ".join(f"face share, {g}" for g in groups)
+    lines = [f"| model | folds explained | {header} | peak frame |", "|---|---|" + "---|" * (len(groups) + 1)]
+    data = []
+    for model in sweep.models():
+        rows = _model_rows(sweep, model)
+        if key not in rows or rows[key].isna().all():
+            continue
+        stats = summarise(rows, groups)
+        profile = summarise(rows, {k.rsplit("/", 1)[-1]: k for k in frames})
+        peak = max(profile, key=lambda k: profile[k][0]) if profile else "—"
+        n = int(rows[key].notna().sum())
+        lines.append(
+            f"| {model} | {n} of {len(rows)} | " + " | ".join(cell(v, n) for v in stats.values()) + f" | {peak} |"
+        )
+        for name, (mean, std, count) in {**stats, **profile}.items():
+            kind = "frame" if name.startswith("frame_") else "face share"
+            data.append({"model": model, "what": kind, "group": name, "mean": mean, "std": std, "folds": count})
+    return "\n".join(lines), pd.DataFrame(data, columns=["model", "what", "group", "mean", "std", "folds"])
