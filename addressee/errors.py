@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from functools import wraps
 from pathlib import Path
 
@@ -15,6 +17,9 @@ class AddresseeError(ValueError):
         self.where = str(where) if where is not None else None
         self.problem = problem
         super().__init__(f"{where}: {problem}" if where is not None else problem)
+
+    def __reduce__(self):  # survives pickling, so that a worker process's error reaches the parent whole
+        return type(self), (self.where, self.problem)
 
 
 def exit_on_error(main: Callable[..., int | None]) -> Callable[..., int | None]:
@@ -29,3 +34,24 @@ def exit_on_error(main: Callable[..., int | None]) -> Callable[..., int | None]:
             sys.exit(2)
 
     return wrapper
+
+
+#: OSError numbers that are the user's disk or permissions, not a bug → the sentence said for each.
+_DISK_PROBLEMS = {
+    errno.ENOSPC: "no space left on the device while writing",
+    errno.EDQUOT: "disk quota exceeded while writing",
+    errno.EACCES: "is not writable (permission denied)",
+    errno.EPERM: "is not writable (operation not permitted)",
+    errno.EROFS: "is on a read-only file system",
+}
+
+
+@contextmanager
+def writing(where: str | Path) -> Iterator[None]:
+    """Turn a full disk or an unwritable folder inside the block into one AddresseeError naming `where`."""
+    try:
+        yield
+    except OSError as err:
+        if err.errno not in _DISK_PROBLEMS:
+            raise
+        raise AddresseeError(where, _DISK_PROBLEMS[err.errno]) from None

@@ -85,7 +85,6 @@ def test_explain_cli_end_to_end(tmp_path, tiny_store):
 #: differently: Spearman's ρ, averaged over the sequences and over three re-initialisations, below these
 #: (docs/explain.md, "Sanity checks", has the measured values and how these were set).
 SALIENCY_RHO, KEYPOINT_RHO = 0.7, 0.8
-RESEEDS = (1, 2, 3)
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +92,7 @@ def planted_runs(tiny_store, tmp_path_factory):
     """Intermediate fusion trained briefly (30 epochs, 48-pixel faces) on two planted-cue corpora: only the
     pose informative, and only the face."""
     from addressee.config import compose
-    from addressee.evaluation.sanity import planted_cue_store
+    from addressee.evaluation.sanity import PLANTED_TRAINING, planted_cue_store
     from addressee.training.run import train
 
     root = tmp_path_factory.mktemp("planted")
@@ -101,9 +100,7 @@ def planted_runs(tiny_store, tmp_path_factory):
     for informative in ("pose", "face"):
         store = planted_cue_store(tiny_store, root / f"{informative}_store", informative)
         run = root / f"{informative}_run"
-        overrides = ["data=store", f"data.path={store}", "data.val_per_class=3", "logger=none", "input.image_size=48",
-                     "trainer.max_epochs=30", f"output_dir={run}"]  # fmt: skip
-        scores = train(compose(overrides))
+        scores = train(compose(["data=store", f"data.path={store}", *PLANTED_TRAINING, f"output_dir={run}"]))
         runs[informative] = (store, run, scores["test/sequence/f1_weighted"])
     return runs
 
@@ -150,7 +147,7 @@ def test_randomised_weights_change_the_explanations(planted_runs):
     importance (pose-informative model) of the trained network rank their inputs differently from the same
     architecture's with fresh weights; a model explains like itself (ρ = 1). The planted wrists hold far
     more of the trained model's keypoint importance than of a fresh one's."""
-    from addressee.evaluation.sanity import rank_correlation
+    from addressee.evaluation.sanity import RESEEDS, rank_correlation
 
     store, run, _ = planted_runs["face"]
     trained, _ = _attributions(run, store)

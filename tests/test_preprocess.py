@@ -14,7 +14,7 @@ from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig, synthetic_store
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
-from addressee.preprocess.pipeline import preprocess
+from addressee.preprocess.pipeline import preprocess, print_summary
 
 RAW = SyntheticConfig(seed=0, scale=0.15, n_slots=2)
 
@@ -105,9 +105,14 @@ def test_rerun_skips_finished_slots_and_redoes_interrupted(raw_corpus, tmp_path,
     kept = (tmp_path / "store" / "slots" / "slot00" / "faces.npy").stat().st_mtime_ns
     shutil.rmtree(tmp_path / "store" / "slots" / "slot01")  # as if interrupted before slot01 landed
     (tmp_path / "store" / "slots" / ".slot01.tmp-999").mkdir()  # and a half-written leftover
-    preprocess(cfg)
+    summary = preprocess(cfg)
     out = capsys.readouterr().out
-    assert "slot00: already in the store, skipped" in out and "slot01: already" not in out
+    assert "slot00: already in the store (same files and settings), kept" in out and "slot01: already" not in out
+    assert summary["processed"] == ["slot01"]
+    summary = preprocess(cfg, quiet=True)  # everything kept: no rate made of nothing
+    print_summary(summary, str(tmp_path / "store"))
+    out = capsys.readouterr().out
+    assert "2 slots kept from an earlier run" in out and "frames/s" not in out
     assert (tmp_path / "store" / "slots" / "slot00" / "faces.npy").stat().st_mtime_ns == kept
     assert len(SequenceStore(tmp_path / "store").slot_names) == 2
 
@@ -164,3 +169,77 @@ def test_cli_help_and_error_exit(raw_corpus, tmp_path):
     )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == f"error: {tmp_path / 'nowhere'}: corpus folder is missing"
+
+
+def test_a_slot_made_from_other_inputs_is_redone(raw_corpus, tmp_path, capsys):
+    """Preprocess, change a slot's utterances.csv, rerun into the same store: that slot is redone with the
+    new labels, the other kept; a changed setting redoes every slot."""
+    root = tmp_path / "corpus"
+    shutil.copytree(raw_corpus, root)
+    cfg = config(root, tmp_path / "store", "annotations.format=csv")
+    preprocess(cfg, quiet=True)
+    table = pd.read_csv(root / "slot01" / "utterances.csv")
+    table["addressee"] = "ROBOT"
+    table.to_csv(root / "slot01" / "utterances.csv", index=False)
+    capsys.readouterr()
+    preprocess(cfg)
+    out = capsys.readouterr().out
+    assert "slot00: already in the store" in out
+    assert "slot01: in the store, but made from other files or settings: redone" in out
+    store = SequenceStore(tmp_path / "store")
+    labels = store.sequences.loc[store.sequences["slot_name"] == "slot01", "addressee"]
+    assert set(labels) == {"ROBOT"}
+    preprocess(config(root, tmp_path / "store", "annotations.format=csv", "flip.swap_keypoints=false"))
+    assert capsys.readouterr().out.count("redone") == 2
+
+
+def test_a_folder_that_is_not_a_store_is_refused(raw_corpus, tmp_path):
+    """Neither empty nor a store → one line naming the foreign file, and nothing touched."""
+    out = tmp_path / "U"
+    (out / "slots" / "slot00").mkdir(parents=True)
+    (out / "slots" / "slot00" / "mine.txt").write_text("x")
+    (out / "preprocess_summary.json").write_text("mine")
+    with pytest.raises(AddresseeError, match="mine.txt: is not part of a sequence store") as info:
+        preprocess(config(raw_corpus, out, "annotations.format=csv"), quiet=True)
+    assert "\n" not in str(info.value)
+    assert (out / "slots" / "slot00" / "mine.txt").read_text() == "x"
+    assert (out / "preprocess_summary.json").read_text() == "mine"
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "todo.md").write_text("x")
+    with pytest.raises(AddresseeError, match="todo.md: is not part of a sequence store"):
+        preprocess(config(raw_corpus, tmp_path / "notes", "annotations.format=csv"), quiet=True)
+
+
+def test_parallel_jobs_report_the_same_error_as_one_job(raw_corpus, tmp_path):
+    """A 0-byte video in one slot: `jobs=2` names the file in one line, as `jobs=1` does."""
+    root = tmp_path / "corpus"
+    shutil.copytree(raw_corpus, root)
+    (root / "slot01" / "naovideo.avi").write_bytes(b"")
+    messages = []
+    for jobs in (1, 2):
+        out = tmp_path / f"s{jobs}"
+        command = [sys.executable, "-m", "addressee.preprocess", f"corpus.root={root}", f"output={out}",
+                   "annotations.format=csv", f"jobs={jobs}"]  # fmt: skip
+        done = subprocess.run(command, capture_output=True, text=True)
+        assert done.returncode == 2, done.stderr[-2000:]
+        messages.append(done.stderr.strip().splitlines()[-1])
+        assert "Traceback" not in done.stderr
+    assert messages[0] == messages[1] and "slot01/naovideo.avi" in messages[0]
+    done = subprocess.run([*command[:-1], "jobs=abc"], capture_output=True, text=True)
+    assert (
+        done.returncode == 2
+        and done.stderr.strip().splitlines()[-1] == "error: jobs: must be a whole number of processes, not 'abc'"
+    )
+
+
+def test_a_full_disk_leaves_no_half_written_slot(raw_corpus, tmp_path, monkeypatch):
+    """ENOSPC while saving a slot: one line saying so, naming the slot, and no temporary folder left."""
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("addressee.data.store.np.save", full)
+    with pytest.raises(AddresseeError, match="slot00: no space left on the device while writing"):
+        preprocess(config(raw_corpus, tmp_path / "store", "annotations.format=csv"), quiet=True)
+    assert not [p for p in (tmp_path / "store" / "slots").iterdir() if p.name.startswith(".")]

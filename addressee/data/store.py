@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from addressee.errors import AddresseeError
+from addressee.errors import AddresseeError, writing
 from addressee.labels import ADDRESSEES
 from addressee.perception.face import FACE_SIZE
 from addressee.perception.keypoints import N_KEYPOINTS
@@ -157,9 +157,14 @@ def _open_npy(path: Path) -> np.ndarray:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """`data` into `path` whole or not at all (a full disk leaves no partial file and says so)."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    try:
+        with writing(path):
+            tmp.write_bytes(data)
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def replace_dir(tmp: Path, final: Path) -> None:
@@ -171,6 +176,38 @@ def replace_dir(tmp: Path, final: Path) -> None:
         shutil.rmtree(old)
     else:
         os.replace(tmp, final)
+
+
+#: What a store folder may hold besides its slots (and hidden temporary entries of an interrupted write).
+STORE_ENTRIES = ("store.json", "slots", "preprocess_summary.json")
+SLOT_FILES = (*_FILES, "report.json")
+
+
+def check_store_output(root: str | Path) -> None:
+    """Refuse to write a store into a folder that is neither empty nor a (possibly unfinished) store:
+    writing would replace or delete files it did not write. Nothing is changed when it refuses."""
+    root = Path(root)
+    if not root.exists():
+        return
+    if not root.is_dir():
+        raise AddresseeError(root, "is a file; a store is written into a folder")
+
+    def foreign(folder: Path, allowed: tuple[str, ...]) -> list[Path]:
+        return [p for p in sorted(folder.iterdir()) if p.name not in allowed and not p.name.startswith(".")]
+
+    found = foreign(root, STORE_ENTRIES)
+    slots = root / "slots"
+    if not found and slots.is_dir():
+        for slot in sorted(p for p in slots.iterdir() if not p.name.startswith(".")):
+            found += [slot] if not slot.is_dir() else foreign(slot, SLOT_FILES)
+    elif not found and slots.exists():
+        found = [slots]
+    if found:
+        raise AddresseeError(
+            found[0],
+            "is not part of a sequence store, so the folder is neither empty nor a store; "
+            "write into an empty folder or an earlier store (nothing was changed)",
+        )
 
 
 class StoreWriter:
@@ -194,13 +231,17 @@ class StoreWriter:
         tmp = final.with_name(f".{slot.name}.tmp-{os.getpid()}")
         if tmp.exists():
             shutil.rmtree(tmp)
-        tmp.mkdir(parents=True)
-        np.save(tmp / "faces.npy", np.ascontiguousarray(slot.faces))
-        np.save(tmp / "poses.npy", np.ascontiguousarray(slot.poses))
-        slot.frames.to_parquet(tmp / "frames.parquet", index=False)
-        if report is not None:
-            (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
-        replace_dir(tmp, final)
+        try:
+            with writing(final):
+                tmp.mkdir(parents=True)
+                np.save(tmp / "faces.npy", np.ascontiguousarray(slot.faces))
+                np.save(tmp / "poses.npy", np.ascontiguousarray(slot.poses))
+                slot.frames.to_parquet(tmp / "frames.parquet", index=False)
+                if report is not None:
+                    (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
+                replace_dir(tmp, final)
+        finally:  # a full disk or an interrupt leaves no half-written slot behind
+            shutil.rmtree(tmp, ignore_errors=True)
 
     def slot_report(self, name: str) -> dict | None:
         path = self.root / "slots" / name / "report.json"

@@ -23,6 +23,12 @@ import pandas as pd
 
 from addressee.data.store import FACE_SHAPE, FRAMES_PER_SEQUENCE, POSE_SHAPE, SequenceStore, SlotData, write_store
 
+#: How the sanity checks train on a planted-cue store (train.py overrides, beside data=store data.path=…):
+#: intermediate fusion, briefly, at a small face size: about 25 s on 2 CPU cores for the tests' tiny corpus.
+PLANTED_TRAINING = ("data.val_per_class=3", "logger=none", "input.image_size=48", "trainer.max_epochs=30")
+#: Model randomisation re-initialises the network with these seeds; ρ is averaged over them.
+RESEEDS = (1, 2, 3)
+
 #: The planted pose cue: each addressee's wrist height (normalised image coordinates, y down).
 WRIST_HEIGHT = {"ROBOT": -0.6, "LEFT": 0.0, "RIGHT": 0.6, "GROUP": 0.9}
 WRISTS = (4, 7)  # COCO-18 right and left wrist

@@ -6,6 +6,7 @@ with every drop counted by reason.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from collections import Counter
@@ -14,8 +15,8 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from addressee.data.store import StoreWriter, atomic_write_bytes
-from addressee.errors import AddresseeError
+from addressee.data.store import StoreWriter, atomic_write_bytes, check_store_output
+from addressee.errors import AddresseeError, writing
 from addressee.labels import ADDRESSEES
 from addressee.preprocess.slot import DROP_REASONS, process_slot
 
@@ -26,34 +27,76 @@ def _process_and_write(slot_dir: str, cfg_container: dict, quiet: bool, position
     slot_dir = Path(slot_dir)
     with tqdm(desc=slot_dir.name, unit="frame", disable=quiet, position=position, leave=True) as bar:
         slot, report = process_slot(slot_dir, cfg, bar)
+    report["fingerprint"] = slot_fingerprint(slot_dir, cfg_container)
     StoreWriter(cfg.output).write_slot(slot, report)
     return slot_dir.name, report
+
+
+#: Keys that say where a store goes or how fast it is made, not what goes into it.
+NOT_FINGERPRINTED = ("output", "jobs", "corpus")
+#: Files up to this size are fingerprinted by content (annotations, pose JSON); larger ones (the video)
+#: by size and modification time.
+CONTENT_HASHED_BYTES = 1 << 20
+
+
+def slot_fingerprint(slot_dir: Path, container: dict) -> str:
+    """A hash of everything a slot's sequences come from: every file of its folder and the settings."""
+    digest = hashlib.sha256()
+    settings = {k: v for k, v in container.items() if k not in NOT_FINGERPRINTED}
+    settings["video"] = container.get("corpus", {}).get("video")
+    digest.update(json.dumps(settings, sort_keys=True, default=str).encode())
+    for path in sorted(p for p in slot_dir.rglob("*") if p.is_file()):
+        stat = path.stat()
+        digest.update(str(path.relative_to(slot_dir)).encode())
+        if stat.st_size <= CONTENT_HASHED_BYTES:
+            digest.update(hashlib.sha256(path.read_bytes()).digest())
+        else:
+            digest.update(f"{stat.st_size}:{stat.st_mtime_ns}".encode())
+    return digest.hexdigest()[:16]
+
+
+def parse_jobs(value) -> int:
+    try:
+        jobs = int(value)
+    except (TypeError, ValueError):
+        raise AddresseeError("jobs", f"must be a whole number of processes, not {value!r}") from None
+    if jobs < 1:
+        raise AddresseeError("jobs", f"must be at least 1, not {jobs}")
+    return jobs
 
 
 def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
     """All slots of `cfg.corpus.root` into the store at `cfg.output`; returns (and saves) the summary.
 
-    Slots already in the store are skipped (a rerun resumes); `jobs` > 1 processes slots in parallel
-    processes — video decoding is the bottleneck, and slots are independent."""
+    A slot already in the store is kept when it was made from the same files and settings (its
+    fingerprint, in its report.json) and redone otherwise: a rerun resumes, and never keeps a slot made
+    from other inputs. `jobs` > 1 processes slots in parallel processes — video decoding is the
+    bottleneck, and slots are independent. The output must be empty or a store."""
     root = Path(cfg.corpus.root)
     if not root.is_dir():
         raise AddresseeError(root, "corpus folder is missing")
     names = list(cfg.corpus.slots) if cfg.corpus.slots else sorted(d.name for d in root.iterdir() if d.is_dir())
     if not names:
         raise AddresseeError(root, "holds no slot folders")
-    writer = StoreWriter(cfg.output)
+    jobs = parse_jobs(cfg.get("jobs", 1))
+    check_store_output(cfg.output)
+    with writing(cfg.output):
+        writer = StoreWriter(cfg.output)
+    container = OmegaConf.to_container(cfg, resolve=True)
     reports: dict[str, dict] = {}
     start = time.perf_counter()
     todo = []
     for name in names:
-        if writer.has_slot(name) and writer.slot_report(name) is not None:
-            reports[name] = writer.slot_report(name)
+        report = writer.slot_report(name) if writer.has_slot(name) else None
+        fingerprint = slot_fingerprint(root / name, container) if (root / name).is_dir() else None
+        if report is not None and report.get("fingerprint") == fingerprint:
+            reports[name] = report
             if not quiet:
-                print(f"{name}: already in the store, skipped")
-        else:
-            todo.append(name)
-    container = OmegaConf.to_container(cfg, resolve=True)
-    jobs = max(1, int(cfg.get("jobs", 1)))
+                print(f"{name}: already in the store (same files and settings), kept")
+            continue
+        if report is not None and not quiet:
+            print(f"{name}: in the store, but made from other files or settings: redone")
+        todo.append(name)
     if jobs == 1 or len(todo) <= 1:
         for name in todo:
             reports[name] = _process_and_write(str(root / name), container, quiet, 0)[1]
@@ -83,6 +126,7 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
             "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
         },
         "seconds": round(time.perf_counter() - start, 2),
+        "processed": todo,  # the slots made by this run; the others were kept from an earlier one
     }
     atomic_write_bytes(Path(cfg.output) / "preprocess_summary.json", json.dumps(summary, indent=2).encode())
     return summary
@@ -90,12 +134,18 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
 
 def print_summary(summary: dict, output: str) -> None:
     total = summary["total"]
-    rate = total["frames_read"] / max(summary["seconds"], 1e-9)
+    processed = summary.get("processed", list(summary["slots"]))
     print(
         f"\nstore {output}: {len(summary['slots'])} slots, {total['utterances']} utterances, "
-        f"{total['frames_read']} frames sampled ({total['frames_decoded']} decoded), {summary['seconds']} s "
-        f"= {rate:.0f} sampled frames/s"
+        f"{total['frames_read']} frames sampled ({total['frames_decoded']} decoded)"
     )
+    if processed:  # the rate of this run's work only: kept slots cost nothing
+        read = sum(summary["slots"][name]["frames_read"] for name in processed)
+        print(f"  this run: {len(processed)} slots, {read} frames in {summary['seconds']} s "
+              f"= {read / max(summary['seconds'], 1e-9):.0f} sampled frames/s")  # fmt: skip
+    kept = len(summary["slots"]) - len(processed)
+    if kept:
+        print(f"  {kept} slots kept from an earlier run (same files and settings)")
     if total.get("pose_frames"):  # MediaPipe's own rate: the estimator, not the video or the crops
         seconds = max(total["pose_seconds"], 1e-9)
         print(
