@@ -18,6 +18,7 @@ from omegaconf import DictConfig, open_dict
 from addressee.config import normalise_overrides  # also registers the ${outputs_dir:} resolver
 from addressee.errors import exit_on_error
 from addressee.models.module import VAL_LOSS
+from addressee.training.checks import check_outputs_dir
 from addressee.training.run import output_dir, train
 
 
@@ -51,4 +52,6 @@ def main(cfg: DictConfig) -> float:
 
 if __name__ == "__main__":
     sys.argv[1:] = normalise_overrides(sys.argv[1:])  # `+sweep=exp1`, and keys of earlier versions
+    if not {"--help", "-h", "--cfg", "-c", "--info", "--hydra-help"} & set(sys.argv[1:]):
+        exit_on_error(check_outputs_dir)()  # before Hydra makes its run folder there
     main()

@@ -43,6 +43,7 @@ _DISK_PROBLEMS = {
     errno.EACCES: "is not writable (permission denied)",
     errno.EPERM: "is not writable (operation not permitted)",
     errno.EROFS: "is on a read-only file system",
+    errno.ENOTDIR: "cannot be made: part of its path is a file, not a folder",
 }
 
 

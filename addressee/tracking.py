@@ -22,6 +22,8 @@ import re
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import mlflow
@@ -55,6 +57,22 @@ def resolve_uri(configured: str | None = None) -> str:
     if uri.startswith("sqlite:///"):
         Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
     return uri
+
+
+@contextmanager
+def opening_store(uri: str) -> Iterator[None]:
+    """Turn a store that cannot be opened or written (a corrupt or read-only SQLite file, a server that
+    refuses) into one line naming the URI and the root cause."""
+    try:
+        yield
+    except AddresseeError:
+        raise
+    except Exception as err:  # SQLAlchemy, MLflow and Hydra's instantiate wrap one another
+        cause: BaseException = err
+        while cause.__cause__ is not None or cause.__context__ is not None:
+            cause = cause.__cause__ or cause.__context__
+        text = (str(cause).strip().splitlines() or [type(cause).__name__])[0][:300]
+        raise AddresseeError(display_uri(uri), f"the MLflow store cannot be opened or written ({text})") from None
 
 
 RUN_RECORD = "run.json"  # in a run folder: the MLflow run it was logged to

@@ -30,8 +30,8 @@ input:  # the model's input transform (addressee/models/transform.py, SPEC §5)
 
 checkpoint:
   save: true  # write the tested weights as weights.pt (network only; ~350 MB with a face encoder)
-  full_state: false  # also keep checkpoints/last-full.ckpt with optimiser state every epoch, to resume
-  resume_from: null  # a last-full.ckpt to resume from
+  full_state: false  # also keep checkpoints/last.ckpt with optimiser state every epoch, to resume
+  resume_from: null  # a checkpoints/last.ckpt (checkpoint.full_state=true) to resume from
   log_model: auto  # also log weights.pt as the run's MLflow model `model` (true/false; auto = not in a multirun or sweep)
 
 output_dir: null  # null = Hydra's run directory

@@ -36,7 +36,13 @@ def split_fold(
     test = np.flatnonzero(slots == fold)
     if len(test) == 0:
         raise AddresseeError(where, f"slot {fold} has no sequences for this task, so fold {fold} has no test set")
+    if val_per_class < 0:
+        raise AddresseeError("data.val_per_class", f"must be 0 or more sequences per class, not {val_per_class}")
     pool = np.flatnonzero(slots != fold)
+    if len(pool) == 0:
+        raise AddresseeError(
+            where, f"has {n_slots} slot(s) and fold {fold} holds out slot {fold}, so no slot is left to train on"
+        )
     rng = np.random.default_rng(seed)
     val = []
     for c in np.unique(labels):

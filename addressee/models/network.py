@@ -18,11 +18,17 @@ from addressee.labels import CLASSES, class_names
 # ------------------------------------------------------------------------------------------- encoders
 
 
+#: The smallest face size the convolutions and pools leave a feature map for: ((S − 10) // 2 − 6) // 2 ≥ 1.
+MIN_IMAGE_SIZE = 26
+
+
 class FaceEncoder(nn.Module):
     """[N, 3, S, S] → [N, 578]. No activation after the first conv of each block (SPEC §6)."""
 
     def __init__(self, image_size: int = 160, hidden: int = 4624, embedding: int = 578):
         super().__init__()
+        if image_size < MIN_IMAGE_SIZE:
+            raise ValueError(f"image_size {image_size} is below the face CNN's minimum of {MIN_IMAGE_SIZE} pixels")
         self.features = nn.Sequential(
             nn.Conv2d(3, 6, 7),
             nn.Conv2d(6, 8, 5),

@@ -6,18 +6,25 @@ table. Every piece is built from its config group (`build`); nothing is hidden.
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import lightning as L
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from addressee.errors import AddresseeError
+from addressee import tracking
+from addressee.errors import AddresseeError, writing
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
 from addressee.models.module import VAL_LOSS
 from addressee.paths import CONF_DIR
-from addressee.tracking import git_commit, write_run_record
+from addressee.tracking import git_commit, opening_store, resolve_uri, write_run_record
 from addressee.training.build import (
     build_callbacks,
     build_datamodule,
@@ -27,6 +34,7 @@ from addressee.training.build import (
     is_mlflow,
     tested_weights,
 )
+from addressee.training.checks import check_config, check_resume, check_tracking_server
 from addressee.training.sweeps import sweep_membership
 
 
@@ -54,32 +62,102 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     In a named sweep (`sweep.name`), a config that already FINISHED under the sweep's parent run is not
     trained again: its logged metrics are returned. A run that raises is marked FAILED in MLflow."""
-    sweep_tags, done = sweep_membership(cfg)
-    if done is not None:
-        print(f"skipped: this config already finished in sweep {cfg.sweep.name} as MLflow run {done['skipped_run']}")
-        return done
-    commit = git_commit()
-    tags = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name}
-    logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags})
-    if not logger:
-        return _train(cfg, logger, commit)
-    run_id = logger.run_id  # creates the run now, so that a failure below is recorded against it
+    check_config(cfg)
+    with restored_environment("MLFLOW_TRACKING_URI"):  # Lightning's logger sets it for the whole process
+        return _logged(cfg)
+
+
+@contextmanager
+def restored_environment(name: str) -> Iterator[None]:
+    before = os.environ.get(name)
     try:
-        return _train(cfg, logger, commit)
-    except BaseException as err:
-        status = "KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED"
-        logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000])
-        logger.experiment.set_terminated(run_id, status=status)
-        raise
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = before
+
+
+def _logged(cfg: DictConfig) -> dict[str, float]:
+    """`train` with its MLflow run: created first, marked FAILED or KILLED if the run does not finish."""
+    uri = resolve_uri(cfg.logger.get("tracking_uri")) if is_mlflow(cfg) else ""
+    check_tracking_server(uri)
+    with opening_store(uri):
+        sweep_tags, done = sweep_membership(cfg)
+        if done is not None:
+            print(
+                f"skipped: this config already finished in sweep {cfg.sweep.name} as MLflow run {done['skipped_run']}"
+            )
+            return done
+        commit = git_commit()
+        tags = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name}
+        logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags})
+        run_id = logger.run_id if logger else None  # creates the run now: a failure below is recorded against it
+    with stopped_by_signals() as stopped:
+        try:
+            return _train(cfg, logger, commit)
+        except BaseException as caught:
+            # SIGTERM, or Ctrl-C (which Lightning turns into SystemExit(1)), or anything else
+            err = Interrupted(stopped[0]) if stopped else caught
+            if logger:
+                status = "KILLED" if isinstance(err, (Interrupted, KeyboardInterrupt)) else "FAILED"
+                logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000])
+                logger.experiment.set_terminated(run_id, status=status)
+            if isinstance(err, Interrupted):
+                where = f"MLflow run {run_id} marked KILLED; " if logger else ""
+                parent = sweep_tags.get(tracking.PARENT_TAG)
+                if logger and parent:  # the sweep is cut too: a rerun of it redoes what did not finish
+                    logger.experiment.set_terminated(parent, status="KILLED")
+                    where += f"its sweep's parent run {parent} too; "
+                print(f"stopped by {err}: {where}nothing of this run was kept as finished", file=sys.stderr)
+                raise SystemExit(128 + err.signum) from None
+            raise
+
+
+class Interrupted(BaseException):
+    """SIGTERM (what SLURM and `kill` send) or SIGINT (Ctrl-C) during a run."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def stopped_by_signals() -> Iterator[list[int]]:
+    """While the block runs, SIGTERM raises `Interrupted` and Ctrl-C is noted; yields the signals seen.
+    Lightning adds its own SIGTERM handler during fit and calls this one from it."""
+    seen: list[int] = []
+
+    def on_term(signum, frame):
+        seen.append(signum)
+        raise Interrupted(signum)
+
+    def on_int(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield seen
+        return
+    previous = signal.signal(signal.SIGTERM, on_term), signal.signal(signal.SIGINT, on_int)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGTERM, previous[0])
+        signal.signal(signal.SIGINT, previous[1])
 
 
 def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     start = time.perf_counter()
     out = output_dir(cfg)
-    out.mkdir(parents=True, exist_ok=True)
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True, verbose=False)
     datamodule = build_datamodule(cfg)
     module = build_module(cfg)
+    if cfg.checkpoint.resume_from:
+        check_resume(cfg.checkpoint.resume_from, module, f"{cfg.fusion.name} fusion, {cfg.head.name} head")
     callbacks, evaluation = build_callbacks(cfg, out)
     trainer = build_trainer(cfg, callbacks, logger, out)
     OmegaConf.save(cfg, out / "config.yaml", resolve=True)
@@ -95,7 +173,7 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     model = None
     if cfg.checkpoint.save:
         weights = out / "weights.pt"  # the tested weights, network only (load with build_model + load_state_dict)
-        torch.save(module.net.state_dict(), weights)
+        save_atomically(module.net.state_dict(), weights)
         if logger and log_model_wanted(cfg):
             from addressee.models.mlflow_model import log_model
 
@@ -112,6 +190,17 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
         register = f"python -m addressee.tracking register --run {run_id} --name NAME"
         print(f"  MLflow model: {model} of run {run_id}  (register: {register})")
     return scores
+
+
+def save_atomically(state: dict, path: Path) -> None:
+    """`torch.save` to a temporary name, renamed when complete: a full disk leaves no truncated file."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with writing(path):
+            torch.save(state, tmp)
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def explain_tested(cfg: DictConfig, net, out: Path, logger) -> None:
