@@ -5,6 +5,7 @@ by training, serving and the report, importing none of them.
     python -m addressee.tracking uri      # the URI every command here uses (`make ui` opens it)
     python -m addressee.tracking register --run RUN_ID --name NAME        # its model → models:/NAME/<v>
     python -m addressee.tracking register --sweep SWEEP --name NAME       # the sweep's best run's model
+    python -m addressee.tracking sync RUN_FOLDER      # log a run the tracking server missed (idempotent)
 
 Sweeps (one parent run per sweep, one child run per configuration):
 - the parent is found by its sweep name — a rerun of the same sweep reuses it — and is created in the
@@ -78,9 +79,19 @@ def opening_store(uri: str) -> Iterator[None]:
 RUN_RECORD = "run.json"  # in a run folder: the MLflow run it was logged to
 
 
-def write_run_record(folder: Path, run_id: str, tracking_uri: str, experiment_id: str) -> None:
-    """Note in a run folder which MLflow run holds it, so that later commands (explain) can log to it."""
-    record = {"run_id": run_id, "tracking_uri": tracking_uri, "experiment_id": experiment_id}
+def write_run_record(
+    folder: Path,
+    run_id: str,
+    tracking_uri: str,
+    experiment_id: str,
+    tags: dict | None = None,
+    params: dict | None = None,
+) -> None:
+    """Note in a run folder which MLflow run holds it, with its tags and params: later commands log to it
+    (explain), or log the whole folder again (`sync`)."""
+    record = {"run_id": run_id, "tracking_uri": tracking_uri, "experiment_id": experiment_id,
+              "tags": {k: str(v) for k, v in (tags or {}).items()},
+              "params": {k: str(v)[:250] for k, v in (params or {}).items()}}  # fmt: skip
     tmp = folder / f".{RUN_RECORD}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(record, indent=2) + "\n")
     os.replace(tmp, folder / RUN_RECORD)
@@ -110,17 +121,42 @@ def display_uri(uri: str) -> str:
     return uri
 
 
-def experiment_id(client: MlflowClient, name: str, artifact_location: str | None = None) -> str:
-    found = client.get_experiment_by_name(name)
-    if found is not None:
-        return found.experiment_id
-    return client.create_experiment(name, artifact_location=artifact_location)
-
-
 def client_for(uri: str | None, experiment: str, artifact_location: str | None = None) -> tuple[MlflowClient, str]:
-    """A client on the resolved URI and the id of `experiment` (created on first use)."""
-    client = MlflowClient(resolve_uri(uri))
-    return client, experiment_id(client, experiment, artifact_location)
+    """A client on the resolved URI and the id of `experiment` (created on first use, see `prepare_store`)."""
+    resolved = resolve_uri(uri)
+    exp_id = prepare_store(resolved, experiment, artifact_location)
+    return MlflowClient(resolved), exp_id
+
+
+KIND_TAG = "mlflow.experimentKind"  # MLflow 3's UI opens an experiment in the view this names
+MODEL_TRAINING = "custom_model_development"  # not "genai_development", whose first page asks for traces
+NOTE_TAG = "mlflow.note.content"  # a run's (or experiment's) description in the UI
+
+
+def prepare_store(uri: str, experiment: str, artifact_location: str | None = None) -> str:
+    """The id of `experiment`, created with its store on first use, and marked as model training.
+
+    For a SQLite store the first client is made under a file lock beside the database: two runs that
+    start at once on a new store would otherwise both create its tables (one fails: "table ... already
+    exists", or a migration that "expected to match one row") or both create the experiment."""
+    lock = None
+    if uri.startswith("sqlite:///"):
+        import fcntl
+
+        lock = open(Path(uri.removeprefix("sqlite:///")).with_suffix(".lock"), "a")  # noqa: SIM115
+        fcntl.flock(lock, fcntl.LOCK_EX)
+    try:
+        client = MlflowClient(uri)  # a new SQLite store is created here, with its tables
+        found = client.get_experiment_by_name(experiment)
+        exp_id = found.experiment_id if found else client.create_experiment(experiment, artifact_location)
+        if found is None or found.tags.get(KIND_TAG) is None:
+            client.set_experiment_tag(exp_id, KIND_TAG, MODEL_TRAINING)
+        if found is None:
+            client.set_experiment_tag(exp_id, NOTE_TAG, "Addressee Estimation runs: one per fusion, head and fold.")
+        return exp_id
+    finally:
+        if lock is not None:
+            lock.close()  # releases the lock
 
 
 def git_commit() -> str:
@@ -365,6 +401,97 @@ def best_child(client: MlflowClient, experiment: str, sweep: str, metric: str) -
     return best, models[best.info.run_id]
 
 
+# ----------------------------------------------------------------------------------------------- sync
+
+SYNCED_ARTIFACTS = ("config.yaml", "predictions.csv", "confusion.png")  # what a finished run logs, + explain/
+JOURNAL = "metrics.jsonl"  # written by addressee.training.journal beside them
+
+
+def sync(folder: str | Path, tracking_uri: str | None = None) -> dict[str, int]:
+    """Log a finished run folder to MLflow: whatever its run lacks of the folder's params, journaled
+    metrics, explanation metrics and artifacts, then mark it FINISHED. Idempotent: a second call logs
+    nothing. The run is the one its run.json names; where that store no longer has it, a new run is made
+    (with the same tags, so a sweep's child stays its parent's) and run.json is updated."""
+    folder = Path(folder)
+    record = read_run_record(folder)
+    if record is None:
+        raise AddresseeError(
+            folder, "has no run.json: it was not trained with the MLflow logger, or is not a run folder"
+        )
+    if not (folder / "predictions.csv").is_file():
+        raise AddresseeError(
+            folder, "holds no predictions.csv: the run did not finish testing, so there is nothing to sync"
+        )
+    uri = tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or record["tracking_uri"]
+    counts = {"params": 0, "metrics": 0, "artifacts": 0, "new_run": 0}
+    with opening_store(uri):
+        client = MlflowClient(uri)
+        try:
+            run = client.get_run(record["run_id"])
+        except MlflowException:
+            run = None
+        if run is None:
+            exp_id = prepare_store(uri, "addressee")
+            run = client.create_run(exp_id, tags=record.get("tags") or {})
+            record = {**record, "run_id": run.info.run_id, "tracking_uri": uri, "experiment_id": exp_id}
+            write_run_record(
+                folder, **{k: record.get(k) for k in ("run_id", "tracking_uri", "experiment_id", "tags", "params")}
+            )
+            counts["new_run"] = 1
+        run_id = run.info.run_id
+        from mlflow.entities import Metric, Param
+
+        params = [Param(k, v) for k, v in (record.get("params") or {}).items() if k not in run.data.params]
+        for i in range(0, len(params), 100):
+            client.log_batch(run_id, params=params[i : i + 100])
+        counts["params"] = len(params)
+        metrics = [Metric(k, float(v), ts, step) for k, v, ts, step in journaled_metrics(folder)]
+        have: dict[str, set] = {}
+        missing = []
+        for m in metrics:
+            if m.key not in have:
+                have[m.key] = {(h.step, h.timestamp, h.value) for h in client.get_metric_history(run_id, m.key)}
+            if (m.step, m.timestamp, m.value) not in have[m.key]:
+                missing.append(m)
+                have[m.key].add((m.step, m.timestamp, m.value))
+        for i in range(0, len(missing), 1000):
+            client.log_batch(run_id, metrics=missing[i : i + 1000])
+        counts["metrics"] = len(missing)
+        logged = {a.path for a in client.list_artifacts(run_id)}
+        logged |= {a.path for a in client.list_artifacts(run_id, "explain")} if "explain" in logged else set()
+        for name in SYNCED_ARTIFACTS:
+            if (folder / name).is_file() and name not in logged:
+                client.log_artifact(run_id, str(folder / name))
+                counts["artifacts"] += 1
+        explain = folder / "explain"
+        if explain.is_dir():
+            for path in sorted(explain.iterdir()):
+                if path.is_file() and f"explain/{path.name}" not in logged:
+                    client.log_artifact(run_id, str(path), artifact_path="explain")
+                    counts["artifacts"] += 1
+        if client.get_run(run_id).info.status != "FINISHED":
+            client.set_terminated(run_id, status="FINISHED")
+    return {"run_id": run_id, **counts}
+
+
+def journaled_metrics(folder: Path) -> list[tuple[str, float, int, int]]:
+    """(key, value, timestamp, step) of every metric the run journaled, and of its explanations' summary."""
+    out = []
+    journal = folder / JOURNAL
+    if journal.is_file():
+        for n, line in enumerate(journal.read_text().splitlines(), 1):
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                raise AddresseeError(journal, f"line {n} is not valid JSON (a run cut while writing it?)") from None
+            out += [(k, v, entry["timestamp"], entry["step"]) for k, v in entry["metrics"].items()]
+    summary = folder / "explain" / "explain_summary.json"
+    if summary.is_file():
+        stamp = int(summary.stat().st_mtime * 1000)
+        out += [(k, v, stamp, 0) for k, v in json.loads(summary.read_text())["metrics"].items()]
+    return out
+
+
 # ------------------------------------------------------------------------------------------------ commands
 
 
@@ -372,7 +499,8 @@ def best_child(client: MlflowClient, experiment: str, sweep: str, metric: str) -
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="python -m addressee.tracking",
-        description="The MLflow tracking URI in effect, and registering a training run's logged model.",
+        description="The MLflow tracking URI in effect, registering a training run's logged model, and logging a "
+        "finished run folder that MLflow missed.",
         epilog="A registered version loads with StreamingEstimator.from_run('models:/NAME/VERSION').",
     )
     commands = parser.add_subparsers(dest="command", required=True)
@@ -384,9 +512,21 @@ def main(argv: list[str] | None = None) -> None:
     reg.add_argument("--metric", default=DEFAULT_METRIC, help=f"--sweep: higher is better (default {DEFAULT_METRIC})")
     reg.add_argument("--name", required=True, metavar="MODEL_NAME", help="the registered model (created on first use)")
     reg.add_argument("--experiment", default="addressee", help="--sweep: the experiment (default addressee)")
+    syn = commands.add_parser("sync", help="log a finished run folder to MLflow (after the server failed mid-run)")
+    syn.add_argument("folder", metavar="RUN_FOLDER", help="the run folder (config.yaml, run.json, predictions.csv)")
+    syn.add_argument(
+        "--tracking-uri", default=None, help="where to log ($MLFLOW_TRACKING_URI wins; default: run.json's)"
+    )
     args = parser.parse_args(argv)
     if args.command == "uri":
         print(resolve_uri())
+        return
+    if args.command == "sync":
+        done = sync(args.folder, args.tracking_uri)
+        what = ", ".join(f"{done[k]} {k}" for k in ("params", "metrics", "artifacts"))
+        made = " (a new run: the store no longer had the old one)" if done["new_run"] else ""
+        nothing = " — nothing was missing" if not any(done[k] for k in ("params", "metrics", "artifacts")) else ""
+        print(f"synced {args.folder} → MLflow run {done['run_id']}{made}: logged {what}{nothing}")
         return
     uri, run = register(args.name, args.run, args.sweep, args.metric, args.experiment)
     value = run.data.metrics.get(args.metric)

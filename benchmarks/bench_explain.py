@@ -47,7 +47,9 @@ def ig_per_joint(net, faces, poses, steps: int = 8) -> np.ndarray:
     face, pose = InputTransform.for_network(net).eval()(faces, poses)
     with torch.no_grad():
         target = net(face, pose).argmax(1)
-    ig = IntegratedGradients(lambda p: net(face, p)).attribute(pose, baselines=0.0, target=target, n_steps=steps)
+    ig = IntegratedGradients(lambda p, f: net(f, p)).attribute(
+        pose, baselines=0.0, target=target, n_steps=steps, additional_forward_args=(face,)
+    )  # the face is expanded along the integration path with the pose
     joints = ig.detach().abs()[:, :, 0].sum(dim=(1, 3))
     return (joints / joints.sum(1, keepdim=True)).numpy()
 
@@ -82,9 +84,9 @@ def main() -> None:
             shares = table.groupby("label")["face_share"].mean()
             print(
                 f"  only the {informative} informative: test F1 {scores['test/sequence/f1_weighted']:.3f} "
-                f"(trained in {trained:.0f} s), {len(table)} test sequences, face share {table['face_share'].mean():.3f}"
-                f" / pose share {table['pose_share'].mean():.3f}; face share per class: "
-                + ", ".join(f"{c} {v:.3f}" for c, v in shares.items())
+                f"(trained in {trained:.0f} s), {len(table)} test sequences, "
+                f"face share {table['face_share'].mean():.3f} / pose share {table['pose_share'].mean():.3f}; "
+                "face share per class: " + ", ".join(f"{c} {v:.3f}" for c, v in shares.items())
             )
         print("model randomisation (Spearman ρ, mean over 24 sequences; trained vs re-initialised, seeds 1, 2, 3):")
         faces, poses = map(torch.from_numpy, SequenceStore(stores["face"]).take(np.arange(0, 72, 3)))
@@ -112,14 +114,15 @@ def main() -> None:
         datamodule.setup("test")
         test = datamodule.sets["test"]
         n = min(args.sequences, len(test))
-        torch.set_num_threads(torch.get_num_threads())
         for steps in (8, 32):
             start = time.perf_counter()
             for i in range(0, n, 4):
                 attribute(model.net, test.faces[i : min(i + 4, n)], test.poses[i : min(i + 4, n)], steps=steps)
             seconds = (time.perf_counter() - start) / n
+            total = seconds * len(test) / 60
+            threads = torch.get_num_threads()
             print(f"explain {args.run.name}: {seconds:.2f} s per test sequence at steps={steps} "
-                  f"({torch.get_num_threads()} threads; the fold's {len(test)} sequences ≈ {seconds * len(test) / 60:.1f} min)")  # fmt: skip
+                  f"({threads} threads; its fold's {len(test)} sequences ≈ {total:.1f} min)")  # fmt: skip
 
 
 def explain_run(net, cfg, options, out: Path) -> Path:

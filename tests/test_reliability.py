@@ -3,6 +3,7 @@ code 2, and nothing built, trained or logged before it (docs/reliability.md list
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import subprocess
@@ -179,3 +180,103 @@ def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_over
     (run,) = MlflowClient(uri).search_runs([MlflowClient(uri).get_experiment_by_name("addressee").experiment_id])
     assert run.info.status == "KILLED" and run.data.tags["error"] == f"Interrupted: {signal.Signals(signum).name}"
     assert not (tmp_path / "r" / "weights.pt").exists()
+
+
+def test_two_runs_starting_at_once_on_a_new_sqlite_store(tiny_data_overrides, tmp_path):
+    """Both finish (was: `table latest_metrics already exists`, one run lost); the experiment opens in the
+    MLflow UI's model-training view, and each run carries a description."""
+    from mlflow import MlflowClient
+
+    from addressee import tracking
+
+    env = {**os.environ, "ADDRESSEE_OUTPUTS": str(tmp_path)}
+    env.pop("MLFLOW_TRACKING_URI", None)  # the default store, outputs/mlflow.db: new
+    command = [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *FAST, "checkpoint.save=false"]
+    runs = [subprocess.Popen([*command, f"fold={k}"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True) for k in (0, 1)]  # fmt: skip
+    for process in runs:
+        _, stderr = process.communicate(timeout=300)
+        assert process.returncode == 0, stderr[-2000:]
+    client = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    experiment = client.get_experiment_by_name("addressee")
+    assert experiment.tags[tracking.KIND_TAG] == tracking.MODEL_TRAINING
+    found = client.search_runs([experiment.experiment_id])
+    assert sorted(r.data.params["fold"] for r in found) == ["0", "1"]
+    assert all(r.info.status == "FINISHED" and "fusion" in r.data.tags[tracking.NOTE_TAG] for r in found)
+
+
+class MlflowServer:
+    """A real `mlflow server` on a local port, SQLite backend, that a test can stop and start again."""
+
+    def __init__(self, root):
+        self.root, self.port = root, closed_port()
+        self.uri = f"http://127.0.0.1:{self.port}"
+        self.process = None
+
+    def start(self) -> None:
+        import time
+        import urllib.request
+
+        command = [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{self.root}/server.db",
+                   "--artifacts-destination", str(self.root / "artifacts"), "--host", "127.0.0.1",
+                   "--port", str(self.port), "--workers", "1"]  # fmt: skip
+        self.process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            try:
+                urllib.request.urlopen(f"{self.uri}/health", timeout=2).read()
+                return
+            except OSError:
+                time.sleep(0.5)
+        raise RuntimeError("mlflow server did not start")
+
+    def stop(self) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=60)
+
+
+def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
+    """The server is stopped mid-run: the run finishes (exit 0) with every result in its folder and one line
+    saying what MLflow missed; `python -m addressee.tracking sync` logs it once the server is back, and a
+    second sync logs nothing."""
+    import time
+
+    from mlflow import MlflowClient
+
+    server = MlflowServer(tmp_path)
+    server.start()
+    env = {**os.environ, "MLFLOW_TRACKING_URI": server.uri, "ADDRESSEE_OUTPUTS": str(tmp_path)}
+    run = tmp_path / "run"
+    overrides = ["fusion=late", "input.image_size=48", "trainer.max_epochs=12", "callbacks/stopping=none",
+                 "trainer.enable_progress_bar=false", "checkpoint.save=false", f"output_dir={run}"]  # fmt: skip
+    command = [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *overrides]
+    try:
+        process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while not (run / "metrics.jsonl").exists() and time.monotonic() < deadline:  # an epoch was logged
+            time.sleep(0.2)
+        server.stop()
+        stdout, stderr = process.communicate(timeout=300)
+    finally:
+        if server.process.poll() is None:
+            server.stop()
+    assert process.returncode == 0, stderr[-3000:]
+    assert "could not be logged" in stderr and "python -m addressee.tracking sync" in stderr.strip().splitlines()[-1]
+    for name in ("predictions.csv", "confusion.png", "config.yaml", "run.json", "metrics.jsonl"):
+        assert (run / name).is_file(), name
+    server.start()
+    try:
+        sync = [sys.executable, "-m", "addressee.tracking", "sync", str(run)]
+        first = subprocess.run(sync, env=env, capture_output=True, text=True, timeout=300)
+        assert first.returncode == 0, first.stderr[-2000:]
+        second = subprocess.run(sync, env=env, capture_output=True, text=True, timeout=300)
+        assert second.returncode == 0 and "nothing was missing" in second.stdout, second.stdout + second.stderr[-2000:]
+        client = MlflowClient(server.uri)
+        logged = client.get_run(json.loads((run / "run.json").read_text())["run_id"])
+        assert logged.info.status == "FINISHED"
+        assert logged.data.params["fusion"] == "late"
+        assert len(client.get_metric_history(logged.info.run_id, "train/loss")) == 12  # one per epoch
+        assert 0 <= logged.data.metrics["test/sequence/f1_weighted"] <= 1
+        assert {a.path for a in client.list_artifacts(logged.info.run_id)} >= {"predictions.csv", "confusion.png"}
+    finally:
+        server.stop()

@@ -180,7 +180,8 @@ def plot(table: pd.DataFrame, classes: tuple[str, ...], out: Path, title: str) -
 
 
 def plot_saliency(saliency, faces, table, classes, per_class: int, out: Path) -> None:
-    """The middle frame's crop of `per_class` sequences per true class, saliency overlaid."""
+    """The middle frame's crop of `per_class` sequences per true class, saliency overlaid where it is at
+    least a fifth of the map's peak."""
     picks = [(c, i) for c in classes for i in np.flatnonzero(table["label"].to_numpy() == c)[:per_class]]
     if not picks:
         return
@@ -195,7 +196,8 @@ def plot_saliency(saliency, faces, table, classes, per_class: int, out: Path) ->
             ]
         )
         ax.imshow(face)
-        ax.imshow(heat / (heat.max() or 1.0), cmap="jet", alpha=0.45)  # |integrated gradients|
+        heat = heat / (heat.max() or 1.0)  # |integrated gradients|, the top 80 % of the range drawn
+        ax.imshow(np.ma.masked_less(heat, 0.2), cmap="inferno", alpha=0.6, vmin=0, vmax=1)
         ax.set_title(f"{c}\npred {table['prediction'].iloc[i]}", fontsize=7)
         ax.axis("off")
     fig.tight_layout()

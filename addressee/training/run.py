@@ -6,6 +6,7 @@ table. Every piece is built from its config group (`build`); nothing is hidden.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -63,20 +64,32 @@ def train(cfg: DictConfig) -> dict[str, float]:
     In a named sweep (`sweep.name`), a config that already FINISHED under the sweep's parent run is not
     trained again: its logged metrics are returned. A run that raises is marked FAILED in MLflow."""
     check_config(cfg)
-    with restored_environment("MLFLOW_TRACKING_URI"):  # Lightning's logger sets it for the whole process
+    with restored_environment("MLFLOW_TRACKING_URI", *HTTP_RETRIES):  # Lightning's logger sets the URI
+        for name, value in HTTP_RETRIES.items():
+            os.environ.setdefault(name, value)
         return _logged(cfg)
 
 
+#: How long an MLflow call waits for a server that went away before the run goes on off-line (unless set
+#: in the environment): 3 retries 1, 2 and 4 s apart, 20 s per request — not MLflow's 7 retries over 255 s.
+HTTP_RETRIES = {
+    "MLFLOW_HTTP_REQUEST_MAX_RETRIES": "3",
+    "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
+    "MLFLOW_HTTP_REQUEST_TIMEOUT": "20",
+}
+
+
 @contextmanager
-def restored_environment(name: str) -> Iterator[None]:
-    before = os.environ.get(name)
+def restored_environment(*names: str) -> Iterator[None]:
+    before = {name: os.environ.get(name) for name in names}
     try:
         yield
     finally:
-        if before is None:
-            os.environ.pop(name, None)
-        else:
-            os.environ[name] = before
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _logged(cfg: DictConfig) -> dict[str, float]:
@@ -92,7 +105,9 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
             return done
         commit = git_commit()
         tags = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name}
-        logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags})
+        if uri:
+            tracking.prepare_store(uri, cfg.logger.experiment_name, cfg.logger.get("artifact_location"))
+        logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags, tracking.NOTE_TAG: describe(cfg)})
         run_id = logger.run_id if logger else None  # creates the run now: a failure below is recorded against it
     with stopped_by_signals() as stopped:
         try:
@@ -113,6 +128,15 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
                 print(f"stopped by {err}: {where}nothing of this run was kept as finished", file=sys.stderr)
                 raise SystemExit(128 + err.signum) from None
             raise
+
+
+def describe(cfg: DictConfig) -> str:
+    """The run's description in the MLflow UI."""
+    sweep = f", sweep {cfg.sweep.name}" if cfg.get("sweep", {}).get("name") else ""
+    return (
+        f"{cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold} (slot {cfg.fold} held out), "
+        f"data {cfg.data.name}, seed {cfg.seed}{sweep}. Scores: test/sequence|utterance|first/f1_weighted."
+    )
 
 
 class Interrupted(BaseException):
@@ -162,8 +186,10 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     trainer = build_trainer(cfg, callbacks, logger, out)
     OmegaConf.save(cfg, out / "config.yaml", resolve=True)
     if logger:
-        write_run_record(out, logger.run_id, logger.experiment.tracking_uri, logger.experiment_id)
-        log_params(cfg, logger, module.n_params, commit)
+        logger.keep_journal(out)
+        params = run_params(cfg, module.n_params, commit)
+        write_run_record(out, logger.run_id, logger.experiment.tracking_uri, logger.experiment_id, logger.tags, params)
+        logger.log_hyperparams(params)
 
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.checkpoint.resume_from)
     val_loss = float(trainer.callback_metrics.get(VAL_LOSS, float("nan")))  # the last epoch's; test() resets them
@@ -177,7 +203,10 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
         if logger and log_model_wanted(cfg):
             from addressee.models.mlflow_model import log_model
 
-            model = log_model(logger.experiment, logger.run_id, out, module.net)
+            logged = []
+            net, run_id = module.net, logger.run_id
+            logger.attempt("the model", lambda: logged.append(log_model(logger.experiment, run_id, out, net)))
+            model = logged[0] if logged else None
     scores = {**evaluation.scores, VAL_LOSS: val_loss, "epochs": float(trainer.current_epoch)}
     if cfg.get("evaluation", {}).get("explain"):
         explain_tested(cfg, module.net, out, logger)
@@ -185,6 +214,8 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
     if logger:
         log_results(logger, artifacts, scores["seconds"])
     print_results(cfg, scores, module.net.classes, out, bool(logger))
+    if logger and logger.summary(out):
+        print(logger.summary(out), file=sys.stderr)
     if model:
         run_id = logger.run_id
         register = f"python -m addressee.tracking register --run {run_id} --name NAME"
@@ -211,9 +242,14 @@ def explain_tested(cfg: DictConfig, net, out: Path, logger) -> None:
     options = OmegaConf.load(CONF_DIR / "explain.yaml")
     options.pop("hydra")
     options.merge_with(cfg.evaluation.get("explain_args") or {})
-    log_to = (logger.experiment.tracking_uri, logger.run_id) if logger else None
     name = f"{cfg.fusion.name} fusion, {cfg.head.name} head"
-    explain_network(net.eval(), cfg, options, out / "explain", name, log_to)
+    explain_network(net.eval(), cfg, options, out / "explain", name)
+    if logger:
+        from addressee.evaluation.explanations import log_to_mlflow
+
+        metrics = json.loads((out / "explain" / "explain_summary.json").read_text())["metrics"]
+        uri = logger.experiment.tracking_uri
+        logger.attempt("the explanations", lambda: log_to_mlflow(uri, logger.run_id, out / "explain", metrics))
 
 
 def log_model_wanted(cfg: DictConfig) -> bool:
@@ -238,7 +274,7 @@ def in_sweep(cfg: DictConfig) -> bool:
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
-def log_params(cfg: DictConfig, logger, n_params: int, commit: str) -> None:
+def run_params(cfg: DictConfig, n_params: int, commit: str) -> dict[str, object]:
     """SPEC §10 params first (fusion, head, fold, seed, data, n_params), then every resolved config key."""
     params = {
         "fusion": cfg.fusion.name,
@@ -251,16 +287,16 @@ def log_params(cfg: DictConfig, logger, n_params: int, commit: str) -> None:
     }
     resolved = flatten(OmegaConf.to_container(cfg, resolve=True))
     params.update({k: v for k, v in resolved.items() if k not in params})
-    logger.log_hyperparams(params)
+    return params
 
 
 def log_results(logger, artifacts: list[Path], seconds: float) -> None:
     run_id = logger.run_id
     for path in artifacts:
-        logger.experiment.log_artifact(run_id, str(path))
+        logger.attempt(path.name, lambda path=path: logger.experiment.log_artifact(run_id, str(path)))
     size = sum(p.stat().st_size for p in artifacts)
     logger.log_metrics({"artifacts/bytes": float(size), "time/seconds": seconds})
-    logger.experiment.set_tag(run_id, "artifacts_bytes", str(size))
+    logger.attempt("a tag", lambda: logger.experiment.set_tag(run_id, "artifacts_bytes", str(size)))
     logger.finalize("success")
 
 

@@ -1,6 +1,6 @@
 # MLflow (SPEC §10): by default a SQLite database under outputs/ (no server). $MLFLOW_TRACKING_URI, when
 # set, wins over tracking_uri (resolved once, in addressee.tracking).
-_target_: lightning.pytorch.loggers.MLFlowLogger
+_target_: addressee.training.journal.JournaledMLFlowLogger  # Lightning's MLFlowLogger, kept going when the server fails
 experiment_name: addressee
 tracking_uri: null  # null = sqlite:///<outputs>/mlflow.db
 artifact_location: ${outputs_dir:}/mlartifacts  # used when the experiment is first created
