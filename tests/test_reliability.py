@@ -280,3 +280,40 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
         assert {a.path for a in client.list_artifacts(logged.info.run_id)} >= {"predictions.csv", "confusion.png"}
     finally:
         server.stop()
+
+
+def test_two_processes_score_the_same_weights_exactly_as_one(tiny_data_overrides, tmp_path):
+    """`trainer=ddp` (2 CPU processes, gloo) testing the weights one process trained gives exactly the same
+    predictions.csv and scores (every rank's share gathered, the distributed sampler's repeats dropped);
+    one MLflow run, written by one process. (was: 16 of 31 rows, a different F1 on each rank)"""
+    from mlflow import MlflowClient
+
+    common = [*tiny_data_overrides, "fusion=pose", "trainer.enable_progress_bar=false", "trainer.max_epochs=2"]
+    first = run_train(*common, "logger=none", "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}")
+    assert first.returncode == 0, first.stderr[-2000:]
+    last = tmp_path / "a" / "checkpoints" / "last.ckpt"
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tables, scores = {}, {}
+    for name, trainer in (("one", "trainer=cpu"), ("two", "trainer=ddp")):  # resumes at the end: tests only
+        done = run_train(*common, trainer, f"checkpoint.resume_from={last}", f"output_dir={tmp_path / name}",
+                         env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)})  # fmt: skip
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert done.stdout.count("results — ") == 1  # one process prints
+        tables[name] = (tmp_path / name / "predictions.csv").read_bytes()
+        client = MlflowClient(uri)
+        runs = client.search_runs([client.get_experiment_by_name("addressee").experiment_id])
+        scores[name] = {k: v for k, v in runs[0].data.metrics.items() if k.startswith("test/")}
+        assert len(runs) == len(scores)  # exactly one MLflow run per training job
+    assert tables["one"] == tables["two"] and tables["one"].count(b"\n") == 32  # 31 sequences + header
+    assert scores["one"] == scores["two"] and len(scores["one"]) > 10
+
+
+def test_ddp_presets_compose_and_keep_the_global_batch(tiny_data_overrides):
+    from addressee.training.build import build_datamodule, processes
+
+    cfg = compose(["trainer=gpu_ddp"])
+    assert cfg.trainer.strategy == "ddp" and cfg.trainer.accelerator == "gpu" and cfg.trainer.devices == 2
+    cfg = compose([*tiny_data_overrides, "trainer=ddp"])
+    assert processes(cfg) == 2 and build_datamodule(cfg).batch_size == 5  # 2 × 5 = the paper's 10
+    with pytest.raises(AddresseeError, match="data.batch_size: is 10, which does not split over 3 processes"):
+        build_datamodule(compose([*tiny_data_overrides, "trainer=ddp", "trainer.devices=3"]))

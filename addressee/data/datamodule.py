@@ -35,7 +35,7 @@ class SequenceSet(Dataset):
 
     def __getitems__(self, indices: list[int]) -> dict[str, torch.Tensor]:
         index = torch.as_tensor(indices, dtype=torch.long)
-        batch = {"faces": self.faces[index], "poses": self.poses[index], "label": self.labels[index]}
+        batch = {"faces": self.faces[index], "poses": self.poses[index], "label": self.labels[index], "index": index}
         batch.update({k: v[index] for k, v in self.info.items()})
         return batch
 

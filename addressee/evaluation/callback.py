@@ -42,6 +42,26 @@ def plot_confusion(matrices: dict[str, np.ndarray], classes: tuple[str, ...], pa
     plt.close(fig)
 
 
+def gathered(trainer: L.Trainer, pl_module: L.LightningModule, outputs: list[dict]) -> dict[str, torch.Tensor]:
+    """Every test sequence's outputs, once each, in test-set order — on every rank.
+
+    With several processes each rank saw a share of the test set, and Lightning's distributed sampler
+    pads the shares to one length by repeating sequences: the shares are gathered from all ranks, the
+    repeats dropped (by the sequence's index in the test set) and the rest sorted back into order, so that
+    the table and its scores are exactly those of one process."""
+    local = {k: torch.cat([o[k] for o in outputs]) for k in outputs[0]}
+    if trainer.world_size > 1:
+        everything = pl_module.all_gather(local)  # [world, n_local, ...]: the shares are padded to one length
+        local = {k: v.flatten(0, 1).cpu() for k, v in everything.items()}
+    index = local["index"]
+    unique, first = np.unique(index.numpy(), return_index=True)  # sorted, and the first of any repeat
+    keep = torch.from_numpy(first)
+    expected = len(trainer.datamodule.sets["test"])
+    if len(unique) != expected:
+        raise RuntimeError(f"testing saw {len(unique)} of the test set's {expected} sequences")
+    return {k: v[keep] for k, v in local.items() if k != "index"}
+
+
 class TestEvaluation(L.Callback):
     """Scores the LightningModule's `test_outputs` (SPEC §8), logs them under the SPEC §10 keys and
     writes `predictions.csv` and `confusion.png` into `out_dir` (logged as artifacts by the training run)."""
@@ -52,14 +72,15 @@ class TestEvaluation(L.Callback):
         self.artifacts: list[Path] = []
 
     def on_test_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        outputs = pl_module.test_outputs
+        outputs = gathered(trainer, pl_module, pl_module.test_outputs)
         dm = trainer.datamodule
         classes = pl_module.net.classes
-        log_probs = torch.cat([o["log_probs"] for o in outputs])
-        info = {k: torch.cat([o[k] for o in outputs]) for k in ("label", "slot", "speaker", "utterance", "position")}
-        table = predictions_table(log_probs, info, classes, dm.store.slot_names, dm.speaker_names)
+        log_probs = outputs.pop("log_probs")
+        table = predictions_table(log_probs, outputs, classes, dm.store.slot_names, dm.speaker_names)
         self.scores = score(table, classes)
-        pl_module.log_dict(self.scores)
+        pl_module.log_dict(self.scores, sync_dist=True)  # the same on every rank: the mean is the value
+        if not trainer.is_global_zero:  # one process writes; the others scored the same table
+            return
         self.out_dir.mkdir(parents=True, exist_ok=True)
         csv = self.out_dir / "predictions.csv"
         table.to_csv(csv, index=False, float_format="%.6f")

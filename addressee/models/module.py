@@ -81,7 +81,7 @@ class AddresseeModule(L.LightningModule):
         self.manual_backward(loss)
         for opt in optimizers:
             opt.step()
-        self.log(TRAIN_LOSS, loss, on_step=False, on_epoch=True, batch_size=len(batch["label"]))
+        self.log(TRAIN_LOSS, loss, on_step=False, on_epoch=True, batch_size=len(batch["label"]), sync_dist=True)
         return loss
 
     def on_train_epoch_end(self) -> None:
@@ -91,14 +91,16 @@ class AddresseeModule(L.LightningModule):
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         log_probs = self(*self._inputs(batch))
         n = len(batch["label"])
-        self.log(VAL_LOSS, F.nll_loss(log_probs, batch["label"]), on_epoch=True, batch_size=n, prog_bar=True)
+        # sync_dist: with several processes, the global mean over ranks (what stopping and checkpoints see)
+        loss = F.nll_loss(log_probs, batch["label"])
+        self.log(VAL_LOSS, loss, on_epoch=True, batch_size=n, prog_bar=True, sync_dist=True)
         accuracy = (log_probs.argmax(dim=1) == batch["label"]).float().mean()
-        self.log(VAL_ACC, accuracy, on_epoch=True, batch_size=n, prog_bar=True)
+        self.log(VAL_ACC, accuracy, on_epoch=True, batch_size=n, prog_bar=True, sync_dist=True)
 
     def on_test_epoch_start(self) -> None:
         self.test_outputs = []
 
     def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         log_probs = self(*self._inputs(batch)).float()
-        keep = ("label", "slot", "speaker", "utterance", "position")
+        keep = ("index", "label", "slot", "speaker", "utterance", "position")
         self.test_outputs.append({"log_probs": log_probs.cpu(), **{k: batch[k].cpu() for k in keep}})

@@ -5,6 +5,7 @@ benchmarks and the tests all build from here, so none of them re-implements a tr
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import lightning as L
@@ -14,6 +15,7 @@ from lightning.pytorch.loggers import MLFlowLogger
 from omegaconf import DictConfig, OmegaConf
 
 from addressee.data.datamodule import AddresseeDataModule
+from addressee.errors import AddresseeError
 from addressee.evaluation.callback import TestEvaluation
 from addressee.models import build_model
 from addressee.models.module import AddresseeModule
@@ -21,8 +23,36 @@ from addressee.tracking import resolve_uri
 
 
 def build_datamodule(cfg: DictConfig, quiet: bool = False) -> AddresseeDataModule:
-    """conf/data → the datamodule of fold `cfg.fold`."""
-    return instantiate(cfg.data, _convert_="all", quiet=quiet)
+    """conf/data → the datamodule of fold `cfg.fold`. With several processes each loads its share of the
+    global batch `data.batch_size`, so that a step sees the paper's 10 sequences however many there are."""
+    n = processes(cfg)
+    batch = int(cfg.data.batch_size)
+    if batch % n:
+        raise AddresseeError(
+            "data.batch_size",
+            f"is {batch}, which does not split over {n} processes: the global batch is kept, so use a number of "
+            "processes that divides it, or a batch size that is a multiple of it",
+        )
+    return instantiate(cfg.data, _convert_="all", quiet=quiet, batch_size=batch // n)
+
+
+def processes(cfg: DictConfig) -> int:
+    """How many training processes the Trainer config starts (1 without a DDP strategy)."""
+    trainer = cfg.get("trainer") or {}
+    if "ddp" not in str(trainer.get("strategy") or ""):
+        return 1
+    devices, nodes = trainer.get("devices", 1), int(trainer.get("num_nodes") or 1)
+    if isinstance(devices, int) and not isinstance(devices, bool) and devices > 0:
+        return devices * nodes
+    if OmegaConf.is_list(devices) or isinstance(devices, list):
+        return len(devices) * nodes
+    raise AddresseeError("trainer.devices", f"must be a number of devices with a DDP strategy, not {devices!r}")
+
+
+def is_primary() -> bool:
+    """Whether this is the process that logs and writes (global rank 0): a DDP worker Lightning started, or
+    one torchrun or SLURM started, is not."""
+    return all(os.environ.get(name, "0") == "0" for name in ("RANK", "LOCAL_RANK", "NODE_RANK", "GROUP_RANK"))
 
 
 def build_module(cfg: DictConfig) -> AddresseeModule:

@@ -61,9 +61,25 @@ def check_config(cfg: DictConfig) -> None:
             raise AddresseeError(
                 "trainer.max_epochs", "is 0: the run would test an untrained network; use 1 or more epochs"
             )
+    if "ddp" in str(cfg.trainer.get("strategy") or "") and multirun_launcher() in ("basic", "joblib"):
+        raise AddresseeError(
+            "trainer.strategy",
+            "ddp cannot run inside a Hydra multirun (its processes would relaunch the whole sweep): run DDP "
+            "jobs one by one, or sweep with a launcher that gives each job its own processes (submitit_slurm)",
+        )
     resume = cfg.checkpoint.get("resume_from")
     if resume and not Path(resume).is_file():
         raise AddresseeError(resume, "checkpoint.resume_from: no such file")
+
+
+def multirun_launcher() -> str | None:
+    """The Hydra launcher of the multirun this job is part of ("basic", "joblib", "submitit_slurm", …), or None."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
+        return None
+    return str(HydraConfig.get().runtime.choices.get("hydra/launcher", "basic"))
 
 
 def check_resume(path: str | Path, module: torch.nn.Module, name: str) -> None:

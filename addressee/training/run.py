@@ -33,6 +33,7 @@ from addressee.training.build import (
     build_module,
     build_trainer,
     is_mlflow,
+    is_primary,
     tested_weights,
 )
 from addressee.training.checks import check_config, check_resume, check_tracking_server
@@ -94,6 +95,8 @@ def restored_environment(*names: str) -> Iterator[None]:
 
 def _logged(cfg: DictConfig) -> dict[str, float]:
     """`train` with its MLflow run: created first, marked FAILED or KILLED if the run does not finish."""
+    if not is_primary():  # a DDP worker trains and tests its share; rank 0 logs, writes and prints
+        return _train(cfg, False, "", primary=False)
     uri = resolve_uri(cfg.logger.get("tracking_uri")) if is_mlflow(cfg) else ""
     check_tracking_server(uri)
     with opening_store(uri):
@@ -172,7 +175,7 @@ def stopped_by_signals() -> Iterator[list[int]]:
         signal.signal(signal.SIGINT, previous[1])
 
 
-def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
+def _train(cfg: DictConfig, logger, commit: str, primary: bool = True) -> dict[str, float]:
     start = time.perf_counter()
     out = output_dir(cfg)
     with writing(out):
@@ -184,7 +187,8 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
         check_resume(cfg.checkpoint.resume_from, module, f"{cfg.fusion.name} fusion, {cfg.head.name} head")
     callbacks, evaluation = build_callbacks(cfg, out)
     trainer = build_trainer(cfg, callbacks, logger, out)
-    OmegaConf.save(cfg, out / "config.yaml", resolve=True)
+    if primary:
+        OmegaConf.save(cfg, out / "config.yaml", resolve=True)
     if logger:
         logger.keep_journal(out)
         params = run_params(cfg, module.n_params, commit)
@@ -197,7 +201,7 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
 
     artifacts = [*evaluation.artifacts, out / "config.yaml"]
     model = None
-    if cfg.checkpoint.save:
+    if cfg.checkpoint.save and primary:
         weights = out / "weights.pt"  # the tested weights, network only (load with build_model + load_state_dict)
         save_atomically(module.net.state_dict(), weights)
         if logger and log_model_wanted(cfg):
@@ -208,12 +212,13 @@ def _train(cfg: DictConfig, logger, commit: str) -> dict[str, float]:
             logger.attempt("the model", lambda: logged.append(log_model(logger.experiment, run_id, out, net)))
             model = logged[0] if logged else None
     scores = {**evaluation.scores, VAL_LOSS: val_loss, "epochs": float(trainer.current_epoch)}
-    if cfg.get("evaluation", {}).get("explain"):
+    if cfg.get("evaluation", {}).get("explain") and primary:
         explain_tested(cfg, module.net, out, logger)
     scores["seconds"] = time.perf_counter() - start
     if logger:
         log_results(logger, artifacts, scores["seconds"])
-    print_results(cfg, scores, module.net.classes, out, bool(logger))
+    if primary:
+        print_results(cfg, scores, module.net.classes, out, bool(logger))
     if logger and logger.summary(out):
         print(logger.summary(out), file=sys.stderr)
     if model:
