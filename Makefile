@@ -54,6 +54,7 @@ bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, prepro
 	$(BIN)/python benchmarks/bench_preprocess.py
 	$(BIN)/python benchmarks/bench_serving.py $(if $(VIDEO),--video $(VIDEO))
 	$(BIN)/python benchmarks/bench_export.py $(if $(RUN),--run $(RUN))
+	$(BIN)/python benchmarks/bench_explain.py $(if $(RUN),--run $(RUN))
 	@if [ -f $(MP_STAMP) ]; then $(BIN)/python benchmarks/bench_mediapipe.py; \
 	else echo "bench_mediapipe.py skipped: MediaPipe is not installed (make mediapipe)"; fi
 
