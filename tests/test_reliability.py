@@ -30,6 +30,7 @@ FAST = ["fusion=pose", "trainer.max_epochs=1", "trainer.limit_train_batches=2", 
         ("fold=7", "fold 7 does not exist: the store has 3 slots"),
         ("trainer.max_epochs=0", "trainer.max_epochs: is 0: the run would test an untrained network"),
         ("checkpoint.resume_from=/nowhere/last.ckpt", "/nowhere/last.ckpt: checkpoint.resume_from: no such file"),
+        ("evaluation.explain=maybe", "evaluation.explain: must be true or false, not 'maybe'"),
     ],
 )
 def test_bad_values_are_one_line_before_anything_is_built(tiny_data_overrides, tmp_path, override, message):
@@ -317,3 +318,13 @@ def test_ddp_presets_compose_and_keep_the_global_batch(tiny_data_overrides):
     assert processes(cfg) == 2 and build_datamodule(cfg).batch_size == 5  # 2 × 5 = the paper's 10
     with pytest.raises(AddresseeError, match="data.batch_size: is 10, which does not split over 3 processes"):
         build_datamodule(compose([*tiny_data_overrides, "trainer=ddp", "trainer.devices=3"]))
+
+
+def test_sync_refuses_what_it_cannot_log(tmp_path):
+    from addressee import tracking
+
+    with pytest.raises(AddresseeError, match="has no run.json"):
+        tracking.sync(tmp_path)
+    tracking.write_run_record(tmp_path, "abc", f"sqlite:///{tmp_path}/mlflow.db", "1")
+    with pytest.raises(AddresseeError, match="holds no predictions.csv: the run did not finish testing"):
+        tracking.sync(tmp_path)

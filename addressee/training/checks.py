@@ -10,7 +10,7 @@ import urllib.request
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from addressee.errors import AddresseeError, writing
 from addressee.models.network import FUSIONS, MIN_IMAGE_SIZE
@@ -54,6 +54,10 @@ def check_config(cfg: DictConfig) -> None:
             raise AddresseeError(
                 "input.image_size", f"is {size}: the face CNN's convolutions need at least {MIN_IMAGE_SIZE} pixels"
             )
+    for key in ("evaluation.explain", "checkpoint.save", "checkpoint.full_state"):
+        value = OmegaConf.select(cfg, key)
+        if value is not None and not isinstance(value, bool):
+            raise AddresseeError(key, f"must be true or false, not {value!r}")
     epochs = cfg.trainer.get("max_epochs")
     if epochs is not None:
         epochs = whole(cfg, "trainer.max_epochs", -1, "a number of epochs (≥ 1, or -1 for no limit)")
