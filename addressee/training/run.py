@@ -118,15 +118,20 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
         except BaseException as caught:
             # SIGTERM, or Ctrl-C (which Lightning turns into SystemExit(1)), or anything else
             err = Interrupted(stopped[0]) if stopped else caught
+            # a server that went away must not hide the error: these calls fail quietly once off-line
+            attempt = getattr(logger, "attempt", lambda what, call: call())
             if logger:
                 status = "KILLED" if isinstance(err, (Interrupted, KeyboardInterrupt)) else "FAILED"
-                logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000])
-                logger.experiment.set_terminated(run_id, status=status)
+                attempt(
+                    "the error",
+                    lambda: logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000]),
+                )
+                attempt("the run's status", lambda: logger.experiment.set_terminated(run_id, status=status))
             if isinstance(err, Interrupted):
                 where = f"MLflow run {run_id} marked KILLED; " if logger else ""
                 parent = sweep_tags.get(tracking.PARENT_TAG)
                 if logger and parent:  # the sweep is cut too: a rerun of it redoes what did not finish
-                    logger.experiment.set_terminated(parent, status="KILLED")
+                    attempt("the sweep's status", lambda: logger.experiment.set_terminated(parent, status="KILLED"))
                     where += f"its sweep's parent run {parent} too; "
                 print(f"stopped by {err}: {where}nothing of this run was kept as finished", file=sys.stderr)
                 raise SystemExit(128 + err.signum) from None
