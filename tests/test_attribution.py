@@ -215,3 +215,23 @@ def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"logged to MLflow run {record['run_id']}" in done.stdout
+
+
+@pytest.mark.parametrize(("fusion", "head"), [("late", "binary"), ("face", "binary"), ("pose", "three_class")])
+def test_every_fusion_and_head_explains(tiny_store, tmp_path, fusion, head):
+    """The command runs for every fusion × head (intermediate three-class is the end-to-end test above)."""
+    from addressee.config import compose
+    from addressee.explain import explain
+    from addressee.serving.model import untrained_run
+
+    run = untrained_run(tmp_path / "run", fusion, head=head, image_size=48)
+    cfg = compose([f"run={run}", "data.source=store", f"data.path={tiny_store}", "data.val_per_class=3",
+                   "steps=2", "max_sequences=4", f"out={tmp_path / 'x'}", "log=false"], "explain")  # fmt: skip
+    summary = explain(cfg)
+    table = pd.read_csv(tmp_path / "x" / "explain.csv")
+    assert len(table) == 4 and set(table["label"]) <= set(("ADDRESSED", "NOT_ADDRESSED", "ROBOT", "LEFT", "RIGHT"))
+    expected = {"face": 1.0, "pose": 0.0}.get(fusion)
+    if expected is not None:
+        assert summary["metrics"]["explain/modality/face_share"] == expected
+    assert (tmp_path / "x" / "keypoints.png").exists() == (fusion != "face")
+    assert (tmp_path / "x" / "saliency.png").exists() == (fusion != "pose")
