@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -324,6 +325,19 @@ def test_exp2_report_has_the_binary_scores_of_its_runs(tiny_sweep, tmp_path):
     assert not (tmp_path / "report" / "table2.csv").exists()  # no 3-class runs, no Table II
 
 
+def submitit_jobs(root) -> list[int]:
+    """PIDs of the submitit_local job processes of sweeps under `root` (their command line names it)."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            command = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError):
+            continue
+        if proc.name.isdigit() and "submitit.local._local" in command and str(root) in command:
+            found.append(int(proc.name))
+    return found
+
+
 def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(tiny_sweep):
     """submitit_local, two jobs at once: one gets SIGTERM then SIGKILL (what SLURM sends at a time limit or
     `scancel`). It is marked KILLED and so is the sweep's parent; the other finishes; a rerun redoes only
@@ -336,11 +350,11 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(tiny_sweep):
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline and not list(sweeper.root.glob("sweeps/killed/*/*/run.json")):
         time.sleep(0.3)  # until a job has begun training
-    (job,) = [p for p in sweeper.root.glob("sweeps/killed/*/.submitit/*") if p.name.isdigit()][:1]
-    os.kill(int(job.name), signal.SIGTERM)
+    job = min(submitit_jobs(sweeper.root))  # one of the two job processes, as a scheduler would stop it
+    os.kill(job, signal.SIGTERM)
     time.sleep(3)
     try:
-        os.kill(int(job.name), signal.SIGKILL)
+        os.kill(job, signal.SIGKILL)
     except ProcessLookupError:
         pass  # it had already stopped on SIGTERM
     _, stderr = process.communicate(timeout=600)

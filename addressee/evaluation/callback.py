@@ -57,7 +57,8 @@ def gathered(trainer: L.Trainer, pl_module: L.LightningModule, outputs: list[dic
     unique, first = np.unique(index.numpy(), return_index=True)  # sorted, and the first of any repeat
     keep = torch.from_numpy(first)
     expected = len(trainer.datamodule.sets["test"])
-    if len(unique) != expected:
+    whole = trainer.limit_test_batches in (1.0, None)  # limit_test_batches tests a part, on purpose
+    if whole and len(unique) != expected:
         raise RuntimeError(f"testing saw {len(unique)} of the test set's {expected} sequences")
     return {k: v[keep] for k, v in local.items() if k != "index"}
 
