@@ -48,7 +48,7 @@ lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter
 	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
 	$(BIN)/lint-imports
 
-bench: $(STAMP)  ## data throughput, training step/epoch time per fusion, preprocessing frames/s, serving latency
+bench: $(STAMP)  ## data, training, preprocessing, serving, export and explanation figures (RUN=, VIDEO= optional)
 	$(BIN)/python benchmarks/bench_data.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_preprocess.py
