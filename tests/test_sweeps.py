@@ -343,12 +343,12 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(tiny_sweep):
     `scancel`). It is marked KILLED and so is the sweep's parent; the other finishes; a rerun redoes only
     the killed one, and the parent is FINISHED with one finished run per configuration."""
     sweeper, _ = tiny_sweep
-    overrides = ["sweep.name=killed", "fusion=late", "fold=0,1", "input.image_size=48", "trainer.max_epochs=60",
+    overrides = ["sweep.name=scancel", "fusion=late", "fold=0,1", "input.image_size=48", "trainer.max_epochs=60",
                  "callbacks/stopping=none", "hydra/launcher=submitit_local"]  # fmt: skip
     process = subprocess.Popen(sweeper.command(*overrides), env=sweeper.env, cwd=sweeper.root, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and not list(sweeper.root.glob("sweeps/killed/*/*/run.json")):
+    while time.monotonic() < deadline and not list(sweeper.root.glob("sweeps/scancel/*/*/run.json")):
         time.sleep(0.3)  # until a job has begun training
     job = min(submitit_jobs(sweeper.root))  # one of the two job processes, as a scheduler would stop it
     os.kill(job, signal.SIGTERM)
@@ -359,12 +359,12 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(tiny_sweep):
         pass  # it had already stopped on SIGTERM
     _, stderr = process.communicate(timeout=600)
     assert process.returncode != 0  # the sweep says it did not complete
-    client, parent, runs = sweeper.children("killed")
+    client, parent, runs = sweeper.children("scancel")
     assert sorted(r.info.status for r in runs) == ["FINISHED", "KILLED"], stderr[-2000:]
     assert parent.info.status == "KILLED"
     rerun = sweeper.run(*overrides)
     assert rerun.returncode == 0, rerun.stderr[-3000:]
-    client, parent, runs = sweeper.children("killed")
+    client, parent, runs = sweeper.children("scancel")
     finished = [r for r in runs if r.info.status == "FINISHED"]
     assert parent.info.status == "FINISHED" and len(runs) == 3
     assert sorted(r.data.params["fold"] for r in finished) == ["0", "1"]
