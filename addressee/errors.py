@@ -36,6 +36,11 @@ def exit_on_error(main: Callable[..., int | None]) -> Callable[..., int | None]:
     return wrapper
 
 
+def first_line(err: BaseException, limit: int = 300) -> str:
+    """An exception's message cut to its first line (its type's name when it has none)."""
+    return (str(err).strip().splitlines() or [type(err).__name__])[0][:limit]
+
+
 #: OSError numbers that are the user's disk or permissions, not a bug → the sentence said for each.
 _DISK_PROBLEMS = {
     errno.ENOSPC: "no space left on the device while writing",

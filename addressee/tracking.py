@@ -32,7 +32,7 @@ from mlflow import MlflowClient
 from mlflow.entities import LoggedModel, Run
 from mlflow.exceptions import MlflowException
 
-from addressee.errors import AddresseeError, exit_on_error
+from addressee.errors import AddresseeError, exit_on_error, first_line
 from addressee.paths import PROJECT_DIR, outputs_dir
 
 ROLE_TAG = "addressee.role"  # "sweep" on a parent, "run" on a child
@@ -72,7 +72,7 @@ def opening_store(uri: str) -> Iterator[None]:
         cause: BaseException = err
         while cause.__cause__ is not None or cause.__context__ is not None:
             cause = cause.__cause__ or cause.__context__
-        text = (str(cause).strip().splitlines() or [type(cause).__name__])[0][:300]
+        text = first_line(cause)
         raise AddresseeError(display_uri(uri), f"the MLflow store cannot be opened or written ({text})") from None
 
 

@@ -24,17 +24,15 @@ import numpy as np
 import pandas as pd
 import torch
 from captum.attr import IntegratedGradients
-from omegaconf import OmegaConf
 
 from addressee.config import compose
 from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig, synthetic_store
 from addressee.evaluation.attribution import attribute
-from addressee.evaluation.explanations import explain_network
+from addressee.evaluation.explanations import default_options, explain_network
 from addressee.evaluation.sanity import PLANTED_TRAINING, RESEEDS, planted_cue_store, rank_correlation
 from addressee.models import build_model
 from addressee.models.transform import InputTransform
-from addressee.paths import CONF_DIR
 from addressee.serving.model import load_model
 from addressee.training.build import build_datamodule
 from addressee.training.run import train
@@ -64,9 +62,7 @@ def main() -> None:
     parser.add_argument("--run", type=Path)
     parser.add_argument("--sequences", type=int, default=8)
     args = parser.parse_args()
-    options = OmegaConf.load(CONF_DIR / "explain.yaml")
-    options.pop("hydra")
-    options.steps = 8
+    options = default_options({"steps": 8})
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         source = synthetic_store(TINY, cache=tmp / "cache", quiet=True)

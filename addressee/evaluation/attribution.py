@@ -87,8 +87,9 @@ def attribute(
         return net(face, pose)
 
     with torch.no_grad():
-        target = forward(*inputs).argmax(dim=1)
-        difference = (forward(*inputs) - forward(*baselines)).gather(1, target[:, None])[:, 0]
+        output = forward(*inputs)
+        target = output.argmax(dim=1)
+        difference = (output - forward(*baselines)).gather(1, target[:, None])[:, 0]
     b, t = faces.shape[:2]
 
     if all(uses):

@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from addressee.errors import AddresseeError
 from addressee.evaluation.attribution import Attributions, attribute
+from addressee.paths import CONF_DIR
 from addressee.perception.keypoints import N_KEYPOINTS
 
 matplotlib.use("Agg")
@@ -35,6 +36,14 @@ JOINTS = ("nose", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_e
           "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle", "r_eye", "l_eye", "r_ear", "l_ear")  # fmt: skip
 #: What an explain folder may hold: anything else means it is not one, and it is not replaced.
 OUTPUT_SUFFIXES = (".csv", ".json", ".png")
+
+
+def default_options(overrides: dict | None = None) -> DictConfig:
+    """The options of `python -m addressee.explain` (conf/explain.yaml, without its Hydra section),
+    `overrides` merged over them: for callers that are not that command (training, benchmarks)."""
+    options = OmegaConf.load(CONF_DIR / "explain.yaml")
+    options.pop("hydra")
+    return OmegaConf.merge(options, overrides or {})
 
 
 def explain_network(

@@ -14,6 +14,7 @@ from pathlib import Path
 from lightning.pytorch.loggers import MLFlowLogger
 from lightning.pytorch.utilities import rank_zero_only
 
+from addressee.errors import first_line
 from addressee.tracking import JOURNAL  # one line per logging call: {"step", "timestamp", "metrics": {key: value}}
 
 
@@ -38,8 +39,7 @@ class JournaledMLFlowLogger(MLFlowLogger):
             call()
             return True
         except Exception as err:  # the server went away: connection, HTTP and MLflow errors alike
-            text = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
-            self.error = f"{type(err).__name__}: {text}"
+            self.error = f"{type(err).__name__}: {first_line(err, 200)}"
             self.lost.append(what)
             print(f"MLflow: {what} could not be logged ({self.error}); the run goes on off-line", file=sys.stderr)
             return False

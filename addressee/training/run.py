@@ -6,7 +6,6 @@ table. Every piece is built from its config group (`build`); nothing is hidden.
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -24,7 +23,6 @@ from addressee import tracking
 from addressee.errors import AddresseeError, writing
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
 from addressee.models.module import VAL_LOSS
-from addressee.paths import CONF_DIR
 from addressee.tracking import git_commit, opening_store, resolve_uri, write_run_record
 from addressee.training.build import (
     build_callbacks,
@@ -247,17 +245,12 @@ def save_atomically(state: dict, path: Path) -> None:
 def explain_tested(cfg: DictConfig, net, out: Path, logger) -> None:
     """`evaluation.explain=true`: the explanations of `python -m addressee.explain` for the tested weights,
     into <run>/explain and logged to this run (docs/explain.md); `evaluation.explain_args` are its options."""
-    from addressee.evaluation.explanations import explain_network
+    from addressee.evaluation.explanations import default_options, explain_network, log_to_mlflow
 
-    options = OmegaConf.load(CONF_DIR / "explain.yaml")
-    options.pop("hydra")
-    options.merge_with(cfg.evaluation.get("explain_args") or {})
+    options = default_options(cfg.evaluation.get("explain_args"))
     name = f"{cfg.fusion.name} fusion, {cfg.head.name} head"
-    explain_network(net.eval(), cfg, options, out / "explain", name)
+    metrics = explain_network(net.eval(), cfg, options, out / "explain", name)["metrics"]
     if logger:
-        from addressee.evaluation.explanations import log_to_mlflow
-
-        metrics = json.loads((out / "explain" / "explain_summary.json").read_text())["metrics"]
         uri = logger.experiment.tracking_uri
         logger.attempt("the explanations", lambda: log_to_mlflow(uri, logger.run_id, out / "explain", metrics))
 
