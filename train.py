@@ -1,4 +1,4 @@
-"""Train and test one Addressee Estimation model on one fold (SPEC §10).
+"""Train and test one Addressee Estimation model on one fold (method §10).
 
 python train.py fusion=late head=binary fold=3
 python train.py experiment=quickstart

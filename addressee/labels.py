@@ -1,4 +1,4 @@
-"""The one place that knows label names and index orders (SPEC §1)."""
+"""The one place that knows label names and index orders (method §1)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ Labeling = Literal["three_class", "binary"]
 
 #: Addressee names as stored in a sequence store. GROUP = the robot and the other person.
 ADDRESSEES: tuple[str, ...] = ("ROBOT", "LEFT", "RIGHT", "GROUP")
-#: SPEC §1 index orders.
+#: method §1 index orders.
 CLASSES: dict[str, tuple[str, ...]] = {
     "three_class": ("ROBOT", "LEFT", "RIGHT"),
     "binary": ("ADDRESSED", "NOT_ADDRESSED"),
@@ -20,7 +20,7 @@ _TO_CLASS: dict[str, dict[str, str]] = {
     "three_class": {"ROBOT": "ROBOT", "LEFT": "LEFT", "RIGHT": "RIGHT"},  # GROUP is binary-only
     "binary": {"ROBOT": "ADDRESSED", "GROUP": "ADDRESSED", "LEFT": "NOT_ADDRESSED", "RIGHT": "NOT_ADDRESSED"},
 }
-#: What a horizontal mirror does to an addressee (SPEC §5).
+#: What a horizontal mirror does to an addressee (method §5).
 MIRRORED: dict[str, str] = {"LEFT": "RIGHT", "RIGHT": "LEFT", "ROBOT": "ROBOT", "GROUP": "GROUP"}
 #: Names the reference implementation uses (its CSVs, Vernissage annotations).
 REFERENCE_NAMES: dict[str, str] = {"NAO": "ROBOT", "PLEFT": "LEFT", "PRIGHT": "RIGHT", "GROUP": "GROUP"}

@@ -52,7 +52,7 @@ def default_uri() -> str:
 
 
 def resolve_uri(configured: str | None = None) -> str:
-    """SPEC §10: `$MLFLOW_TRACKING_URI` when set, else `configured`, else `default_uri()`. The folder of
+    """method §10: `$MLFLOW_TRACKING_URI` when set, else `configured`, else `default_uri()`. The folder of
     a SQLite database is created, so that the first run can create the database."""
     uri = os.environ.get("MLFLOW_TRACKING_URI") or configured or default_uri()
     if uri.startswith("sqlite:///"):

@@ -30,7 +30,7 @@ from addressee.config import compose
 from addressee.models import FUSIONS
 from addressee.training.build import build_datamodule, build_module, build_trainer
 
-PAPER_EPOCHS = 50  # SPEC §7: up to 50 epochs a run (early stopping may end sooner)
+PAPER_EPOCHS = 50  # method §7: up to 50 epochs a run (early stopping may end sooner)
 PROTOCOL_RUNS = {"intermediate": 10, "late": 10, "face": 10, "pose": 10, "binary (intermediate)": 10}
 
 

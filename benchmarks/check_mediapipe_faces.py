@@ -4,7 +4,7 @@ sheets to count by eye, and counts.
     python benchmarks/check_mediapipe_faces.py [VIDEO ...] [IMAGE ...] [--every 4] --out DIR
 
 Every person `MediaPipePose` finds in a frame (a video's every N-th frame, or an image) is a person-frame;
-its face crop is the SPEC §3.5 crop (`crop_face`, centred on the nose) that preprocessing and serving
+its face crop is the method §3.5 crop (`crop_face`, centred on the nose) that preprocessing and serving
 store. Both settings run over the same frames (the rule changes no body keypoint, so they find the same
 people); written to DIR:
 

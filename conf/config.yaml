@@ -1,4 +1,4 @@
-# `python train.py` (SPEC §10). Groups map one-to-one onto code, each built with hydra.utils.instantiate:
+# `python train.py` (method §10). Groups map one-to-one onto code, each built with hydra.utils.instantiate:
 #   data      → addressee.data.datamodule.AddresseeDataModule   fusion, head → addressee/models/network.py
 #   optim     → the optimisers of addressee/models/module.py     callbacks/*  → Lightning callbacks
 #   trainer   → lightning.Trainer arguments                      logger       → MLFlowLogger (or none)
@@ -17,10 +17,10 @@ defaults:
   - experiment: null
   - sweep: null
 
-fold: 0  # the held-out slot (SPEC §7)
+fold: 0  # the held-out slot (method §7)
 seed: 0
 
-input:  # the model's input transform (addressee/models/transform.py, SPEC §5)
+input:  # the model's input transform (addressee/models/transform.py, method §5)
   _target_: addressee.models.transform.InputTransform
   image_size: 160  # 50×50 crops are resized to this before the face CNN
   pose_shift: true  # training only, like the three below

@@ -1,4 +1,4 @@
-# `python -m addressee.estimate`: a trained model on a video or a camera (SPEC §13, docs/serving.md).
+# `python -m addressee.estimate`: a trained model on a video or a camera (method §13, docs/serving.md).
 #   python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left) [pose.source=...]
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 video: ???  # a video file, or a camera index (0, 1, …)

@@ -1,4 +1,4 @@
-# `python -m addressee.explain`: why a trained model decided, per test sequence (SPEC §13, docs/explain.md).
+# `python -m addressee.explain`: why a trained model decided, per test sequence (method §13, docs/explain.md).
 #   python -m addressee.explain run=RUN [out=DIR] [fold=K] [data.path=STORE ...]
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 out: null  # output folder; null = <the run folder>/explain

@@ -1,4 +1,4 @@
-# `python -m addressee.export`: a trained model as three graphs for a robot's runtime (SPEC §13, docs/export.md).
+# `python -m addressee.export`: a trained model as three graphs for a robot's runtime (method §13, docs/export.md).
 #   python -m addressee.export run=RUN out=DIR [format=onnx|torchscript] [quantize=int8]
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 out: ???  # output folder: frame_encoder, temporal, sequence (.onnx or .pt), export.json, config.yaml

@@ -1,4 +1,4 @@
-# `python -m addressee.preprocess`: a recorded corpus → a sequence store (SPEC §3).
+# `python -m addressee.preprocess`: a recorded corpus → a sequence store (method §3).
 #   python -m addressee.preprocess corpus.root=DIR output=STORE [annotations.format=csv] [...]
 # One folder per slot under corpus.root, each with the video, the annotations and the poses.
 corpus:
@@ -8,7 +8,7 @@ corpus:
 
 annotations:
   format: vernissage_xml  # vernissage_xml | csv | elan
-  vernissage_xml:  # speaker → file (40 ms entries, SPEC §2)
+  vernissage_xml:  # speaker → file (40 ms entries, method §2)
     person1: annotations_person1.xml
     person2: annotations_person2.xml
   csv: utterances.csv  # speaker,start_ms,end_ms,addressee
@@ -39,7 +39,7 @@ pose:
     face_rule: eyes
 
 flip:
-  swap_keypoints: true  # SPEC §5
+  swap_keypoints: true  # method §5
 
 output: ???  # the store directory
 jobs: 1  # slots processed in parallel processes (video decoding is the bottleneck)

@@ -15,7 +15,7 @@ def test_batches_reach_the_model_in_shape(tiny_data_overrides, labeling, classes
     cfg = compose([*tiny_data_overrides, f"data.labeling={labeling}", "fold=1"])
     dm = build_datamodule(cfg)
     dm.setup("fit")
-    transform = build_module(cfg).transform  # the model's input transform (SPEC §5)
+    transform = build_module(cfg).transform  # the model's input transform (method §5)
     raw = next(iter(dm.train_dataloader()))
     assert raw["faces"].dtype == torch.uint8 and raw["faces"].shape == (10, 10, 50, 50, 3)
     assert raw["poses"].shape == (10, 10, 18, 3)

@@ -5,7 +5,7 @@ import torch
 
 from addressee.models import FUSIONS, HEADS, build_model, count_parameters
 
-# SPEC §6, trainable parameters: (3-class, binary)
+# method §6, trainable parameters: (3-class, binary)
 EXPECTED = {
     "intermediate": (91_706_749, 91_706_620),
     "late": (90_869_373, 90_869_244),

@@ -118,7 +118,7 @@ def assert_offline_equality(run: Path, recording: Path, out: Path) -> None:
     for name in classes:
         assert np.abs(both[f"prob_{name}"] - both[f"prob_{name}_stream"].astype(float)).max() <= 1e-5
     assert (both["prediction"] == both["prediction_stream"]).all()
-    # the running vote after an utterance's last window is the offline utterance vote (SPEC §8)
+    # the running vote after an utterance's last window is the offline utterance vote (method §8)
     complete = [
         u for u, g in streamed.groupby("utterance") if (g["reason"] == "").all() and u in set(offline.utterance)
     ]
@@ -138,7 +138,7 @@ def test_streaming_equals_the_offline_test(recording, tmp_path, fusion):
 
 
 def test_estimates_csv_mp4_and_summary(recording, tmp_path):
-    """The command end to end: SPEC §13's columns, one video frame per input frame, a summary with scores."""
+    """The command end to end: method §13's columns, one video frame per input frame, a summary with scores."""
     run = make_run(tmp_path / "run", "late")
     out = tmp_path / "out"
     estimate(estimate_cfg(run, recording, out))
@@ -249,7 +249,7 @@ def test_speaker_switch_pause_and_sliding_windows(pose_run):
     left = [e for e in out if e.speaker == "left"]
     assert [(e.position, e.window_start_ms, e.window_end_ms) for e in left] == [(0, 0, 800), (1, 400, 1200)]
     assert {e.utterance for e in left} == {0} and {e.utterance for e in out if e.speaker == "right"} == {1}
-    # silence ends an utterance once it lasts 80 ms (SPEC §3.1): 0–400 ms is 5 frames, one padded window
+    # silence ends an utterance once it lasts 80 ms (method §3.1): 0–400 ms is 5 frames, one padded window
     ended = feed(StreamingEstimator.from_run(pose_run), times, lambda t: people, {0.0: "left", 400.0: None})
     assert [(e.window_start_ms, e.window_end_ms) for e in ended] == [(0, 400)]
     est = StreamingEstimator.from_run(pose_run)

@@ -22,7 +22,7 @@ from addressee.paths import PROJECT_DIR
 from addressee.training import sweeps
 
 FAST = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "checkpoint.save=false"]
-SPEC_TEST_KEYS = [
+STABLE_TEST_KEYS = [
     "test/sequence/f1_weighted",
     "test/utterance/f1_weighted",
     "test/first/f1_weighted",
@@ -204,7 +204,7 @@ def check_every_run_and_metric(sweeper: Sweeper, name: str, combos: int) -> None
     client, parent, runs = sweeper.children(name)
     assert len(runs) == combos and {r.info.status for r in runs} == {"FINISHED"}
     for run in runs:
-        missing = [k for k in SPEC_TEST_KEYS if k not in run.data.metrics]
+        missing = [k for k in STABLE_TEST_KEYS if k not in run.data.metrics]
         assert not missing, f"{run.info.run_name} lacks {missing}"
         assert len(client.get_metric_history(run.info.run_id, "train/loss")) == 1  # one epoch
         assert len(client.get_metric_history(run.info.run_id, "val/loss")) == 1

@@ -17,7 +17,7 @@ from addressee.training.build import build_datamodule, build_module
 from addressee.training.callbacks import PaperEarlyStopping
 from addressee.training.run import train
 
-SPEC_METRICS = [
+STABLE_METRICS = [
     "test/sequence/f1_weighted",
     "test/utterance/f1_weighted",
     "test/first/f1_weighted",
@@ -78,9 +78,9 @@ def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
         "data": "store",
     }
     assert params["n_params"] == "91706749" and params["git_commit"]
-    missing = [k for k in SPEC_METRICS if k not in run.data.metrics]
+    missing = [k for k in STABLE_METRICS if k not in run.data.metrics]
     assert not missing
-    assert all(0.0 <= run.data.metrics[k] <= 1.0 for k in SPEC_METRICS if k.startswith("test/"))
+    assert all(0.0 <= run.data.metrics[k] <= 1.0 for k in STABLE_METRICS if k.startswith("test/"))
     assert run.data.metrics["artifacts/bytes"] > 0
     path = client.download_artifacts(run.info.run_id, "predictions.csv", str(tmp_path))
     table = pd.read_csv(path)
@@ -182,7 +182,7 @@ def test_gpu_trainer_composes():
     cfg = compose(["trainer=gpu", "experiment=paper", "fusion=late", "head=binary", "fold=3"])
     assert cfg.trainer.accelerator == "gpu" and cfg.trainer.precision == "bf16-mixed"
     assert cfg.trainer.max_epochs == 50 and cfg.callbacks.stopping._target_.endswith("PaperEarlyStopping")
-    assert "_target_" not in cfg.callbacks.checkpoint  # the last epoch's weights are tested (SPEC §7)
+    assert "_target_" not in cfg.callbacks.checkpoint  # the last epoch's weights are tested (method §7)
     assert cfg.fusion.name == "late" and cfg.head.name == "binary" and cfg.data.labeling == "binary"
 
 
@@ -213,7 +213,7 @@ def test_full_state_checkpoint_resumes(tiny_data_overrides, tmp_path):
 
 
 def test_reference_late_fusion_trains_only_the_cnns(tiny_data_overrides):
-    """`optim=reference_late` (SPEC §12): over a real training step the two CNNs move while the LSTMs, their
+    """`optim=reference_late` (method §12): over a real training step the two CNNs move while the LSTMs, their
     projections, the merge layer and the head keep their initial weights, bit for bit."""
     cfg = compose([*tiny_data_overrides, "fusion=late", "optim=reference_late"])
     dm, module = build_datamodule(cfg, quiet=True), build_module(cfg)

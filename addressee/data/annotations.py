@@ -1,4 +1,4 @@
-"""Addressee annotations → utterances (SPEC §2–3.1), for the preprocessing of recorded corpora.
+"""Addressee annotations → utterances (method §2–3.1), for the preprocessing of recorded corpora.
 
 Readers: the Vernissage per-person XML (40 ms entries), and a plain CSV of utterances
 (`speaker,start_ms,end_ms,addressee`). Each corpus's own addressee names are mapped to
@@ -21,7 +21,7 @@ from addressee.errors import AddresseeError
 from addressee.labels import ADDRESSEES, REFERENCE_NAMES
 
 ENTRY_MS = 40  # Vernissage annotation resolution
-FRAME_MS = 80  # SPEC §3.2: one frame every 80 ms
+FRAME_MS = 80  # method §3.2: one frame every 80 ms
 #: Corpus names → store names; extend with `preprocess.addressee_map`.
 DEFAULT_MAPPING: dict[str, str] = {**REFERENCE_NAMES, **{name: name for name in ADDRESSEES}}
 SILENCE = frozenset({"", "NOLABEL", "SILENCE", "NONE", "NAN"})
@@ -53,7 +53,7 @@ def _keep_or_count(
     utterances: list[Utterance], drops: Counter, speaker: str, start: int, end: int, name: str, mapping: dict[str, str]
 ) -> None:
     """Silence is skipped; under 80 ms or an unknown name is a counted drop; else an utterance,
-    its length rounded up to a multiple of 80 ms (SPEC §3.1)."""
+    its length rounded up to a multiple of 80 ms (method §3.1)."""
     if name.upper() in SILENCE:
         return
     if end - start < FRAME_MS:
@@ -68,7 +68,7 @@ def _keep_or_count(
 def utterances_from_entries(
     speaker: str, times_ms: np.ndarray, labels: list[str | None], mapping: dict[str, str] | None = None
 ) -> tuple[list[Utterance], Counter]:
-    """SPEC §3.1: maximal runs of consecutive 40 ms entries with one addressee (a gap over 40 ms or a
+    """method §3.1: maximal runs of consecutive 40 ms entries with one addressee (a gap over 40 ms or a
     change of addressee ends a run); runs under 80 ms are dropped; lengths are rounded up to a
     multiple of 80 ms. Returns the utterances and the counted drops (`too short`, `unknown label`)."""
     mapping = DEFAULT_MAPPING if mapping is None else mapping

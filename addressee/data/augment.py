@@ -1,4 +1,4 @@
-"""The offline augmentation of SPEC §5: the horizontal flip of stored sequences, in the dataset.
+"""The offline augmentation of method §5: the horizontal flip of stored sequences, in the dataset.
 
 The online augmentation (pose shift, invert, sharpness) is part of the model's input transform
 (`addressee.models.transform`), applied in training mode only."""
@@ -11,7 +11,7 @@ import pandas as pd
 from addressee.data.store import SlotData
 from addressee.labels import MIRRORED
 
-# SPEC §5: a mirrored right shoulder is a left shoulder, and so on.
+# method §5: a mirrored right shoulder is a left shoulder, and so on.
 SWAPPED_KEYPOINTS = ((2, 5), (3, 6), (4, 7), (8, 11), (9, 12), (10, 13), (14, 15), (16, 17))
 _PERMUTATION = np.arange(18)
 for _a, _b in SWAPPED_KEYPOINTS:
@@ -34,7 +34,7 @@ def flip_faces(faces: np.ndarray) -> np.ndarray:
 
 
 def add_flipped(slot: SlotData, swap_keypoints: bool = True) -> SlotData:
-    """SPEC §5: append a mirrored copy of every LEFT/RIGHT sequence, label swapped, in the same slot.
+    """method §5: append a mirrored copy of every LEFT/RIGHT sequence, label swapped, in the same slot.
 
     The copy gets new sequence and utterance ids (so its sequences vote among themselves, §8) and
     `flipped=True`. ROBOT and GROUP sequences are not flipped. A slot that already holds flipped

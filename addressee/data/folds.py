@@ -1,4 +1,4 @@
-"""Leave-one-interaction-out folds and the validation draw (SPEC §7)."""
+"""Leave-one-interaction-out folds and the validation draw (method §7)."""
 
 from __future__ import annotations
 

@@ -8,7 +8,7 @@
 Rows of one SEQUENCE are its 10 frames in order; N_INTERVAL is the utterance. SPEAKER and FRAME_MSEC
 are used where present, else read from the file names (`..._sp<k>_...msec_<t>.jpg`). Rows whose files
 end in `_flipped` are the reference's own flipped copies (its augmented label file): they are kept as
-such; a label file without them is flipped here, the project's way (SPEC §5).
+such; a label file without them is flipped here, the project's way (method §5).
 
 `export_reference` writes a store in the same layout, so that the reference's own training code can
 read our corpora (benchmarks/bench_vs_reference.py) and `import_reference` gives the store back.
@@ -92,7 +92,7 @@ def import_slot(slot_dir: Path, label_file: str, swap_keypoints: bool) -> tuple[
     utterances = pd.to_numeric(table["N_INTERVAL"], errors="coerce")
     if utterances.isna().any():
         raise AddresseeError(labels_path, "N_INTERVAL holds a value that is not a number")
-    # A flipped copy is its own utterance for voting (SPEC §8): give it an id of its own.
+    # A flipped copy is its own utterance for voting (method §8): give it an id of its own.
     offset = int(utterances.max()) + 1
     utterance_ids = np.where(flipped_in_file, utterances.to_numpy() + offset, utterances.to_numpy()).astype(np.int64)
     position_in_utterance: dict[int, int] = {}
@@ -205,7 +205,7 @@ def export_slot(slot: SlotData, slot_dir: Path, label_file: str, keep: np.ndarra
         for frame in range(FRAMES_PER_SEQUENCE):
             i = block * FRAMES_PER_SEQUENCE + frame
             time_ms = int(frames["time_ms"].iat[i])
-            # Sequences overlap and pad by repeating frames (SPEC §3.7): one file per row keeps names unique.
+            # Sequences overlap and pad by repeating frames (method §3.7): one file per row keeps names unique.
             stem = f"{slot.name}_sp{speaker}_add{addressee}_seq{sequence}_{frame}_video_frame_msec_{time_ms}{tag}"
             face, pose = f"face_speaker_{stem}.jpg", f"pose_speaker_{stem}.npy"
             bgr = cv2.cvtColor(np.asarray(slot.faces[i]), cv2.COLOR_RGB2BGR)

@@ -1,4 +1,4 @@
-"""Cutting an utterance's frames into 10-frame sequences (SPEC §3.7)."""
+"""Cutting an utterance's frames into 10-frame sequences (method §3.7)."""
 
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ Layout (docs/store.md)::
     <store>/slots/<name>/frames.parquet  one row per frame, FRAME_COLUMNS
 
 F = 10 × sequences: frames are stored sequence by sequence (rows 10·i … 10·i+9 are sequence i, in
-order), so a sequence is a contiguous block and overlapping or padded sequences (SPEC §3.7) simply
+order), so a sequence is a contiguous block and overlapping or padded sequences (method §3.7) simply
 repeat their frames. Arrays are memory-mapped on reading; every write goes to a temporary path that
 is renamed into place, so a store is either complete or absent.
 """
@@ -34,7 +34,7 @@ FORMAT = "addressee-store/1"
 FRAMES_PER_SEQUENCE = 10
 FACE_SHAPE = (FACE_SIZE, FACE_SIZE, 3)
 POSE_SHAPE = (N_KEYPOINTS, 3)
-#: Per-frame table: column → dtype. `position` = index of the sequence in its utterance (SPEC §10),
+#: Per-frame table: column → dtype. `position` = index of the sequence in its utterance (method §10),
 #: `frame` = index of the frame in its sequence, `time_ms` = the frame's time in the recording.
 FRAME_COLUMNS: dict[str, str] = {
     "slot": "string",
@@ -77,7 +77,7 @@ def _check_array(where: Path, array: np.ndarray, shape: tuple[int, ...], dtype: 
 
 
 def check_poses(where: Path, poses: np.ndarray) -> None:
-    """SPEC §3.3 value ranges: |x|, |y| ≤ 1, confidence in [0, 1], no NaN."""
+    """method §3.3 value ranges: |x|, |y| ≤ 1, confidence in [0, 1], no NaN."""
     _check_array(where, poses, POSE_SHAPE, np.dtype(np.float32))
     bad = ~np.isfinite(poses)
     if bad.any():
@@ -280,7 +280,7 @@ def write_store(root: str | Path, slots: Iterable[SlotData], meta: dict | None =
 class SequenceStore:
     """A validated, memory-mapped store. `sequences` has one row per sequence across all slots.
 
-    `sequences.slot` is the slot's index in `slot_names` (fold k holds out slot k, SPEC §7);
+    `sequences.slot` is the slot's index in `slot_names` (fold k holds out slot k, method §7);
     `sequences.slot_name` its name; `sequences.row` the sequence's index inside its slot.
     """
 

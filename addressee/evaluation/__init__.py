@@ -1,2 +1,2 @@
-"""Evaluation: the metric keys (`keys`), the utterance vote (`vote`, NumPy), the SPEC §8 scores from a
+"""Evaluation: the metric keys (`keys`), the utterance vote (`vote`, NumPy), the method §8 scores from a
 predictions table (`metrics`) and the test-time callback that writes and logs them (`callback`)."""

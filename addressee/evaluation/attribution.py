@@ -71,7 +71,7 @@ def _per_group(attribution: torch.Tensor, axis: int) -> torch.Tensor:
 def attribute(
     net: AddresseeNet, faces: torch.Tensor, poses: torch.Tensor, steps: int = 32, internal_batch_size: int | None = None
 ) -> Attributions:
-    """Attributions of each sequence's predicted class, inputs in store format (SPEC §13's inputs)."""
+    """Attributions of each sequence's predicted class, inputs in store format (method §13's inputs)."""
     net = net.eval()
     transform = InputTransform.for_network(net).eval()
     with torch.no_grad():

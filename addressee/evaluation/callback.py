@@ -64,7 +64,7 @@ def gathered(trainer: L.Trainer, pl_module: L.LightningModule, outputs: list[dic
 
 
 class TestEvaluation(L.Callback):
-    """Scores the LightningModule's `test_outputs` (SPEC §8), logs them under the SPEC §10 keys and
+    """Scores the LightningModule's `test_outputs` (method §8), logs them under the method §10 keys and
     writes `predictions.csv` and `confusion.png` into `out_dir` (logged as artifacts by the training run)."""
 
     def __init__(self, out_dir: str | Path):

@@ -1,12 +1,12 @@
-"""The test-time metric keys of SPEC §10 and the time buckets of §8, defined once: the evaluation logs
+"""The test-time metric keys of method §10 and the time buckets of §8, defined once: the evaluation logs
 them, the run prints them, the report reads them back from MLflow. (The per-epoch keys — train/loss,
 val/loss, val/acc — are the LightningModule's, in `addressee.models.module`.)"""
 
 from __future__ import annotations
 
-#: Test levels (SPEC §8) and how tables name them.
+#: Test levels (method §8) and how tables name them.
 LEVELS: dict[str, str] = {"sequence": "sequences", "utterance": "utterances", "first": "first seq."}
-#: Incremental buckets (SPEC §8): (name, sequences voted over — None for all, minimum sequences in the utterance).
+#: Incremental buckets (method §8): (name, sequences voted over — None for all, minimum sequences in the utterance).
 BUCKETS: tuple[tuple[str, int | None, int], ...] = (
     ("0.8s", 1, 1),
     ("1.6s", 2, 2),

@@ -1,4 +1,4 @@
-"""SPEC §8 scores from a predictions table, with torchmetrics; keys as SPEC §10.
+"""method §8 scores from a predictions table, with torchmetrics; keys as method §10.
 
 The predictions table (also the `predictions.csv` artifact) has one row per test sequence:
 `slot, speaker, utterance, position, label, prediction, prob_<CLASS>…` — every score below can be
@@ -47,7 +47,7 @@ def predictions_table(
 def vote(
     table: pd.DataFrame, classes: tuple[str, ...], first: int | None = None, min_sequences: int = 1
 ) -> pd.DataFrame:
-    """SPEC §8 utterance vote (`vote.ballots`, `vote.winner`) per utterance of a predictions table.
+    """method §8 utterance vote (`vote.ballots`, `vote.winner`) per utterance of a predictions table.
     `first`: vote over the first `first` sequences only; `min_sequences`: keep utterances with at least
     that many sequences. One row per utterance."""
     sizes = table.groupby(UTTERANCE_KEY)["position"].transform("size")
@@ -82,7 +82,7 @@ def confusion(labels: pd.Series, predictions: pd.Series, classes: tuple[str, ...
 
 
 def score(table: pd.DataFrame, classes: tuple[str, ...]) -> dict[str, float]:
-    """Every SPEC §8 score of one fold, under the SPEC §10 metric keys (fractions in [0, 1])."""
+    """Every method §8 score of one fold, under the method §10 metric keys (fractions in [0, 1])."""
     out: dict[str, float] = {}
     levels = {"sequence": table, "utterance": vote(table, classes), "first": table[table["position"] == 0]}
     for level, rows in levels.items():
@@ -96,7 +96,7 @@ def score(table: pd.DataFrame, classes: tuple[str, ...]) -> dict[str, float]:
         for metric, values in per_class.items():
             out[class_key(name, metric)] = float(values[i])
     if classes == ("ADDRESSED", "NOT_ADDRESSED"):
-        # SPEC §8: ADDRESSED is the positive class (index 0), so flip the indices for torchmetrics.
+        # method §8: ADDRESSED is the positive class (index 0), so flip the indices for torchmetrics.
         out[SPECIFICITY] = float(binary_specificity((preds == 0).long(), (target == 0).long()))
     for bucket, first, min_sequences in BUCKETS:
         voted = vote(table, classes, first=first, min_sequences=min_sequences)

@@ -1,4 +1,4 @@
-"""The utterance vote of SPEC §8, as a NumPy core: every sequence votes for its arg-max class with
+"""The utterance vote of method §8, as a NumPy core: every sequence votes for its arg-max class with
 weight exp(its max log-probability) (its softmax confidence); the class with the largest total wins.
 
 The offline scoring (`metrics.vote`, over a predictions table) and a streaming estimator (one

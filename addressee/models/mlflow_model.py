@@ -31,7 +31,7 @@ from addressee.models.network import AddresseeNet, build_model
 from addressee.models.transform import InputTransform
 from addressee.tracking import MODEL_FILES, MODEL_NAME
 
-T, FACE, KEYPOINTS = 10, 50, 18  # frames per sequence (SPEC §3.7), crop side, COCO-18 keypoints
+T, FACE, KEYPOINTS = 10, 50, 18  # frames per sequence (method §3.7), crop side, COCO-18 keypoints
 
 
 def load_network(config: str | Path, weights: str | Path) -> AddresseeNet:
@@ -45,7 +45,7 @@ def load_network(config: str | Path, weights: str | Path) -> AddresseeNet:
 
 def probabilities(net: AddresseeNet, faces: np.ndarray, poses: np.ndarray) -> pd.DataFrame:
     """faces uint8 [B, 10, 50, 50, 3], poses float32 [B, 10, 18, 3] → one `prob_<CLASS>` column per class,
-    through the evaluation input transform (SPEC §5: resize, normalise; no augmentation)."""
+    through the evaluation input transform (method §5: resize, normalise; no augmentation)."""
     transform = InputTransform.for_network(net).eval()
     with torch.inference_mode():
         x_faces, x_poses = transform(torch.as_tensor(np.asarray(faces, np.uint8)), torch.as_tensor(poses).float())

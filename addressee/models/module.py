@@ -1,4 +1,4 @@
-"""The LightningModule: manual optimisation with the paper's two optimisers (SPEC §7)."""
+"""The LightningModule: manual optimisation with the paper's two optimisers (method §7)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import torch.nn.functional as F
 from addressee.models.network import AddresseeNet, count_parameters
 from addressee.models.transform import InputTransform
 
-#: Per-epoch metric keys (SPEC §10) this module logs; stopping rules and checkpoints monitor VAL_LOSS.
+#: Per-epoch metric keys (method §10) this module logs; stopping rules and checkpoints monitor VAL_LOSS.
 TRAIN_LOSS, VAL_LOSS, VAL_ACC = "train/loss", "val/loss", "val/acc"
 
 OptimizerFactory = Callable[..., torch.optim.Optimizer]
@@ -23,9 +23,9 @@ class AddresseeModule(L.LightningModule):
     both learning rates stepped per epoch (StepLR). A network without a face encoder uses Adam only.
 
     Batches arrive as the store holds them (uint8 crops, raw poses); `transform` turns them into network
-    inputs, with the online augmentation while training (SPEC §5). Parameters under a `frozen` prefix
+    inputs, with the online augmentation while training (method §5). Parameters under a `frozen` prefix
     (e.g. "fusion", "head") are left out of both optimisers: they keep their initial weights, as in the
-    reference's late fusion (SPEC §12, `optim=reference_late`).
+    reference's late fusion (method §12, `optim=reference_late`).
 
     Test outputs (log-probabilities and the batch's slot/speaker/utterance/position) are kept in
     `test_outputs` for the evaluation layer to score.
@@ -41,7 +41,7 @@ class AddresseeModule(L.LightningModule):
         frozen: tuple[str, ...] | list[str] = (),
     ):
         super().__init__()
-        self.automatic_optimization = False  # two optimisers, one backward (SPEC §7)
+        self.automatic_optimization = False  # two optimisers, one backward (method §7)
         self.net = net
         self.transform = transform if transform is not None else InputTransform.for_network(net)
         self.face_optimizer, self.other_optimizer, self.scheduler = face_optimizer, other_optimizer, scheduler
@@ -86,7 +86,7 @@ class AddresseeModule(L.LightningModule):
 
     def on_train_epoch_end(self) -> None:
         for scheduler in self._as_list(self.lr_schedulers()):
-            scheduler.step()  # SPEC §7: StepLR per epoch
+            scheduler.step()  # method §7: StepLR per epoch
 
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         log_probs = self(*self._inputs(batch))

@@ -1,11 +1,11 @@
-"""The network, top to bottom (SPEC §6): two per-frame encoders, a fusion strategy, a head.
+"""The network, top to bottom (method §6): two per-frame encoders, a fusion strategy, a head.
 
     faces [B, T, 3, 160, 160] ─ FaceEncoder ─ [B, T, 578] ─┐
                                                             ├─ fusion ─ [B, 128] ─ Head ─ log-probs [B, C]
     poses [B, T, 1, 18, 3]  ─ PoseEncoder ─ [B, T, 20]  ─┘
 
 The four strategies of the paper are `FUSIONS` entries; a fifth (attention, a transformer) is one more
-class here and one more file in conf/fusion/. Parameter counts match SPEC §6 exactly (a test asserts).
+class here and one more file in conf/fusion/. Parameter counts match method §6 exactly (a test asserts).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ MIN_IMAGE_SIZE = 26
 
 
 class FaceEncoder(nn.Module):
-    """[N, 3, S, S] → [N, 578]. No activation after the first conv of each block (SPEC §6)."""
+    """[N, 3, S, S] → [N, 578]. No activation after the first conv of each block (method §6)."""
 
     def __init__(self, image_size: int = 160, hidden: int = 4624, embedding: int = 578):
         super().__init__()
@@ -149,7 +149,7 @@ class FaceOnly(nn.Module):
 
 
 class PoseOnly(nn.Module):
-    """Exp. 1.d: LSTM(20 → 256) over the pose embeddings (256 as the paper's Table I, SPEC §12)."""
+    """Exp. 1.d: LSTM(20 → 256) over the pose embeddings (256 as the paper's Table I, method §12)."""
 
     uses = ("pose",)
 
@@ -209,7 +209,7 @@ class AddresseeNet(nn.Module):
 
 
 def build_model(fusion: str, head: str, **overrides) -> AddresseeNet:
-    """SPEC §10: the plain network. `overrides` go to the fusion (e.g. `pose_repeat=1`, `hidden=256`),
+    """method §10: the plain network. `overrides` go to the fusion (e.g. `pose_repeat=1`, `hidden=256`),
     except `image_size`, which sizes the face encoder."""
     image_size = overrides.pop("image_size", 160)
     return AddresseeNet(fusion, head, image_size=image_size, fusion_kwargs=overrides)

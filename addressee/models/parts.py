@@ -1,4 +1,4 @@
-"""The network cut where a stream needs it: a per-frame part and a temporal part (SPEC §13).
+"""The network cut where a stream needs it: a per-frame part and a temporal part (method §13).
 
     face uint8 [N, 50, 50, 3] ┐                                        embeddings [B, T, F]
     pose float32 [N, 18, 3]   ┴─ FrameEncoder ─ embedding [N, F]  …  ─── TemporalHead ─ log-probs [B, C]

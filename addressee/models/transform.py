@@ -1,4 +1,4 @@
-"""The model's input transform (SPEC §5), as an `nn.Module` shared by training, evaluation, serving and
+"""The model's input transform (method §5), as an `nn.Module` shared by training, evaluation, serving and
 export: uint8 50×50 RGB crops as the store holds them → normalised float 160×160, and poses
 [B, T, 18, 3] → the pose encoder's [B, T, 1, 18, 3]. In training mode (`module.train()`) it also draws
 the online augmentation: pose shift, random invert, random sharpness. Batched tensor work on whatever
@@ -36,7 +36,7 @@ class InputTransform(nn.Module):
 
     @classmethod
     def for_network(cls, net: nn.Module) -> InputTransform:
-        """SPEC §5 defaults at the image size `net`'s face encoder was built for (no faces without one)."""
+        """method §5 defaults at the image size `net`'s face encoder was built for (no faces without one)."""
         face = net.face_encoder
         return cls(face.image_size if face is not None else 160, faces=face is not None)
 
@@ -54,7 +54,7 @@ class InputTransform(nn.Module):
 
 
 def shift_poses(poses: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-    """SPEC §5 pose shift on poses [B, T, 18, 3]: one offset per sequence, uniform in
+    """method §5 pose shift on poses [B, T, 18, 3]: one offset per sequence, uniform in
     [−1 − min x, 1 − max x] over its detected keypoints, added to every detected keypoint's x."""
     detected = poses[..., 2] > 0  # [B, T, 18]
     x = poses[..., 0]
@@ -93,7 +93,7 @@ def transform_faces(
     sharpness_factor: float = 2.0,
     generator: torch.Generator | None = None,
 ) -> torch.Tensor:
-    """uint8 faces [B, T, 50, 50, 3] → normalised float [B, T, 3, size, size] (SPEC §5).
+    """uint8 faces [B, T, 50, 50, 3] → normalised float [B, T, 3, size, size] (method §5).
 
     Resize (bilinear); training only: random invert and random sharpness, drawn per image; then
     ImageNet normalisation. Batched tensor work on whatever device `faces` is on.

@@ -1,4 +1,4 @@
-"""The speaker's face crop from their pose (SPEC §3.5)."""
+"""The speaker's face crop from their pose (method §3.5)."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ import numpy as np
 
 from addressee.perception.keypoints import L_EAR, NECK, NOSE, R_EAR
 
-#: Side of the stored face crop in pixels (SPEC §3.5: 50×50 RGB).
+#: Side of the stored face crop in pixels (method §3.5: 50×50 RGB).
 FACE_SIZE = 50
 MIN_FACE_RADIUS_PX = 30.0
 
 
 def face_box(pose_px: np.ndarray, width: int, height: int) -> tuple[int, int, int] | None:
-    """SPEC §3.5: the square face box `(x0, y0, side)` in pixels, or None when the nose is missing.
+    """method §3.5: the square face box `(x0, y0, side)` in pixels, or None when the nose is missing.
 
     radius = max(0.6·|nose−neck|, |nose−ear16|, |nose−ear17|, 30 px), each distance only where both
     points were detected; the box is shifted (not shrunk) to lie inside the image.

@@ -1,4 +1,4 @@
-"""The one per-frame step (SPEC §3.4–3.6): a camera frame and the people in it → the speaker's face crop
+"""The one per-frame step (method §3.4–3.6): a camera frame and the people in it → the speaker's face crop
 and pose, or why there is none. The synthetic generator, preprocessing and serving all call it, so a
 recorded corpus, the generated one and a live stream are cut the same way."""
 
@@ -13,16 +13,16 @@ import numpy as np
 from addressee.perception.face import crop_face
 from addressee.perception.keypoints import normalise_keypoints, order_people
 
-#: Why a frame gives no speaker frame (SPEC §3.6 drops an offline utterance for either).
+#: Why a frame gives no speaker frame (method §3.6 drops an offline utterance for either).
 MISSING_POSE = "missing pose"
 MISSING_FACE = "missing face"
-#: Where each speaker stands in the robot's view (SPEC §2: person 1 on its left).
+#: Where each speaker stands in the robot's view (method §2: person 1 on its left).
 SIDES = {"left": 0, "right": 1}
 
 
 @dataclass(frozen=True)
 class SpeakerFrame:
-    """The speaker's face uint8 [50, 50, 3] RGB and pose float32 [18, 3] (x, y in [-1, 1], SPEC §3.3), or
+    """The speaker's face uint8 [50, 50, 3] RGB and pose float32 [18, 3] (x, y in [-1, 1], method §3.3), or
     `reason` (MISSING_POSE, MISSING_FACE) with both None."""
 
     face: np.ndarray | None
@@ -36,7 +36,7 @@ def speaker_frame(image: np.ndarray | Callable[[], np.ndarray], people: list[np.
     `image`: the BGR frame [H, W, 3] as OpenCV reads it, or a function that reads it — called only once
     the speaker's pose is found, so a frame without both people is never decoded. `people`: every
     detected person's COCO-18 pose in pixels [18, 3] (any pose source). `side`: the speaker's place,
-    0 = left (person 1), 1 = right (SPEC §3.4: who is who needs both people in the frame).
+    0 = left (person 1), 1 = right (method §3.4: who is who needs both people in the frame).
     """
     ordered = order_people(people)
     if len(ordered) < 2:

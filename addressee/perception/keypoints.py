@@ -1,10 +1,10 @@
-"""COCO-18 keypoints (SPEC §3.3): pixel ↔ normalised coordinates, and who is who (§3.4)."""
+"""COCO-18 keypoints (method §3.3): pixel ↔ normalised coordinates, and who is who (§3.4)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-#: COCO-18 keypoints per person; indices of those the face crop uses (SPEC §3.3).
+#: COCO-18 keypoints per person; indices of those the face crop uses (method §3.3).
 N_KEYPOINTS = 18
 NOSE, NECK = 0, 1
 R_EAR, L_EAR = 16, 17
@@ -31,7 +31,7 @@ def pixel_keypoints(pose: np.ndarray, width: int, height: int) -> np.ndarray:
 
 
 def order_people(people: list[np.ndarray]) -> list[np.ndarray]:
-    """SPEC §3.4: keep the two people with the highest mean confidence, ordered left to right by the
+    """method §3.4: keep the two people with the highest mean confidence, ordered left to right by the
     mean x of their detected keypoints. Returns 0, 1 or 2 poses (person 1 = left first)."""
     scored = []
     for pose in people:

@@ -106,7 +106,7 @@ def landmarks_to_coco18(
     Confidence is BlazePose's visibility (the neck's: the smaller of the shoulders'); a keypoint whose
     landmark(s) are not detected (see `landmark_pixels`) is (0, 0, 0), as OpenPose writes a missed one.
     With `face_rule="eyes"` the face keypoints (`COCO18_FACE`) are all (0, 0, 0) unless `face_seen`:
-    no nose, so no face crop (SPEC §3.5)."""
+    no nose, so no face crop (method §3.5)."""
     _check_face_rule(face_rule)
     xy, visibility, detected = landmark_pixels(landmarks, width, height, min_visibility)
     a, b = MEDIAPIPE_TO_COCO18.T

@@ -1,1 +1,1 @@
-"""From a recorded corpus (video + addressee annotations + body poses) to the sequence store (SPEC §3)."""
+"""From a recorded corpus (video + addressee annotations + body poses) to the sequence store (method §3)."""

@@ -1,4 +1,4 @@
-"""SPEC §3 end to end over a corpus folder, one slot at a time (`slot.process_slot`), into a
+"""method §3 end to end over a corpus folder, one slot at a time (`slot.process_slot`), into a
 `StoreWriter`: resumable (finished slots are skipped, an interrupted slot is redone — it only ever
 exists under a temporary name until complete), in parallel processes with `jobs` > 1, and summarised
 with every drop counted by reason.

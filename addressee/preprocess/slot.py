@@ -1,4 +1,4 @@
-"""One slot of a recorded corpus → its sequences (SPEC §3): utterances from the annotations → one frame
+"""One slot of a recorded corpus → its sequences (method §3): utterances from the annotations → one frame
 every 80 ms from the video → the people's poses (OpenPose JSON or MediaPipe) → `speaker_frame`, the
 per-frame step every caller shares (who is who, face crop, §3.4–3.5) → missing-data exclusion (§3.6) →
 sequences (§3.7) → flip (§5). Everything dropped is counted with its reason.
@@ -101,7 +101,7 @@ def speaker_sides(cfg: DictConfig) -> dict[str, int]:
 
 def cut_utterance(frames: SlotFrames, indices: list[int], side: int) -> tuple[list, list, str | None]:
     """The speaker's faces and poses at the utterance's video frames, or the first frame's drop reason
-    (SPEC §3.6: one frame without the speaker's face or pose loses the whole utterance)."""
+    (method §3.6: one frame without the speaker's face or pose loses the whole utterance)."""
     faces, poses = [], []
     for k in indices:
         frame = frames.speaker(k, side)

@@ -3,7 +3,7 @@
 Reads a sweep's child runs from MLflow (the parent run that `python train.py -m sweep=...` made) and
 writes the paper's tables — Table II (weighted F1 per level), Table III (per class), the incremental
 buckets, Exp. 2's binary scores, every fold — as Markdown and CSV, and its figures as PNG, with the
-paper's numbers (SPEC §9) beside ours. Missing or failed folds are flagged ⚠, never silently averaged.
+paper's numbers (method §9) beside ours. Missing or failed folds are flagged ⚠, never silently averaged.
 The report is also logged to each sweep's parent run (artifacts under report/).
 """
 

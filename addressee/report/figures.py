@@ -1,5 +1,5 @@
 """The paper's Figures 4–6 from the report's tables: bars with error bars, a per-class spider plot, and
-the incremental curve — ours solid, the paper's (SPEC §9) hollow or dashed beside them."""
+the incremental curve — ours solid, the paper's (method §9) hollow or dashed beside them."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The paper's own numbers (SPEC §9: Vernissage, 10-fold, percentages), printed beside ours."""
+"""The paper's own numbers (method §9: Vernissage, 10-fold, percentages), printed beside ours."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ INCREMENTAL = {
 }
 
 #: Exp. 2 (binary head, intermediate fusion), as printed: the ADDRESSED class's scores and the overall
-#: weighted F1 per level. The paper's "sensitivity" (80.7) differs from its recall (73.78); SPEC §8 takes
+#: weighted F1 per level. The paper's "sensitivity" (80.7) differs from its recall (73.78); method §8 takes
 #: recall = sensitivity, so the report shows specificity beside it instead.
 EXP2 = {
     "recall": 73.78,

@@ -122,7 +122,7 @@ def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
 
 
 def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
-    """Weighted F1 of the vote over an utterance's first 1, 2, 3 or all (> 3) sequences (SPEC §8)."""
+    """Weighted F1 of the vote over an utterance's first 1, 2, 3 or all (> 3) sequences (method §8)."""
     names = {"0.8s": "0.8 s", "1.6s": "1.6 s", "2.4s": "2.4 s", "over2.4s": "over 2.4 s"}
     lines = [
         "| model | " + " | ".join(names.values()) + " | paper: " + " / ".join(names.values()) + " |",

@@ -1,4 +1,4 @@
-"""`python -m addressee.estimate`: a trained model on a video file or a camera (SPEC §13).
+"""`python -m addressee.estimate`: a trained model on a video file or a camera (method §13).
 
 The recording is played into a `StreamingEstimator` frame by frame, as a robot would feed it, with who
 speaks when from an utterance CSV (or one speaker throughout). Out, in the folder `out=`:
@@ -129,7 +129,7 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
     frames = 0
     with tqdm(total=total, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
         for image, t, k in video:
-            while e < len(events) and events[e][0] <= t:  # SPEC §3.1 events due by this frame's time
+            while e < len(events) and events[e][0] <= t:  # method §3.1 events due by this frame's time
                 when, i, is_start = events[e]
                 if is_start:
                     estimates += estimator.speech(turns[i].speaker, when, split=True)
@@ -183,7 +183,7 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
     }
     if scored is not None:
         summary["scores"] = {k: float(v) for k, v in scored[0].items()}
-        # SPEC §3.6, as offline: only utterances with no frame lacking the speaker's face or pose
+        # method §3.6, as offline: only utterances with no frame lacking the speaker's face or pose
         whole = {u.utterance for u in ended if u.lost_frames == 0}
         offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.head, whole)
         summary["scores_as_offline"] = {k: float(v) for k, v in offline[0].items()} if offline else None
@@ -208,7 +208,7 @@ def print_summary(summary: dict, out: Path) -> None:
     dropped = {k: v for k, v in summary["utterances"]["dropped"].items() if v}
     if dropped:
         print(f"  utterances not streamed: {', '.join(f'{k} {v}' for k, v in dropped.items())}")
-    for key, what in (("scores", "every estimated window"), ("scores_as_offline", "as offline, SPEC §3.6")):
+    for key, what in (("scores", "every estimated window"), ("scores_as_offline", "as offline, method §3.6")):
         scores = summary[key]
         if scores:
             print(

@@ -1,4 +1,4 @@
-"""A trained model exported for a robot (SPEC §13): three graphs a runtime can load without this package.
+"""A trained model exported for a robot (method §13): three graphs a runtime can load without this package.
 
     frame_encoder.onnx   face uint8 [N, 50, 50, 3] RGB, pose float32 [N, 18, 3] → embedding [N, F]
     temporal.onnx        embeddings float32 [B, 10, F] → log-probabilities [B, C]
@@ -38,7 +38,7 @@ FORMATS = {"onnx": ".onnx", "torchscript": ".pt"}
 GRAPHS = ("frame_encoder", "temporal", "sequence")
 MANIFEST = "export.json"
 OPSET = 17
-#: fp32 graphs must give PyTorch's log-probabilities to this (SPEC §13 parity)
+#: fp32 graphs must give PyTorch's log-probabilities to this (method §13 parity)
 FP32_TOLERANCE = 1e-4
 
 

@@ -140,7 +140,7 @@ def score_estimates(
     labeling: str,
     utterances: set[int] | None = None,
 ) -> tuple[dict[str, float], pd.DataFrame] | None:
-    """The estimates scored against the turns' addressees (SPEC §8, the offline scoring code), or None when
+    """The estimates scored against the turns' addressees (method §8, the offline scoring code), or None when
     there are no labels. Windows without an estimate and addressees outside the task (GROUP for the
     3-class head) are left out; `utterances`: score only these."""
     rows = []

@@ -1,8 +1,8 @@
-"""Addressee estimation on a live stream (SPEC §13): camera frames and who-speaks-when in, an estimate per
+"""Addressee estimation on a live stream (method §13): camera frames and who-speaks-when in, an estimate per
 0.8 s window out, as soon as the window is complete.
 
     push(image, time_ms, people) ─ frame history ─┐
-    speech(speaker)  ─ utterances (SPEC §3.1) ────┴─ 80 ms grid (§3.2) ─ speaker_frame (§3.4–3.5)
+    speech(speaker)  ─ utterances (method §3.1) ────┴─ 80 ms grid (§3.2) ─ speaker_frame (§3.4–3.5)
         ─ FrameEncoder (once per frame) ─ last 10 embeddings ─ TemporalHead at a window's end ─ Estimate
 
 Timing follows the offline preprocessing exactly, so that a recorded slot streamed frame by frame gives
@@ -43,14 +43,14 @@ PoseSource = Callable[[np.ndarray], list[np.ndarray]]
 
 
 def estimate_columns(classes: tuple[str, ...]) -> list[str]:
-    """SPEC §13: the columns of an estimate, in order (also `estimates.csv`'s)."""
+    """method §13: the columns of an estimate, in order (also `estimates.csv`'s)."""
     head = ["time_ms", "speaker", "utterance", "position", "window_start_ms", "window_end_ms", "prediction"]
     return head + [f"prob_{c}" for c in classes] + ["utterance_prediction", "reason"]
 
 
 @dataclass(frozen=True)
 class Estimate:
-    """One window's answer (SPEC §13). Without an estimate, `prediction` is empty, the probabilities NaN
+    """One window's answer (method §13). Without an estimate, `prediction` is empty, the probabilities NaN
     and `reason` says why (`missing face`, `missing pose`)."""
 
     time_ms: float  # stream time of the push that completed the window
@@ -73,7 +73,7 @@ class Estimate:
 @dataclass(frozen=True)
 class UtteranceEnd:
     """An utterance whose last window is out: its span, its grid frames and how many of them lacked the
-    speaker's face or pose (SPEC §3.6 would have dropped it offline for any)."""
+    speaker's face or pose (method §3.6 would have dropped it offline for any)."""
 
     utterance: int
     speaker: str
@@ -115,11 +115,11 @@ class _Utterance:
         return SIDES[self.speaker]
 
     def grid_ms(self, k: int) -> float:
-        """SPEC §3.2: the k-th sample time, the centre of its 80 ms window."""
+        """method §3.2: the k-th sample time, the centre of its 80 ms window."""
         return self.start_ms + FRAME_MS // 2 + FRAME_MS * k
 
     def n_frames(self, end_ms: float) -> int:
-        """SPEC §3.1: an utterance ending at `end_ms` has its length rounded up to a multiple of 80 ms."""
+        """method §3.1: an utterance ending at `end_ms` has its length rounded up to a multiple of 80 ms."""
         return max(0, math.ceil((end_ms - self.start_ms) / FRAME_MS - 1e-9))
 
     def certain(self) -> int | None:
@@ -132,7 +132,7 @@ class _Utterance:
 
 
 class StreamingEstimator:
-    """Frames and who speaks → an `Estimate` per completed 0.8 s window (SPEC §13).
+    """Frames and who speaks → an `Estimate` per completed 0.8 s window (method §13).
 
         estimator = StreamingEstimator.from_run("outputs/runs/…")        # or runs:/<id>, models:/<name>/<v>
         estimator.speech("left")                                          # the left person starts talking
@@ -214,7 +214,7 @@ class StreamingEstimator:
     # ------------------------------------------------------------------------------------ the inputs
     def speech(self, speaker: str | None, time_ms: float | None = None, split: bool = False) -> list[Estimate]:
         """From `time_ms` (default: the last pushed frame's time) `speaker` talks ("left", "right"), or
-        nobody (None). A pause under 80 ms does not end an utterance (SPEC §3.1); another speaker does.
+        nobody (None). A pause under 80 ms does not end an utterance (method §3.1); another speaker does.
         `split`: a new utterance starts here even without a pause (an annotation says so)."""
         if speaker is not None and speaker not in SIDES:
             raise AddresseeError("speaker", f"is {speaker!r}; expected one of {sorted(SIDES)} or None")
@@ -301,7 +301,7 @@ class StreamingEstimator:
         out: list[Estimate] = []
         current = self.speaking
         if before_ms is not None and current is not None and current.pause_ms is not None:
-            if before_ms - current.pause_ms >= FRAME_MS:  # SPEC §3.1: a pause of 80 ms or more ends it
+            if before_ms - current.pause_ms >= FRAME_MS:  # method §3.1: a pause of 80 ms or more ends it
                 self._end(current, current.pause_ms)
         horizon = before_ms if before_ms is not None else (self.last_ms if self.last_ms is not None else -math.inf)
         now = self.last_ms if before_ms is None or math.isinf(before_ms) else before_ms
@@ -395,7 +395,7 @@ class StreamingEstimator:
         return [self._window(utterance, list(utterance.samples), now)]
 
     def _final_window(self, utterance: _Utterance, now: float) -> list[Estimate]:
-        """SPEC §3.7's last sequence: the final 10 frames when ≥ 5 are new, or a short utterance padded."""
+        """method §3.7's last sequence: the final 10 frames when ≥ 5 are new, or a short utterance padded."""
         n = utterance.taken
         if n < MIN_FRAMES:
             self.stats["too_short"] += 1

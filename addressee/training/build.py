@@ -85,14 +85,14 @@ def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestE
 
 def tested_weights(callbacks: list[L.Callback]) -> str | None:
     """What `trainer.test` gets as `ckpt_path`: "best" when a checkpoint callback monitors a metric
-    (callbacks/checkpoint=best), else None — the weights of the last epoch (SPEC §7)."""
+    (callbacks/checkpoint=best), else None — the weights of the last epoch (method §7)."""
     monitored = [c for c in callbacks if isinstance(c, ModelCheckpoint) and c.monitor]
     return "best" if monitored else None
 
 
 def build_logger(cfg: DictConfig, tags: dict[str, str]):
     """conf/logger → the Lightning logger (False for `logger=none`), with `tags` added to the configured
-    ones and the tracking URI resolved once (`MLFLOW_TRACKING_URI` wins, SPEC §10)."""
+    ones and the tracking URI resolved once (`MLFLOW_TRACKING_URI` wins, method §10)."""
     if not cfg.logger or "_target_" not in cfg.logger:
         return False
     extra: dict = {"tags": {**tags, **(cfg.logger.get("tags") or {})}}

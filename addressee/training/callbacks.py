@@ -1,4 +1,4 @@
-"""Training callbacks of the paper's protocol (SPEC §7), built from conf/callbacks/."""
+"""Training callbacks of the paper's protocol (method §7), built from conf/callbacks/."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from addressee.models.module import VAL_LOSS
 
 
 class PaperEarlyStopping(L.Callback):
-    """SPEC §7, the reference's rule: stop once the validation loss has risen over the *previous*
+    """method §7, the reference's rule: stop once the validation loss has risen over the *previous*
     epoch's in `patience` consecutive epochs (Lightning's EarlyStopping counts epochs without a new
     best instead — offered as `callbacks/stopping=lightning`)."""
 

@@ -278,7 +278,7 @@ def in_sweep(cfg: DictConfig) -> bool:
 
 
 def run_params(cfg: DictConfig, n_params: int, commit: str) -> dict[str, object]:
-    """SPEC §10 params first (fusion, head, fold, seed, data, n_params), then every resolved config key."""
+    """method §10 params first (fusion, head, fold, seed, data, n_params), then every resolved config key."""
     params = {
         "fusion": cfg.fusion.name,
         "head": cfg.head.name,

@@ -1,5 +1,5 @@
 # @package _global_
-# SPEC §7 exactly: 50 epochs at most, the paper's early-stopping rule, last weights tested,
+# method §7 exactly: 50 epochs at most, the paper's early-stopping rule, last weights tested,
 # batches of 10 sequences, 30 validation sequences per class, seed 0, both optimisers as the paper.
 defaults:
   - override /optim: paper

@@ -1,4 +1,4 @@
-# MLflow (SPEC §10): by default a SQLite database under outputs/ (no server). $MLFLOW_TRACKING_URI, when
+# MLflow (method §10): by default a SQLite database under outputs/ (no server). $MLFLOW_TRACKING_URI, when
 # set, wins over tracking_uri (resolved once, in addressee.tracking).
 _target_: addressee.training.journal.JournaledMLFlowLogger  # Lightning's MLFlowLogger, kept going when the server fails
 experiment_name: addressee

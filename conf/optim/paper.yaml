@@ -1,4 +1,4 @@
-# SPEC §7: SGD for the face encoder, Adam for everything else, both StepLR(40, 0.1) stepped per epoch.
+# method §7: SGD for the face encoder, Adam for everything else, both StepLR(40, 0.1) stepped per epoch.
 # Built by addressee.training.build.build_module (AddresseeModule's face_optimizer / other_optimizer).
 face:
   _target_: torch.optim.SGD

@@ -2,7 +2,7 @@
 accelerator: cpu
 devices: 1
 precision: 32-true
-max_epochs: 50  # SPEC §7
+max_epochs: 50  # method §7
 deterministic: true  # same seed + config → same metrics on the CPU
 num_sanity_val_steps: 0
 log_every_n_steps: 10

@@ -1,4 +1,4 @@
-"""The embedded synthetic corpus (SPEC §11), split by concern: `scene` (room, paintings, speakers),
+"""The embedded synthetic corpus (method §11), split by concern: `scene` (room, paintings, speakers),
 `gaze` (the per-frame gaze script), `render` (images and detector keypoints), `corpus` (slots → a
 cached store through the same per-frame step as real data) and `raw` (the same slots as a recording:
 video, OpenPose JSON, annotations)."""

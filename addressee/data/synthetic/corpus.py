@@ -1,4 +1,4 @@
-"""The embedded synthetic corpus (SPEC §11): Vernissage's structure, rendered, offline, from a seed.
+"""The embedded synthetic corpus (method §11): Vernissage's structure, rendered, offline, from a seed.
 
 Ten slots, each with two speakers standing left and right of a robot in a room with paintings
 (`scene`). Each utterance has an addressee; the speaker's head, eyes and body follow a gaze script
@@ -7,7 +7,7 @@ idiosyncrasies, robot head motion that shifts and shakes the view, keypoint jitt
 lighting changes (`render`).
 
 Every rendered frame (a 640×480 image plus the keypoints of everyone detected) goes through the same
-per-frame step as a recorded corpus, `perception.speaker_frame` (SPEC §3.4–3.6), then `sequence_frames`
+per-frame step as a recorded corpus, `perception.speaker_frame` (method §3.4–3.6), then `sequence_frames`
 (§3.7) and the offline flip (§5). Nothing downstream sees the script. It is a test bed: its scores say
 nothing about real people.
 """
@@ -36,7 +36,7 @@ from addressee.perception.frame import MISSING_FACE, speaker_frame
 
 GENERATOR_VERSION = 7  # bump when the generator's output changes: invalidates every cache
 #: Sequences per slot before flipping at scale 1, ≈ the paper's 529 ROBOT / 645 LEFT+RIGHT over 10
-#: slots (SPEC §4), plus GROUP; inflated slightly for utterances later lost to missing faces (§3.6).
+#: slots (method §4), plus GROUP; inflated slightly for utterances later lost to missing faces (§3.6).
 QUOTA = {"ROBOT": 55.0, "OTHER": 67.0, "GROUP": 16.0}
 
 
@@ -45,7 +45,7 @@ class SyntheticConfig:
     seed: int = 0
     scale: float = 1.0  # 1.0 ≈ the paper's corpus (≈1,800 sequences after flipping)
     n_slots: int = 10
-    swap_keypoints: bool = True  # SPEC §5 project default; False = the reference's flip
+    swap_keypoints: bool = True  # method §5 project default; False = the reference's flip
 
     def key(self) -> str:
         payload = json.dumps({**asdict(self), "version": GENERATOR_VERSION}, sort_keys=True)
@@ -75,8 +75,8 @@ def _plan_utterances(rng: np.random.Generator, scale: float) -> list[tuple[int, 
 @dataclass
 class SlotReport:
     utterances: int = 0
-    dropped_short: int = 0  # < 5 frames: no sequence (SPEC §3.7)
-    dropped_missing_face: int = 0  # SPEC §3.6
+    dropped_short: int = 0  # < 5 frames: no sequence (method §3.7)
+    dropped_missing_face: int = 0  # method §3.6
     dropped_missing_pose: int = 0
     frames_rendered: int = 0
 
@@ -144,7 +144,7 @@ class _World:
     def utterance(self, rng: np.random.Generator, side: int, addressee: str, n: int, now_ms: int, emit):
         """Render the utterance's n frames and cut each one (`speaker_frame`); returns the speaker frames
         and the first drop reason (None when every frame has the speaker's face and pose). Every frame is
-        rendered even after a drop: the utterance is lost (SPEC §3.6), but its frames are part of the
+        rendered even after a drop: the utterance is lost (method §3.6), but its frames are part of the
         recording."""
         scene = self.scene
         speaker, listener = scene.speakers[side], scene.speakers[1 - side]

@@ -1,4 +1,4 @@
-"""The gaze script: where each person's head, eyes, body and arms point, frame by frame (SPEC §11).
+"""The gaze script: where each person's head, eyes, body and arms point, frame by frame (method §11).
 
 The speaker mostly looks at the addressee but often at a painting or the other listener; the body turns
 more slowly than the head; gestures point at the addressee or at a painting."""

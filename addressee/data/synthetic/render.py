@@ -51,7 +51,7 @@ def _person_keypoints(person: Speaker, f: dict, camera: np.ndarray, rng: np.rand
     kp[:, :2] += rng.normal(0, 3.0, (18, 2))  # detector jitter
     kp[:, 2] = rng.uniform(0.45, 0.95, 18)
     miss = rng.random(18) < np.where(np.isin(np.arange(18), [4, 7]), 0.08, 0.03)
-    miss[0] = rng.random() < 0.002  # a missed nose loses the face: the utterance is dropped (SPEC §3.6)
+    miss[0] = rng.random() < 0.002  # a missed nose loses the face: the utterance is dropped (method §3.6)
     inside = (kp[:, 0] >= 0) & (kp[:, 0] <= WIDTH - 1) & (kp[:, 1] >= 0) & (kp[:, 1] <= HEIGHT - 1)
     keep = visible & ~miss & inside
     kp[~keep] = 0.0

@@ -1,1 +1,1 @@
-# SPEC §7, the paper: test the weights of the last epoch (no checkpoint callback needed).
+# method §7, the paper: test the weights of the last epoch (no checkpoint callback needed).
