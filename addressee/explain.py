@@ -16,8 +16,10 @@ import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
 from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.evaluation.explanations import explain_network
+from addressee.models.registry import logged_model
 from addressee.paths import CONF_DIR
 from addressee.serving.model import TrainedModel, load_model
+from addressee.training.journal import read_run_record
 
 
 def explain(cfg: DictConfig) -> dict:
@@ -36,14 +38,14 @@ def mlflow_target(cfg: DictConfig, model: TrainedModel) -> tuple[str, str] | Non
         return None
     uri = cfg.tracking_uri or tracking.resolve_uri()
     source = str(cfg.run) if cfg.get("run") else ""
-    record = tracking.read_run_record(model.folder)
+    record = read_run_record(model.folder)
     run_id = None
     if source.startswith("runs:/"):
         run_id = source.removeprefix("runs:/").split("/")[0]
     elif source.startswith("models:/"):
         from mlflow import MlflowClient
 
-        run_id = tracking.logged_model(MlflowClient(uri), source).source_run_id
+        run_id = logged_model(MlflowClient(uri), source).source_run_id
     elif record is not None:
         run_id, uri = record["run_id"], cfg.tracking_uri or record["tracking_uri"]
     if run_id is None and option is True:

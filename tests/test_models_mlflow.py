@@ -1,5 +1,5 @@
 """Trained models in MLflow: a tiny run through the real `python train.py` logs its weights as an MLflow
-model; `python -m addressee.tracking register` makes it a registered version; `model_folder` brings
+model; `python -m addressee.tracking register` makes it a registered version; `registry.model_folder` brings
 either back as config.yaml + weights.pt, and says in one sentence when it cannot."""
 
 from __future__ import annotations
@@ -7,14 +7,13 @@ from __future__ import annotations
 import os
 import shutil
 import socket
-import subprocess
-import sys
 
 import mlflow
 import numpy as np
 import pandas as pd
 import pytest
 import torch
+from helpers import FAST_POSE, run_train
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
@@ -23,14 +22,15 @@ from mlflow import MlflowClient
 from omegaconf import OmegaConf, open_dict
 
 from addressee import tracking
+from addressee.models import registry
+from addressee.tracking import __main__ as tracking_cli
+from addressee.training import sweep_runs
 from addressee.config import compose
 from addressee.errors import AddresseeError
-from addressee.paths import CONF_DIR, PROJECT_DIR
+from addressee.paths import CONF_DIR
 from addressee.serving import StreamingEstimator
 from addressee.training.build import build_datamodule, build_module
 from addressee.training.run import log_model_wanted
-
-FAST = ["fusion=pose", "trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1"]
 
 
 @pytest.fixture(scope="module")
@@ -38,14 +38,16 @@ def trained(tiny_data_overrides, tmp_path_factory):
     """A pose-only run (1.3 MB of weights) with `checkpoint.log_model` left at auto: on, for a single run."""
     out = tmp_path_factory.mktemp("logged")
     uri = f"sqlite:///{out}/mlflow.db"
-    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(out)}
-    command = [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *FAST]
-    command += [
+    result = run_train(
+        *tiny_data_overrides,
+        *FAST_POSE,
         f"output_dir={out}/run",
         f"logger.artifact_location={out}/artifacts",
         "trainer.enable_progress_bar=false",
-    ]
-    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=out, timeout=600)
+        env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(out)},
+        cwd=out,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     client = MlflowClient(uri)
     (run,) = client.search_runs([client.get_experiment_by_name("addressee").experiment_id])
@@ -75,7 +77,7 @@ def test_single_run_logs_its_model_and_stays_finished(trained):
     out, uri, run, stdout = trained
     client = MlflowClient(uri)
     assert run.info.status == "FINISHED"  # the fluent run used for logging did not change it
-    model = tracking.run_model(client, run)
+    model = registry.run_model(client, run)
     assert model is not None and model.name == "model" and model.source_run_id == run.info.run_id
     assert f"MLflow model: models:/{model.model_id} of run {run.info.run_id}" in stdout
     files = {a.path for a in client.list_logged_model_artifacts(model.model_id, "artifacts")}
@@ -85,33 +87,33 @@ def test_single_run_logs_its_model_and_stays_finished(trained):
 
 def test_runs_uri_gives_the_run_folders_weights(store):
     out, _, run = store
-    folder = tracking.model_folder(f"runs:/{run.info.run_id}")
+    folder = registry.model_folder(f"runs:/{run.info.run_id}")
     assert folder.parent == out / "models"
     assert sorted(p.name for p in folder.iterdir()) == ["config.yaml", "weights.pt"]
     assert_same_weights(folder, out / "run")
     assert not [p for p in folder.parent.iterdir() if p.name.startswith(".")]  # no temporary folder left
     (folder / "weights.pt").write_bytes(b"cached")  # a complete folder is reused, not downloaded again
-    assert tracking.model_folder(f"runs:/{run.info.run_id}/model") == folder
+    assert registry.model_folder(f"runs:/{run.info.run_id}/model") == folder
     assert (folder / "weights.pt").read_bytes() == b"cached"
 
 
 def test_register_then_models_uri_gives_the_same(store, capsys):
     out, uri, run = store
-    tracking.main(["register", "--run", run.info.run_id, "--name", "tiny-pose"])
+    tracking_cli.main(["register", "--run", run.info.run_id, "--name", "tiny-pose"])
     printed = capsys.readouterr().out.strip()
     assert printed.startswith("registered models:/tiny-pose/1 (run " + run.info.run_id + ", test/sequence/f1_weighted ")
     version = MlflowClient(uri).get_model_version("tiny-pose", "1")
-    model = tracking.run_model(MlflowClient(uri), run)
+    model = registry.run_model(MlflowClient(uri), run)
     assert version.run_id == run.info.run_id and version.source == f"models:/{model.model_id}"
-    assert_same_weights(tracking.model_folder("models:/tiny-pose/1"), out / "run")
-    tracking.main(["register", "--run", run.info.run_id, "--name", "tiny-pose"])  # an existing name: a new version
+    assert_same_weights(registry.model_folder("models:/tiny-pose/1"), out / "run")
+    tracking_cli.main(["register", "--run", run.info.run_id, "--name", "tiny-pose"])  # an existing name: a new version
     assert capsys.readouterr().out.startswith("registered models:/tiny-pose/2 ")
 
 
 def test_streaming_estimator_from_runs_and_models_uris(store):
     """`StreamingEstimator.from_run` on all three forms of a run: the same network, the same answers."""
     out, _, run = store
-    tracking.main(["register", "--run", run.info.run_id, "--name", "tiny-serving"])
+    tracking_cli.main(["register", "--run", run.info.run_id, "--name", "tiny-serving"])
     people = [np.array([[x + i % 3, 20 + 4 * i, 0.9] for i in range(18)], np.float32) for x in (30, 90)]
     image = np.full((96, 128, 3), 90, np.uint8)
     answers = []
@@ -129,7 +131,7 @@ def test_pyfunc_predicts_what_the_tested_module_predicts(store, tiny_data_overri
     """The MLflow model, loaded by MLflow alone, against the LightningModule's evaluation path on real
     test sequences of the run's fold."""
     out, _, run = store
-    model = tracking.run_model(MlflowClient(os.environ["MLFLOW_TRACKING_URI"]), run)
+    model = registry.run_model(MlflowClient(os.environ["MLFLOW_TRACKING_URI"]), run)
     pyfunc = mlflow.pyfunc.load_model(f"models:/{model.model_id}")
     cfg = OmegaConf.load(out / "run" / "config.yaml")
     dm = build_datamodule(cfg, quiet=True)
@@ -155,18 +157,18 @@ def test_register_best_run_of_a_sweep(store, capsys):
     _, uri, run = store
     client = MlflowClient(uri)
     exp_id = run.info.experiment_id
-    parent = tracking.create_parent(client, exp_id, "picked", None)
+    parent = sweep_runs.create_parent(client, exp_id, "picked", None)
     client.set_tag(run.info.run_id, tracking.PARENT_TAG, parent)
-    score = run.data.metrics[tracking.DEFAULT_METRIC]
+    score = run.data.metrics[sweep_runs.DEFAULT_METRIC]
     for status, bonus in (("FINISHED", 0.1), ("FAILED", 0.2)):
         other = client.create_run(exp_id, tags={tracking.PARENT_TAG: parent}).info.run_id
-        client.log_metric(other, tracking.DEFAULT_METRIC, score + bonus)
+        client.log_metric(other, sweep_runs.DEFAULT_METRIC, score + bonus)
         client.set_terminated(other, status)
-    tracking.main(["register", "--sweep", "picked", "--name", "best"])
+    tracking_cli.main(["register", "--sweep", "picked", "--name", "best"])
     assert capsys.readouterr().out.strip() == (
-        f"registered models:/best/1 (run {run.info.run_id}, {tracking.DEFAULT_METRIC} {score:.4f})"
+        f"registered models:/best/1 (run {run.info.run_id}, {sweep_runs.DEFAULT_METRIC} {score:.4f})"
     )
-    empty = tracking.create_parent(client, exp_id, "no-models", None)
+    empty = sweep_runs.create_parent(client, exp_id, "no-models", None)
     client.set_terminated(client.create_run(exp_id, tags={tracking.PARENT_TAG: empty}).info.run_id, "FINISHED")
     for args, message in (
         (["--sweep", "no-models"], "sweep no-models: none of its 1 finished runs logged a model"),
@@ -174,7 +176,7 @@ def test_register_best_run_of_a_sweep(store, capsys):
         (["--run", "0" * 32], f"runs:/{'0' * 32}: no such run or model"),
     ):
         with pytest.raises(SystemExit) as exited:
-            tracking.main(["register", *args, "--name", "best"])
+            tracking_cli.main(["register", *args, "--name", "best"])
         assert exited.value.code == 2
         assert capsys.readouterr().err.startswith(f"error: {message}")
 
@@ -191,7 +193,7 @@ def test_errors_name_the_uri_and_the_problem(store):
     }
     for source, problem in cases.items():
         with pytest.raises(AddresseeError, match="pass its run folder" if "log_model" in problem else None) as err:
-            tracking.model_folder(source)
+            registry.model_folder(source)
         assert err.value.where == source and problem in err.value.problem
 
 
@@ -203,7 +205,7 @@ def test_unreachable_server_fails_fast(monkeypatch):
     monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
     monkeypatch.setenv("MLFLOW_HTTP_REQUEST_TIMEOUT", "5")
     with pytest.raises(AddresseeError, match=f"cannot reach the MLflow tracking server http://127.0.0.1:{port}"):
-        tracking.model_folder("runs:/0123456789abcdef")
+        registry.model_folder("runs:/0123456789abcdef")
 
 
 def test_log_model_auto_is_off_in_a_sweep_or_multirun():

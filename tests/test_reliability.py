@@ -10,13 +10,11 @@ import subprocess
 import sys
 
 import pytest
+from helpers import FAST_POSE, run_train, train_command, wait_for
 
 from addressee.config import compose
 from addressee.errors import AddresseeError
-from addressee.paths import PROJECT_DIR
 from addressee.training.run import train
-
-FAST = ["fusion=pose", "trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1"]
 
 
 @pytest.mark.parametrize(
@@ -35,7 +33,9 @@ FAST = ["fusion=pose", "trainer.max_epochs=1", "trainer.limit_train_batches=2", 
 )
 def test_bad_values_are_one_line_before_anything_is_built(tiny_data_overrides, tmp_path, override, message):
     uri = f"sqlite:///{tmp_path}/mlflow.db"
-    cfg = compose([*tiny_data_overrides, *FAST, override, f"logger.tracking_uri={uri}", f"output_dir={tmp_path / 'r'}"])
+    cfg = compose(
+        [*tiny_data_overrides, *FAST_POSE, override, f"logger.tracking_uri={uri}", f"output_dir={tmp_path / 'r'}"]
+    )
     with pytest.raises(AddresseeError, match=message.replace("(", r"\(").replace(")", r"\)")) as info:
         train(cfg)
     assert "\n" not in str(info.value)
@@ -62,7 +62,7 @@ def test_a_single_slot_corpus_says_there_is_no_training_slot(tmp_path):
 def test_resuming_from_weights_or_another_network(tiny_data_overrides, tmp_path):
     """A weights.pt is not a full-state checkpoint; another fusion's checkpoint does not fit (one line, not
     48 lines of size mismatch)."""
-    common = [*tiny_data_overrides, *FAST, "logger=none"]
+    common = [*tiny_data_overrides, *FAST_POSE, "logger=none"]
     train(compose([*common, "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}"]))
     for path, fusion, message in [
         (tmp_path / "a" / "weights.pt", "pose", "is network weights only \\(a weights.pt\\)"),
@@ -83,7 +83,12 @@ def test_resuming_from_weights_or_another_network(tiny_data_overrides, tmp_path)
 def test_a_corrupt_mlflow_database(tiny_data_overrides, tmp_path):
     (tmp_path / "mlflow.db").write_text("not a database")
     cfg = compose(
-        [*tiny_data_overrides, *FAST, f"logger.tracking_uri=sqlite:///{tmp_path}/mlflow.db", f"output_dir={tmp_path}"]
+        [
+            *tiny_data_overrides,
+            *FAST_POSE,
+            f"logger.tracking_uri=sqlite:///{tmp_path}/mlflow.db",
+            f"output_dir={tmp_path}",
+        ]
     )
     with pytest.raises(
         AddresseeError, match="the MLflow store cannot be opened or written \\(file is not a database\\)"
@@ -100,7 +105,7 @@ def test_a_full_disk_while_saving_weights_leaves_no_truncated_file(tiny_data_ove
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr("addressee.training.run.torch.save", full)
-    cfg = compose([*tiny_data_overrides, *FAST, "logger=none", f"output_dir={tmp_path / 'r'}"])
+    cfg = compose([*tiny_data_overrides, *FAST_POSE, "logger=none", f"output_dir={tmp_path / 'r'}"])
     with pytest.raises(AddresseeError, match="weights.pt: no space left on the device while writing"):
         train(cfg)
     assert not (tmp_path / "r" / "weights.pt").exists()
@@ -113,20 +118,15 @@ def closed_port() -> int:
         return s.getsockname()[1]
 
 
-def run_train(*overrides: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, str(PROJECT_DIR / "train.py"), *overrides],
-        capture_output=True,
-        text=True,
-        env={**os.environ, **(env or {})},
-        timeout=300,
-    )
-
-
 def test_an_unreachable_tracking_server_stops_the_run_at_once(tiny_data_overrides, tmp_path):
     """One line naming the URI within seconds, before any data is built (was: 255 s of retries)."""
     uri = f"http://127.0.0.1:{closed_port()}"
-    done = run_train(*tiny_data_overrides, *FAST, env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)})
+    done = run_train(
+        *tiny_data_overrides,
+        *FAST_POSE,
+        timeout=300,
+        env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)},
+    )
     assert done.returncode == 2
     assert done.stderr.strip().splitlines()[-1].startswith(f"error: {uri}: the MLflow tracking server is not reachable")
     assert not list(tmp_path.glob("runs/*/config.yaml"))  # no run folder of ours: nothing was built
@@ -134,7 +134,7 @@ def test_an_unreachable_tracking_server_stops_the_run_at_once(tiny_data_override
 
 def test_an_outputs_folder_that_cannot_be_made(tmp_path):
     (tmp_path / "file").write_text("x")
-    done = run_train("logger=none", env={"ADDRESSEE_OUTPUTS": str(tmp_path / "file" / "out")})
+    done = run_train("logger=none", env={"ADDRESSEE_OUTPUTS": str(tmp_path / "file" / "out")}, timeout=300)
     assert done.returncode == 2
     assert (
         done.stderr.strip()
@@ -155,25 +155,16 @@ def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_over
     """SIGTERM (what SLURM and `kill` send) or Ctrl-C mid-training: exit 128 + signal, the MLflow run KILLED
     (was: SIGTERM exited 0 with no results; Ctrl-C was recorded FAILED `SystemExit: 1`)."""
     import signal
-    import time
 
     from mlflow import MlflowClient
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     overrides = ["fusion=late", "input.image_size=64", "trainer.max_epochs=50", "trainer.enable_progress_bar=false"]
-    command = [
-        sys.executable,
-        str(PROJECT_DIR / "train.py"),
-        *tiny_data_overrides,
-        *overrides,
-        f"output_dir={tmp_path / 'r'}",
-    ]
+    command = train_command(*tiny_data_overrides, *overrides, f"output_dir={tmp_path / 'r'}")
     env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)}
     process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not (tmp_path / "r" / "config.yaml").exists() and time.monotonic() < deadline:  # training has begun
-        time.sleep(0.5)
-    time.sleep(3)
+    journal = tmp_path / "r" / "metrics.jsonl"  # the logger journals each logging call: steps have been trained
+    wait_for(journal.exists, 120, f"{journal} (training under way)", process=process)
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == code, stderr[-2000:]
@@ -192,7 +183,7 @@ def test_two_runs_starting_at_once_on_a_new_sqlite_store(tiny_data_overrides, tm
 
     env = {**os.environ, "ADDRESSEE_OUTPUTS": str(tmp_path)}
     env.pop("MLFLOW_TRACKING_URI", None)  # the default store, outputs/mlflow.db: new
-    command = [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *FAST, "checkpoint.save=false"]
+    command = train_command(*tiny_data_overrides, *FAST_POSE, "checkpoint.save=false")
     runs = [subprocess.Popen([*command, f"fold={k}"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True) for k in (0, 1)]  # fmt: skip
     for process in runs:
@@ -215,21 +206,21 @@ class MlflowServer:
         self.process = None
 
     def start(self) -> None:
-        import time
         import urllib.request
 
         command = [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{self.root}/server.db",
                    "--artifacts-destination", str(self.root / "artifacts"), "--host", "127.0.0.1",
                    "--port", str(self.port), "--workers", "1"]  # fmt: skip
         self.process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
+
+        def healthy() -> bool:
             try:
                 urllib.request.urlopen(f"{self.uri}/health", timeout=2).read()
-                return
+                return True
             except OSError:
-                time.sleep(0.5)
-        raise RuntimeError("mlflow server did not start")
+                return False
+
+        wait_for(healthy, 120, f"mlflow server {self.uri}/health", process=self.process)
 
     def stop(self) -> None:
         self.process.terminate()
@@ -240,8 +231,6 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
     """The server is stopped mid-run: the run finishes (exit 0) with every result in its folder and one line
     saying what MLflow missed; `python -m addressee.tracking sync` logs it once the server is back, and a
     second sync logs nothing."""
-    import time
-
     from mlflow import MlflowClient
 
     server = MlflowServer(tmp_path)
@@ -250,12 +239,11 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
     run = tmp_path / "run"
     overrides = ["fusion=late", "input.image_size=48", "trainer.max_epochs=12", "callbacks/stopping=none",
                  "trainer.enable_progress_bar=false", "checkpoint.save=false", f"output_dir={run}"]  # fmt: skip
-    command = [sys.executable, str(PROJECT_DIR / "train.py"), *tiny_data_overrides, *overrides]
+    command = train_command(*tiny_data_overrides, *overrides)
     try:
         process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 120
-        while not (run / "metrics.jsonl").exists() and time.monotonic() < deadline:  # an epoch was logged
-            time.sleep(0.2)
+        journal = run / "metrics.jsonl"
+        wait_for(journal.exists, 120, f"{journal} (a logging call made)", process=process)
         server.stop()
         stdout, stderr = process.communicate(timeout=300)
     finally:
@@ -290,14 +278,14 @@ def test_two_processes_score_the_same_weights_exactly_as_one(tiny_data_overrides
     from mlflow import MlflowClient
 
     common = [*tiny_data_overrides, "fusion=pose", "trainer.enable_progress_bar=false", "trainer.max_epochs=2"]
-    first = run_train(*common, "logger=none", "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}")
+    first = run_train(*common, "logger=none", "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}", timeout=300)
     assert first.returncode == 0, first.stderr[-2000:]
     last = tmp_path / "a" / "checkpoints" / "last.ckpt"
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     tables, scores = {}, {}
     for name, trainer in (("one", "trainer=cpu"), ("two", "trainer=ddp")):  # resumes at the end: tests only
         done = run_train(*common, trainer, f"checkpoint.resume_from={last}", f"output_dir={tmp_path / name}",
-                         env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)})  # fmt: skip
+                         env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)}, timeout=300)  # fmt: skip
         assert done.returncode == 0, done.stderr[-3000:]
         assert done.stdout.count("results — ") == 1  # one process prints
         tables[name] = (tmp_path / name / "predictions.csv").read_bytes()
@@ -321,10 +309,11 @@ def test_ddp_presets_compose_and_keep_the_global_batch(tiny_data_overrides):
 
 
 def test_sync_refuses_what_it_cannot_log(tmp_path):
-    from addressee import tracking
+    from addressee.training.journal import write_run_record
+    from addressee.training.sync import sync
 
     with pytest.raises(AddresseeError, match="has no run.json"):
-        tracking.sync(tmp_path)
-    tracking.write_run_record(tmp_path, "abc", f"sqlite:///{tmp_path}/mlflow.db", "1")
+        sync(tmp_path)
+    write_run_record(tmp_path, "abc", f"sqlite:///{tmp_path}/mlflow.db", "1")
     with pytest.raises(AddresseeError, match="holds no predictions.csv: the run did not finish testing"):
-        tracking.sync(tmp_path)
+        sync(tmp_path)

@@ -8,20 +8,19 @@ import os
 import signal
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import psutil
 import pytest
+from helpers import FAST, run_train, train_command, wait_for
 from mlflow import MlflowClient
 from omegaconf import OmegaConf
 
 from addressee import tracking
 from addressee.paths import PROJECT_DIR
-from addressee.training import sweeps
+from addressee.training import sweep_runs, sweeps
 
-FAST = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "checkpoint.save=false"]
 STABLE_TEST_KEYS = [
     "test/sequence/f1_weighted",
     "test/utterance/f1_weighted",
@@ -41,14 +40,15 @@ class Sweeper:
         self.base = [*data_overrides, *FAST, f"logger.artifact_location={root}/artifacts"]
         self.base += ["trainer.enable_progress_bar=false", "trainer.log_every_n_steps=1"]
 
-    def command(self, *overrides: str) -> list[str]:
+    def overrides(self, *overrides: str) -> list[str]:
         sweep = [] if any(o.startswith(("+sweep=", "sweep=")) for o in overrides) else ["sweep=exp1"]
-        return [sys.executable, str(PROJECT_DIR / "train.py"), "-m", *sweep, *self.base, *overrides]
+        return [*sweep, *self.base, *overrides]
+
+    def command(self, *overrides: str) -> list[str]:
+        return train_command(*self.overrides(*overrides), multirun=True)
 
     def run(self, *overrides: str) -> subprocess.CompletedProcess:
-        return subprocess.run(
-            self.command(*overrides), capture_output=True, text=True, env=self.env, cwd=self.root, timeout=900
-        )
+        return run_train(*self.overrides(*overrides), multirun=True, env=self.env, cwd=self.root, timeout=900)
 
     def report(self, *args: str) -> subprocess.CompletedProcess:
         return subprocess.run(
@@ -63,8 +63,8 @@ class Sweeper:
     def children(self, name: str):
         client = MlflowClient(self.uri)
         exp = client.get_experiment_by_name("addressee")
-        parent = tracking.find_parent(client, exp.experiment_id, name)
-        return client, parent, tracking.children(client, exp.experiment_id, parent.info.run_id)
+        parent = sweep_runs.find_parent(client, exp.experiment_id, name)
+        return client, parent, sweep_runs.children(client, exp.experiment_id, parent.info.run_id)
 
 
 @pytest.fixture(scope="module")
@@ -176,16 +176,14 @@ def test_a_sweep_killed_half_way_reruns_only_what_is_missing(tiny_sweep):
         stderr=subprocess.DEVNULL,
     )
     client = MlflowClient(sweeper.uri)
-    deadline = time.time() + 600
-    finished = []
-    while time.time() < deadline and process.poll() is None:
-        time.sleep(0.5)
+
+    def finished_runs() -> list:
         exp = client.get_experiment_by_name("addressee")
-        parent = tracking.find_parent(client, exp.experiment_id, "killed") if exp else None
-        runs = tracking.children(client, exp.experiment_id, parent.info.run_id) if parent else []
-        finished = [r for r in runs if r.info.status == "FINISHED"]
-        if finished:
-            break
+        parent = sweep_runs.find_parent(client, exp.experiment_id, "killed") if exp else None
+        runs = sweep_runs.children(client, exp.experiment_id, parent.info.run_id) if parent else []
+        return [r for r in runs if r.info.status == "FINISHED"]
+
+    finished = wait_for(finished_runs, 600, "the first FINISHED run of sweep killed", process=process, every=0.5)
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert 1 <= len(finished) < 3, "the sweep should be killed after its first run"
@@ -325,16 +323,15 @@ def test_exp2_report_has_the_binary_scores_of_its_runs(tiny_sweep, tmp_path):
     assert not (tmp_path / "report" / "table2.csv").exists()  # no 3-class runs, no Table II
 
 
-def submitit_jobs(root) -> list[int]:
-    """PIDs of the submitit_local job processes of sweeps under `root` (their command line names it)."""
+def submitit_jobs(sweep: subprocess.Popen) -> list[psutil.Process]:
+    """The submitit_local job processes a sweep started (`python -m submitit.local._local FOLDER`)."""
     found = []
-    for proc in Path("/proc").iterdir():
+    for child in psutil.Process(sweep.pid).children(recursive=True):
         try:
-            command = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except (OSError, ValueError):
+            if "submitit.local._local" in child.cmdline():
+                found.append(child)
+        except psutil.NoSuchProcess:  # a job that ended since the listing
             continue
-        if proc.name.isdigit() and "submitit.local._local" in command and str(root) in command:
-            found.append(int(proc.name))
     return found
 
 
@@ -347,16 +344,19 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(tiny_sweep):
                  "callbacks/stopping=none", "hydra/launcher=submitit_local"]  # fmt: skip
     process = subprocess.Popen(sweeper.command(*overrides), env=sweeper.env, cwd=sweeper.root, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and not list(sweeper.root.glob("sweeps/scancel/*/*/run.json")):
-        time.sleep(0.3)  # until a job has begun training
-    job = min(submitit_jobs(sweeper.root))  # one of the two job processes, as a scheduler would stop it
-    os.kill(job, signal.SIGTERM)
-    time.sleep(3)
+    # both jobs have begun training: each run folder's journal has its first step (trainer.log_every_n_steps=1)
+    journals = sweeper.root / "sweeps" / "scancel"
+    wait_for(lambda: len(list(journals.glob("*/*/metrics.jsonl"))) == 2, 180, "both jobs' metrics.jsonl",
+             process=process)  # fmt: skip
+    job = min(submitit_jobs(process), key=lambda p: p.pid)  # one of the two jobs, as a scheduler would stop it
+    job.send_signal(signal.SIGTERM)
     try:
-        os.kill(job, signal.SIGKILL)
-    except ProcessLookupError:
-        pass  # it had already stopped on SIGTERM
+        job.wait(timeout=3)  # the grace a scheduler gives (SLURM's KillWait) before SIGKILL
+    except psutil.TimeoutExpired:
+        try:
+            job.kill()
+        except psutil.NoSuchProcess:
+            pass  # it stopped on SIGTERM just then
     _, stderr = process.communicate(timeout=600)
     assert process.returncode != 0  # the sweep says it did not complete
     client, parent, runs = sweeper.children("scancel")

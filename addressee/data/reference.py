@@ -16,9 +16,7 @@ read our corpora (benchmarks/bench_vs_reference.py) and `import_reference` gives
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 from pathlib import Path
 
 import cv2
@@ -33,10 +31,10 @@ from addressee.data.store import (
     FRAMES_PER_SEQUENCE,
     SequenceStore,
     SlotData,
-    replace_dir,
     write_store,
 )
 from addressee.errors import AddresseeError
+from addressee.files import atomic_dir
 from addressee.labels import REFERENCE_LABELS, REFERENCE_NAMES
 
 REQUIRED = ("LABEL", "ADDRESSEE", "SEQUENCE", "SLOT", "N_INTERVAL", "FACE_SPEAKER", "POSE_SPEAKER")
@@ -245,19 +243,10 @@ def export_reference(
     unknown = sorted(set(addressees or ()) - set(REFERENCE_NAMES.values()))
     if unknown:
         raise AddresseeError(out_dir, f"cannot export unknown addressee(s) {unknown}")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir.with_name(f".{out_dir.name}.tmp-{os.getpid()}")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
     written = {}
-    try:
+    with atomic_dir(out_dir) as tmp:  # nothing half written
         for slot in tqdm(store.slots, desc="exporting slots", unit="slot", disable=quiet):
             stored = slot.frames["addressee"].to_numpy()[::FRAMES_PER_SEQUENCE].astype(str)
             keep = np.isin(stored, list(addressees)) if addressees is not None else np.ones(len(stored), dtype=bool)
             written[slot.name] = export_slot(slot, tmp / slot.name, label_file, keep, quality)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)  # nothing half written
-        raise
-    replace_dir(tmp, out_dir)
     return written

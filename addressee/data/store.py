@@ -16,8 +16,6 @@ is renamed into place, so a store is either complete or absent.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from addressee.errors import AddresseeError, writing
+from addressee.files import atomic_dir, atomic_write_bytes
 from addressee.labels import ADDRESSEES
 from addressee.perception.face import FACE_SIZE
 from addressee.perception.keypoints import N_KEYPOINTS
@@ -156,28 +155,6 @@ def _open_npy(path: Path) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------- writing
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """`data` into `path` whole or not at all (a full disk leaves no partial file and says so)."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with writing(path):
-            tmp.write_bytes(data)
-            os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def replace_dir(tmp: Path, final: Path) -> None:
-    """Move a finished directory into place, replacing an older one."""
-    if final.exists():
-        old = final.with_name(f".{final.name}.old-{os.getpid()}")
-        os.replace(final, old)
-        os.replace(tmp, final)
-        shutil.rmtree(old)
-    else:
-        os.replace(tmp, final)
-
-
 #: What a store folder may hold besides its slots (and hidden temporary entries of an interrupted write).
 STORE_ENTRIES = ("store.json", "slots", "preprocess_summary.json")
 SLOT_FILES = (*_FILES, "report.json")
@@ -228,20 +205,12 @@ class StoreWriter:
         """Write one slot atomically; `report` (how it was made) lands beside it as report.json."""
         final = self.root / "slots" / slot.name
         slot = check_slot(slot, final)  # a writer bug must not produce a store the reader rejects
-        tmp = final.with_name(f".{slot.name}.tmp-{os.getpid()}")
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        try:
-            with writing(final):
-                tmp.mkdir(parents=True)
-                np.save(tmp / "faces.npy", np.ascontiguousarray(slot.faces))
-                np.save(tmp / "poses.npy", np.ascontiguousarray(slot.poses))
-                slot.frames.to_parquet(tmp / "frames.parquet", index=False)
-                if report is not None:
-                    (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
-                replace_dir(tmp, final)
-        finally:  # a full disk or an interrupt leaves no half-written slot behind
-            shutil.rmtree(tmp, ignore_errors=True)
+        with atomic_dir(final) as tmp, writing(final):  # a full disk or an interrupt leaves no half-written slot
+            np.save(tmp / "faces.npy", np.ascontiguousarray(slot.faces))
+            np.save(tmp / "poses.npy", np.ascontiguousarray(slot.poses))
+            slot.frames.to_parquet(tmp / "frames.parquet", index=False)
+            if report is not None:
+                (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True))
 
     def slot_report(self, name: str) -> dict | None:
         path = self.root / "slots" / name / "report.json"
@@ -260,17 +229,13 @@ class StoreWriter:
 def write_store(root: str | Path, slots: Iterable[SlotData], meta: dict | None = None) -> Path:
     """Write a whole store atomically: built under a temporary name, renamed into place when complete."""
     root = Path(root)
-    root.parent.mkdir(parents=True, exist_ok=True)
-    tmp = root.with_name(f".{root.name}.tmp-{os.getpid()}")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    writer = StoreWriter(tmp)
-    names = []
-    for slot in slots:
-        writer.write_slot(slot)
-        names.append(slot.name)
-    writer.finish(names, meta)
-    replace_dir(tmp, root)
+    with atomic_dir(root) as tmp:
+        writer = StoreWriter(tmp)
+        names = []
+        for slot in slots:
+            writer.write_slot(slot)
+            names.append(slot.name)
+        writer.finish(names, meta)
     return root
 
 

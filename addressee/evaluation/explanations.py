@@ -11,8 +11,6 @@ Used by `python -m addressee.explain` and by training (`evaluation.explain=true`
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import time
 from pathlib import Path
 
@@ -26,6 +24,7 @@ from tqdm import tqdm
 
 from addressee.errors import AddresseeError
 from addressee.evaluation.attribution import Attributions, attribute
+from addressee.files import atomic_dir
 from addressee.paths import CONF_DIR
 from addressee.perception.keypoints import N_KEYPOINTS
 
@@ -77,20 +76,15 @@ def explain_network(
     seconds = time.perf_counter() - start
     table = attribution_table(parts, datamodule, test, n, classes)
     summary = summarise(table, classes, seconds, options.steps)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    table.to_csv(tmp / "explain.csv", index=False, float_format="%.6f")
-    (tmp / "explain_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plot(table, classes, tmp, name)
-    saliency = [p.saliency for p in parts]
-    if saliency[0] is not None:
-        plot_saliency(
-            np.concatenate(saliency), test.faces[:n].numpy(), table, classes, int(options.saliency_per_class), tmp
-        )
-    if out.exists():
-        shutil.rmtree(out)
-    os.replace(tmp, out)
+    with atomic_dir(out) as tmp:
+        table.to_csv(tmp / "explain.csv", index=False, float_format="%.6f")
+        (tmp / "explain_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        plot(table, classes, tmp, name)
+        saliency = [p.saliency for p in parts]
+        if saliency[0] is not None:
+            plot_saliency(
+                np.concatenate(saliency), test.faces[:n].numpy(), table, classes, int(options.saliency_per_class), tmp
+            )
     print(f"explained {n} test sequences of fold {run_cfg.fold} ({name}) in {seconds:.0f} s → {out}")
     for c in classes:
         key = f"explain/modality/face_share/{c}"

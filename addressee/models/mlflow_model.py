@@ -2,7 +2,7 @@
 `checkpoint.log_model` (docs/training.md, "Trained models in MLflow").
 
 The model's own artifacts are the run folder's two files, `config.yaml` and `weights.pt`, so that
-`addressee.tracking.model_folder` (and serving through it) needs nothing else from the MLflow model:
+`addressee.models.registry.model_folder` (and serving through it) needs nothing else from the MLflow model:
 
     <logged model>/MLmodel, python_model.pkl, requirements.txt, …
     <logged model>/artifacts/config.yaml     the run's resolved config
@@ -28,8 +28,8 @@ from mlflow.types import Schema, TensorSpec
 from omegaconf import OmegaConf
 
 from addressee.models.network import AddresseeNet, build_model
+from addressee.models.registry import MODEL_FILES, MODEL_NAME
 from addressee.models.transform import InputTransform
-from addressee.tracking import MODEL_FILES, MODEL_NAME
 
 T, FACE, KEYPOINTS = 10, 50, 18  # frames per sequence (method §3.7), crop side, COCO-18 keypoints
 

@@ -15,8 +15,9 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from addressee.data.store import StoreWriter, atomic_write_bytes, check_store_output
+from addressee.data.store import StoreWriter, check_store_output
 from addressee.errors import AddresseeError, writing
+from addressee.files import atomic_write_bytes
 from addressee.labels import ADDRESSEES
 from addressee.preprocess.slot import DROP_REASONS, process_slot
 

@@ -10,9 +10,6 @@ The report is also logged to each sweep's parent run (artifacts under report/).
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -21,6 +18,7 @@ from mlflow import MlflowClient
 
 from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
+from addressee.files import atomic_dir
 from addressee.paths import outputs_dir
 from addressee.report import figures, paper, tables
 from addressee.report.collect import SweepRuns, load_sweep
@@ -139,9 +137,7 @@ def settings_table(sweep: SweepRuns) -> list[str]:
 def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> tuple[Path, list[SweepRuns]]:
     """Every requested sweep's section into one report.md, written to a temporary folder, then renamed."""
     loaded = [load_sweep(client, args.experiment, name, list(args.by)) for name in args.sweep]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with atomic_dir(out) as tmp:
         lines = [
             f"# Report: {', '.join(args.sweep)}",
             "",
@@ -156,12 +152,6 @@ def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> t
             prefix = f"{sweep.name}_" if len(loaded) > 1 else ""
             lines += sweep_section(sweep, tmp, prefix)
         (tmp / "report.md").write_text("\n".join(lines))
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out / "report.md", loaded
 
 

@@ -10,6 +10,7 @@ from mlflow import MlflowClient
 
 from addressee import tracking
 from addressee.errors import AddresseeError
+from addressee.training import sweep_runs
 
 
 @dataclass
@@ -43,13 +44,13 @@ def load_sweep(client: MlflowClient, experiment: str, sweep: str, by: list[str])
     found = client.get_experiment_by_name(experiment)
     if found is None:
         raise AddresseeError(client.tracking_uri, f"has no MLflow experiment {experiment!r}")
-    parent = tracking.find_parent(client, found.experiment_id, sweep)
+    parent = sweep_runs.find_parent(client, found.experiment_id, sweep)
     if parent is None:
-        names = tracking.sweep_names(client, found.experiment_id)
+        names = sweep_runs.sweep_names(client, found.experiment_id)
         raise AddresseeError(
             client.tracking_uri, f"has no sweep named {sweep!r} in experiment {experiment!r} (sweeps there: {names})"
         )
-    children = tracking.children(client, found.experiment_id, parent.info.run_id)
+    children = sweep_runs.children(client, found.experiment_id, parent.info.run_id)
     records = []
     for run in children:
         params = run.data.params

@@ -10,8 +10,6 @@ finished.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import time
 from pathlib import Path
 
@@ -23,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from addressee.errors import AddresseeError
+from addressee.files import atomic_dir
 from addressee.serving.annotate import annotate
 from addressee.serving.recording import FrameSource, OpenPoseFolder, Turn, read_turns, score_estimates, speech_events
 from addressee.serving.stream import Estimate, StreamingEstimator, UtteranceEnd, estimate_columns
@@ -92,19 +91,11 @@ def estimate(cfg: DictConfig) -> dict:
         mediapipe=mediapipe,
         on_utterance=ended.append,
     )
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
     try:
-        summary = _play(cfg, estimator, video, poses, turns, drops, tmp, ended)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with atomic_dir(out) as tmp:
+            summary = _play(cfg, estimator, video, poses, turns, drops, tmp, ended)
     finally:
         video.close()
-    if out.exists():
-        shutil.rmtree(out)
-    os.replace(tmp, out)
     print_summary(summary, out)
     return summary
 

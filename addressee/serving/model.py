@@ -46,7 +46,7 @@ def model_folder(source: str | Path, tracking_uri: str | None = None) -> Path:
     """A run folder as given; `runs:/<id>` and `models:/<name>/<version>` downloaded from MLflow."""
     text = str(source)
     if text.startswith(MLFLOW_SCHEMES):
-        from addressee.tracking import model_folder as download
+        from addressee.models.registry import model_folder as download
 
         return download(text, tracking_uri)
     return Path(source)

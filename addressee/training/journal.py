@@ -1,7 +1,8 @@
 """An MLflow logger that a failing tracking server cannot stop: every metric is also journaled into the
 run folder (`metrics.jsonl`), and the first call that fails takes the run off-line — it finishes, writes
 all its results to its folder, and says at the end what MLflow did not receive. `python -m
-addressee.tracking sync RUN_FOLDER` logs it afterwards (docs/reliability.md)."""
+addressee.tracking sync RUN_FOLDER` logs it afterwards (`sync.py`, docs/reliability.md). Beside the
+journal, `run.json` records which MLflow run holds the folder."""
 
 from __future__ import annotations
 
@@ -14,8 +15,10 @@ from pathlib import Path
 from lightning.pytorch.loggers import MLFlowLogger
 from lightning.pytorch.utilities import rank_zero_only
 
-from addressee.errors import first_line
-from addressee.tracking import JOURNAL  # one line per logging call: {"step", "timestamp", "metrics": {key: value}}
+from addressee.errors import AddresseeError, first_line
+from addressee.files import atomic_write_text
+
+JOURNAL = "metrics.jsonl"  # one line per logging call: {"step", "timestamp", "metrics": {key: value}}
 
 
 class JournaledMLFlowLogger(MLFlowLogger):
@@ -68,3 +71,36 @@ class JournaledMLFlowLogger(MLFlowLogger):
             f"MLflow: {len(self.lost)} logging calls did not reach {self._tracking_uri} ({self.error}); the run "
             f"folder holds everything: log it with  python -m addressee.tracking sync {folder}"
         )
+
+
+RUN_RECORD = "run.json"  # in a run folder: the MLflow run it was logged to
+
+
+def write_run_record(
+    folder: Path,
+    run_id: str,
+    tracking_uri: str,
+    experiment_id: str,
+    tags: dict | None = None,
+    params: dict | None = None,
+) -> None:
+    """Note in a run folder which MLflow run holds it, with its tags and params: later commands log to it
+    (explain), or log the whole folder again (`sync`)."""
+    record = {"run_id": run_id, "tracking_uri": tracking_uri, "experiment_id": experiment_id,
+              "tags": {k: str(v) for k, v in (tags or {}).items()},
+              "params": {k: str(v)[:250] for k, v in (params or {}).items()}}  # fmt: skip
+    atomic_write_text(folder / RUN_RECORD, json.dumps(record, indent=2) + "\n")
+
+
+def read_run_record(folder: Path) -> dict | None:
+    """The record `write_run_record` left in `folder`, or None (a run trained with logger=none)."""
+    path = Path(folder) / RUN_RECORD
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise AddresseeError(path, f"is not valid JSON ({err})") from None
+    if not isinstance(record, dict) or not {"run_id", "tracking_uri"} <= set(record):
+        raise AddresseeError(path, "is not a run record: it lacks run_id or tracking_uri")
+    return record

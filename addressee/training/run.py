@@ -23,7 +23,7 @@ from addressee import tracking
 from addressee.errors import AddresseeError, writing
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
 from addressee.models.module import VAL_LOSS
-from addressee.tracking import git_commit, opening_store, resolve_uri, write_run_record
+from addressee.tracking import check_server, git_commit, opening_store, resolve_uri
 from addressee.training.build import (
     build_callbacks,
     build_datamodule,
@@ -34,7 +34,8 @@ from addressee.training.build import (
     is_primary,
     tested_weights,
 )
-from addressee.training.checks import check_config, check_resume, check_tracking_server
+from addressee.training.checks import check_config, check_resume
+from addressee.training.journal import write_run_record
 from addressee.training.sweeps import sweep_membership
 
 
@@ -96,7 +97,7 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
     if not is_primary():  # a DDP worker trains and tests its share; rank 0 logs, writes and prints
         return _train(cfg, False, "", primary=False)
     uri = resolve_uri(cfg.logger.get("tracking_uri")) if is_mlflow(cfg) else ""
-    check_tracking_server(uri)
+    check_server(uri)
     with opening_store(uri):
         sweep_tags, done = sweep_membership(cfg)
         if done is not None:

@@ -1,5 +1,5 @@
 """Sweeps in MLflow: one parent run per sweep, one child run per (fusion, head, fold), and the
-bookkeeping that lets a rerun resume (the parent/child runs themselves are `addressee.tracking`'s).
+bookkeeping that lets a rerun resume (the parent/child runs themselves are `sweep_runs.py`'s).
 
 - `SweepCallback` creates (or reopens) the sweep's parent run in the launching process before any job
   starts, and closes it when they end, counting the failures (and exiting non-zero if there were any).
@@ -21,6 +21,7 @@ from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from addressee import tracking
+from addressee.training import sweep_runs
 from addressee.training.build import is_mlflow
 
 #: Config keys that say where a run is written or logged, not what it computes (dotted: a nested key).
@@ -80,16 +81,16 @@ def sweep_membership(cfg: DictConfig) -> tuple[dict[str, str], dict[str, float] 
         return {}, None
     name = cfg.sweep.name
     client, exp_id = client_for(cfg)
-    found = tracking.find_parent(client, exp_id, name)  # made by SweepCallback in a multirun
-    parent = found.info.run_id if found else tracking.create_parent(client, exp_id, name, None)
+    found = sweep_runs.find_parent(client, exp_id, name)  # made by SweepCallback in a multirun
+    parent = found.info.run_id if found else sweep_runs.create_parent(client, exp_id, name, None)
     digest = config_hash(cfg)
     if cfg.sweep.skip_finished:
-        twin = tracking.finished_twin(client, exp_id, parent, digest)
+        twin = sweep_runs.finished_twin(client, exp_id, parent, digest)
         if twin is not None:
             return {}, {**twin.data.metrics, "skipped_run": twin.info.run_id}
-    if tracking.supersede_stale(client, exp_id, parent, digest):
+    if sweep_runs.supersede_stale(client, exp_id, parent, digest):
         print(f"an earlier attempt of this config under sweep {name} never ended: marked KILLED")
-    return tracking.child_tags(parent, name, digest), None
+    return sweep_runs.child_tags(parent, name, digest), None
 
 
 class SweepCallback(Callback):
@@ -108,15 +109,15 @@ class SweepCallback(Callback):
         basic = "BasicSweeper" in str(sweeper.get("_target_", ""))
         task = list(config.hydra.overrides.task)
         expected = expand_sweep(params, task) if basic else None  # Optuna chooses its own trials
-        run_id = tracking.get_or_create_parent(client, exp_id, config.sweep.name, expected)
+        run_id = sweep_runs.get_or_create_parent(client, exp_id, config.sweep.name, expected)
         print(f"sweep {config.sweep.name}: MLflow parent run {run_id} (experiment {config.logger.experiment_name})")
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         if not is_named_mlflow_sweep(config):
             return
         client, exp_id = client_for(config)
-        parent = tracking.find_parent(client, exp_id, config.sweep.name)
-        runs = tracking.children(client, exp_id, parent.info.run_id)
+        parent = sweep_runs.find_parent(client, exp_id, config.sweep.name)
+        runs = sweep_runs.children(client, exp_id, parent.info.run_id)
         now = [r for r in runs if r.info.start_time >= 1000 * self.started]
         failed = [r for r in now if r.info.status == "FAILED"]
         finished = {r.data.tags.get(tracking.HASH_TAG) for r in runs if r.info.status == "FINISHED"}

@@ -27,10 +27,11 @@ from tqdm import tqdm
 
 from addressee.data.augment import add_flipped
 from addressee.data.sequences import append_sequences, sequence_frames
-from addressee.data.store import FRAME_COLUMNS, SlotData, atomic_write_bytes, write_store
+from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
 from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import FRAME_MS, MARGIN, Scene, make_scene
+from addressee.files import atomic_write_bytes
 from addressee.paths import cache_dir
 from addressee.perception.frame import MISSING_FACE, speaker_frame
 

@@ -15,8 +15,6 @@ exactly the sequences of `synthetic_store` (a test checks it).
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -26,6 +24,7 @@ from tqdm import tqdm
 
 from addressee.data.synthetic.corpus import SyntheticConfig, render_slot
 from addressee.data.synthetic.scene import FRAME_MS, HEIGHT, WIDTH
+from addressee.files import atomic_dir
 from addressee.labels import REFERENCE_NAMES
 
 #: Video codecs the writer offers: FFV1 is lossless (preprocessing gives the direct path's sequences
@@ -45,10 +44,12 @@ def write_raw_slot(
     """Render slot `index` into `slot_dir` (written under a temporary name, renamed when complete)."""
     if codec not in CODECS:
         raise ValueError(f"codec {codec!r} is not one of {sorted(CODECS)}")
-    tmp = slot_dir.with_name(f".{slot_dir.name}.tmp-{os.getpid()}")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    (tmp / "openpose").mkdir(parents=True)
+    with atomic_dir(slot_dir) as tmp:
+        return _render_raw_slot(config, index, tmp, progress, codec)
+
+
+def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: tqdm | None, codec: str) -> list[tuple]:
+    (tmp / "openpose").mkdir()
     writer = cv2.VideoWriter(
         str(tmp / "naovideo.avi"), cv2.VideoWriter_fourcc(*CODECS[codec]), 1000 / FRAME_MS, (WIDTH, HEIGHT)
     )
@@ -77,9 +78,6 @@ def write_raw_slot(
     writer.release()
     rows = [tuple(utterances[k]) for k in sorted(utterances)]
     _write_annotations(tmp, rows, end_ms=state["next"] * FRAME_MS)
-    if slot_dir.exists():
-        shutil.rmtree(slot_dir)
-    os.replace(tmp, slot_dir)
     return rows
 
 

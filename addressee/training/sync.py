@@ -1,0 +1,102 @@
+"""`python -m addressee.tracking sync RUN_FOLDER`: a finished run folder logged to MLflow afterwards — what
+a tracking server that went away during the run did not receive (docs/reliability.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from mlflow import MlflowClient
+from mlflow.entities import Metric, Param
+from mlflow.exceptions import MlflowException
+
+from addressee.errors import AddresseeError
+from addressee.tracking import check_server, opening_store, prepare_store
+from addressee.training.journal import JOURNAL, read_run_record, write_run_record
+
+SYNCED_ARTIFACTS = ("config.yaml", "predictions.csv", "confusion.png")  # what a finished run logs, + explain/
+
+
+def sync(folder: str | Path, tracking_uri: str | None = None) -> dict[str, int]:
+    """Log a finished run folder to MLflow: whatever its run lacks of the folder's params, journaled
+    metrics, explanation metrics and artifacts, then mark it FINISHED. Idempotent: a second call logs
+    nothing. The run is the one its run.json names; where that store no longer has it, a new run is made
+    (with the same tags, so a sweep's child stays its parent's) and run.json is updated."""
+    folder = Path(folder)
+    record = read_run_record(folder)
+    if record is None:
+        raise AddresseeError(
+            folder, "has no run.json: it was not trained with the MLflow logger, or is not a run folder"
+        )
+    if not (folder / "predictions.csv").is_file():
+        raise AddresseeError(
+            folder, "holds no predictions.csv: the run did not finish testing, so there is nothing to sync"
+        )
+    uri = tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or record["tracking_uri"]
+    counts = {"params": 0, "metrics": 0, "artifacts": 0, "new_run": 0}
+    check_server(uri)
+    with opening_store(uri):
+        client = MlflowClient(uri)
+        try:
+            run = client.get_run(record["run_id"])
+        except MlflowException:
+            run = None
+        if run is None:
+            exp_id = prepare_store(uri, "addressee")
+            run = client.create_run(exp_id, tags=record.get("tags") or {})
+            record = {**record, "run_id": run.info.run_id, "tracking_uri": uri, "experiment_id": exp_id}
+            write_run_record(
+                folder, **{k: record.get(k) for k in ("run_id", "tracking_uri", "experiment_id", "tags", "params")}
+            )
+            counts["new_run"] = 1
+        run_id = run.info.run_id
+        params = [Param(k, v) for k, v in (record.get("params") or {}).items() if k not in run.data.params]
+        for i in range(0, len(params), 100):
+            client.log_batch(run_id, params=params[i : i + 100])
+        counts["params"] = len(params)
+        metrics = [Metric(k, float(v), ts, step) for k, v, ts, step in journaled_metrics(folder)]
+        have: dict[str, set] = {}
+        missing = []
+        for m in metrics:
+            if m.key not in have:
+                have[m.key] = {(h.step, h.timestamp, h.value) for h in client.get_metric_history(run_id, m.key)}
+            if (m.step, m.timestamp, m.value) not in have[m.key]:
+                missing.append(m)
+                have[m.key].add((m.step, m.timestamp, m.value))
+        for i in range(0, len(missing), 1000):
+            client.log_batch(run_id, metrics=missing[i : i + 1000])
+        counts["metrics"] = len(missing)
+        logged = {a.path for a in client.list_artifacts(run_id)}
+        logged |= {a.path for a in client.list_artifacts(run_id, "explain")} if "explain" in logged else set()
+        for name in SYNCED_ARTIFACTS:
+            if (folder / name).is_file() and name not in logged:
+                client.log_artifact(run_id, str(folder / name))
+                counts["artifacts"] += 1
+        explain = folder / "explain"
+        if explain.is_dir():
+            for path in sorted(explain.iterdir()):
+                if path.is_file() and f"explain/{path.name}" not in logged:
+                    client.log_artifact(run_id, str(path), artifact_path="explain")
+                    counts["artifacts"] += 1
+        if client.get_run(run_id).info.status != "FINISHED":
+            client.set_terminated(run_id, status="FINISHED")
+    return {"run_id": run_id, **counts}
+
+
+def journaled_metrics(folder: Path) -> list[tuple[str, float, int, int]]:
+    """(key, value, timestamp, step) of every metric the run journaled, and of its explanations' summary."""
+    out = []
+    journal = folder / JOURNAL
+    if journal.is_file():
+        for n, line in enumerate(journal.read_text().splitlines(), 1):
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                raise AddresseeError(journal, f"line {n} is not valid JSON (a run cut while writing it?)") from None
+            out += [(k, v, entry["timestamp"], entry["step"]) for k, v in entry["metrics"].items()]
+    summary = folder / "explain" / "explain_summary.json"
+    if summary.is_file():
+        stamp = int(summary.stat().st_mtime * 1000)
+        out += [(k, v, stamp, 0) for k, v in json.loads(summary.read_text())["metrics"].items()]
+    return out
