@@ -16,19 +16,20 @@ import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
 from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.evaluation.explanations import explain_network
+from addressee.models.loading import TrainedRun
+from addressee.models.network import AddresseeNet
 from addressee.models.registry import logged_model
 from addressee.paths import CONF_DIR
-from addressee.serving.model import TrainedModel, load_model
 from addressee.training.journal import read_run_record
 
 
 def explain(cfg: DictConfig) -> dict:
-    model = load_model(cfg.run, cfg.tracking_uri)
-    out = Path(cfg.out) if cfg.out else model.folder / "explain"
-    return explain_network(model.net, model.cfg, cfg, out, model.name, mlflow_target(cfg, model))
+    net = AddresseeNet.from_run(cfg.run, cfg.tracking_uri)
+    out = Path(cfg.out) if cfg.out else net.run.folder / "explain"
+    return explain_network(net, net.run.cfg, cfg, out, net.title, mlflow_target(cfg, net.run))
 
 
-def mlflow_target(cfg: DictConfig, model: TrainedModel) -> tuple[str, str] | None:
+def mlflow_target(cfg: DictConfig, run: TrainedRun) -> tuple[str, str] | None:
     """(tracking URI, run id) to log to, or None. `log`: auto logs where the run is known to MLflow (a
     runs:/ or models:/ source, or a run folder whose run.json names its run); true insists; false never."""
     option = cfg.get("log", "auto")
@@ -38,7 +39,7 @@ def mlflow_target(cfg: DictConfig, model: TrainedModel) -> tuple[str, str] | Non
         return None
     uri = cfg.tracking_uri or tracking.resolve_uri()
     source = str(cfg.run) if cfg.get("run") else ""
-    record = read_run_record(model.folder)
+    record = read_run_record(run.folder)
     run_id = None
     if source.startswith("runs:/"):
         run_id = source.removeprefix("runs:/").split("/")[0]

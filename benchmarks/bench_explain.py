@@ -32,8 +32,8 @@ from addressee.evaluation.attribution import attribute
 from addressee.evaluation.explanations import default_options, explain_network
 from addressee.evaluation.sanity import PLANTED_TRAINING, RESEEDS, planted_cue_store, rank_correlation
 from addressee.models import build_model
+from addressee.models.network import AddresseeNet
 from addressee.models.transform import InputTransform
-from addressee.serving.model import load_model
 from addressee.training.build import build_datamodule
 from addressee.training.run import train
 
@@ -75,7 +75,7 @@ def main() -> None:
             start = time.perf_counter()
             scores = train(cfg)
             trained = time.perf_counter() - start
-            nets[informative], stores[informative] = load_model(run).net, store
+            nets[informative], stores[informative] = AddresseeNet.from_run(run), store
             table = pd.read_csv(explain_run(nets[informative], cfg, options, tmp / f"{informative}_explain"))
             shares = table.groupby("label")["face_share"].mean()
             print(
@@ -105,15 +105,15 @@ def main() -> None:
         rho = [np.nanmean(rank_correlation(ig, ig_per_joint(fresh(net, s), faces, poses), detected)) for s in RESEEDS]
         print(f"  keypoints (IG per joint, rejected): trained {fmt(rho)}")
     if args.run:
-        model = load_model(args.run)
-        datamodule = build_datamodule(model.cfg)
+        model = AddresseeNet.from_run(args.run)
+        datamodule = build_datamodule(model.run.cfg)
         datamodule.setup("test")
         test = datamodule.sets["test"]
         n = min(args.sequences, len(test))
         for steps in (8, 32):
             start = time.perf_counter()
             for i in range(0, n, 4):
-                attribute(model.net, test.faces[i : min(i + 4, n)], test.poses[i : min(i + 4, n)], steps=steps)
+                attribute(model, test.faces[i : min(i + 4, n)], test.poses[i : min(i + 4, n)], steps=steps)
             seconds = (time.perf_counter() - start) / n
             total = seconds * len(test) / 60
             threads = torch.get_num_threads()

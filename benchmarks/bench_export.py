@@ -24,9 +24,11 @@ from omegaconf import OmegaConf
 from timing import median_ms
 
 from addressee.evaluation.metrics import f1_weighted
+from addressee.models.loading import untrained_run
+from addressee.models.network import AddresseeNet
 from addressee.models.parts import SequenceModel, split_network
-from addressee.serving.export import _OnnxPart, export
-from addressee.serving.model import load_model, untrained_run
+from addressee.serving.export import export
+from addressee.serving.runtime import OnnxPart
 from addressee.training.build import build_datamodule
 
 
@@ -39,7 +41,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         run = args.run or untrained_run(tmp / "run", "intermediate")
-        model = load_model(run)
+        model = AddresseeNet.from_run(run)
         exports = {}
         for name, quantize in (("fp32", None), ("int8", "int8")):
             start = time.perf_counter()
@@ -50,14 +52,14 @@ def main() -> None:
             parity = ", ".join(f"{g} {d:.2g}" for g, d in exports[name]["max_abs_difference_vs_pytorch"].items())
             print(f"  max |exported − PyTorch| on random inputs: {parity}")
 
-        cfg = model.cfg.copy()
+        cfg = model.run.cfg.copy()
         OmegaConf.update(cfg, "data.num_workers", 0)
         datamodule = build_datamodule(cfg, quiet=True)
         datamodule.setup("test")
         test = datamodule.sets["test"]
         faces, poses = test.faces.numpy(), test.poses.numpy()
         labels = pd.Series(np.asarray(model.classes)[test.labels.numpy()])
-        whole = SequenceModel(model.net).eval()
+        whole = SequenceModel(model).eval()
         with torch.inference_mode():
             reference = torch.cat(
                 [
@@ -69,7 +71,7 @@ def main() -> None:
         f1_torch = f1_weighted(labels, pd.Series(np.asarray(model.classes)[reference.argmax(1)]), model.classes)
         print(f"  PyTorch: weighted F1 {f1_torch:.4f}")
         for name in exports:
-            part = _OnnxPart(tmp / name / "sequence.onnx", threads=2)
+            part = OnnxPart(tmp / name / "sequence.onnx", threads=2)
             got = np.concatenate([part(torch.from_numpy(faces[i : i + 10]), torch.from_numpy(poses[i : i + 10])).numpy()
                                   for i in range(0, len(faces), 10)])  # fmt: skip
             agree = float((got.argmax(1) == reference.argmax(1)).mean())
@@ -80,7 +82,7 @@ def main() -> None:
             )
 
         print("single-thread latency, median ms: per-frame encoding / per-window decision")
-        encoder, temporal = split_network(model.net)
+        encoder, temporal = split_network(model)
         face, pose = torch.from_numpy(faces[:1, 0].copy()), torch.from_numpy(poses[:1, 0].copy())
         with torch.inference_mode():
             window = encoder(torch.from_numpy(faces[0]), torch.from_numpy(poses[0]))[None]
@@ -89,8 +91,8 @@ def main() -> None:
                 f"{median_ms(lambda: temporal(window), args.repeats):.2f}"
             )
         for name in exports:
-            enc = _OnnxPart(tmp / name / "frame_encoder.onnx", threads=1)
-            dec = _OnnxPart(tmp / name / "temporal.onnx", threads=1)
+            enc = OnnxPart(tmp / name / "frame_encoder.onnx", threads=1)
+            dec = OnnxPart(tmp / name / "temporal.onnx", threads=1)
             print(
                 f"  ONNX Runtime {name}: {median_ms(lambda e=enc: e(face, pose), args.repeats):.2f} / "
                 f"{median_ms(lambda d=dec: d(window), args.repeats):.2f}"

@@ -29,10 +29,10 @@ from addressee.config import compose
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.models import build_model
+from addressee.models.loading import untrained_run
 from addressee.models.parts import split_network
 from addressee.paths import cache_dir
 from addressee.serving.cli import estimate
-from addressee.serving.model import untrained_run
 
 FUSIONS = ("intermediate", "late", "face", "pose")
 

@@ -62,7 +62,7 @@ def test_explain_cli_end_to_end(tmp_path, tiny_store):
 
     import pandas as pd
 
-    from addressee.serving.model import untrained_run
+    from addressee.models.loading import untrained_run
 
     run = untrained_run(tmp_path / "run", "intermediate", image_size=48)
     command = [sys.executable, "-m", "addressee.explain", f"run={run}", "data.source=store", f"data.path={tiny_store}",
@@ -131,9 +131,9 @@ def test_planted_cue_moves_the_modality_share(planted_runs, informative, tmp_pat
 
 def _attributions(run, store, seed=None):
     from addressee.models import build_model
-    from addressee.serving.model import load_model
+    from addressee.models.network import AddresseeNet
 
-    net = load_model(run).net
+    net = AddresseeNet.from_run(run)
     if seed is not None:  # the same architecture, re-initialised
         torch.manual_seed(seed)
         net = build_model(net.fusion_name, net.head_name, image_size=48).eval()
@@ -222,7 +222,7 @@ def test_every_fusion_and_head_explains(tiny_store, tmp_path, fusion, head):
     """The command runs for every fusion × head (intermediate three-class is the end-to-end test above)."""
     from addressee.config import compose
     from addressee.explain import explain
-    from addressee.serving.model import untrained_run
+    from addressee.models.loading import untrained_run
 
     run = untrained_run(tmp_path / "run", fusion, head=head, image_size=48)
     cfg = compose([f"run={run}", "data.source=store", f"data.path={tiny_store}", "data.val_per_class=3",

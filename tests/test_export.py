@@ -13,10 +13,12 @@ import torch
 
 from addressee.data.store import SequenceStore
 from addressee.errors import AddresseeError
+from addressee.models.loading import untrained_run
+from addressee.models.network import AddresseeNet
 from addressee.models.parts import SequenceModel, split_network
-from addressee.serving import StreamingEstimator, load_model
-from addressee.serving.export import example_inputs, export, run_graph
-from addressee.serving.model import untrained_run
+from addressee.serving import StreamingEstimator
+from addressee.serving.export import example_inputs, export
+from addressee.serving.runtime import run_graph
 
 IMAGE_SIZE = 64  # the same graphs as at 160, a fraction of the size
 
@@ -24,7 +26,7 @@ IMAGE_SIZE = 64  # the same graphs as at 160, a fraction of the size
 def make_run(folder, fusion, head="three_class", seed=0):
     """A seeded random run folder, and its network as loaded back."""
     run = untrained_run(folder, fusion, head, image_size=IMAGE_SIZE, seed=seed)
-    return run, load_model(run).net
+    return run, AddresseeNet.from_run(run)
 
 
 def real_inputs(store_path, n: int = 6) -> dict[str, np.ndarray]:

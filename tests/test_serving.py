@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pandas as pd
+import psutil
 import pytest
 import torch
 
@@ -22,13 +23,14 @@ from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
 from addressee.evaluation.metrics import score, vote
 from addressee.models import build_model
+from addressee.models.loading import untrained_run
+from addressee.models.network import AddresseeNet
 from addressee.models.parts import split_network
 from addressee.models.transform import InputTransform
 from addressee.perception.openpose import index_openpose, read_openpose_json
 from addressee.preprocess.pipeline import preprocess
-from addressee.serving import StreamingEstimator, estimate_columns, load_model
+from addressee.serving import StreamingEstimator, estimate_columns
 from addressee.serving.cli import estimate
-from addressee.serving.model import untrained_run
 from addressee.serving.recording import read_turns
 
 RAW = SyntheticConfig(seed=0, scale=0.15, n_slots=1)
@@ -67,13 +69,13 @@ def estimate_cfg(run: Path, recording: Path, out: Path, *extra: str):
 def offline_table(run: Path, store: Path) -> pd.DataFrame:
     """The offline test of the run's weights on the store's unflipped sequences: the module's test step
     (evaluation transform, then the whole network) on whole sequences."""
-    model = load_model(run)
+    model = AddresseeNet.from_run(run)
     store = SequenceStore(store)
     rows = np.flatnonzero(~store.sequences["flipped"].to_numpy())
     faces, poses = store.take(rows)
-    transform = InputTransform(IMAGE_SIZE, faces=model.net.face_encoder is not None).eval()
+    transform = InputTransform(IMAGE_SIZE, faces=model.face_encoder is not None).eval()
     with torch.inference_mode():
-        log_probs = model.net(*transform(torch.from_numpy(np.asarray(faces)), torch.from_numpy(np.asarray(poses))))
+        log_probs = model(*transform(torch.from_numpy(np.asarray(faces)), torch.from_numpy(np.asarray(poses))))
     table = store.sequences.iloc[rows][["utterance", "position", "addressee"]].reset_index(drop=True)
     table = table.rename(columns={"addressee": "label"})
     probs = log_probs.exp().numpy()
@@ -111,7 +113,7 @@ def assert_offline_equality(run: Path, recording: Path, out: Path) -> None:
     probabilities (1e-5) and prediction; every utterance fully estimated live gets the offline vote."""
     streamed = pd.read_csv(out / "estimates.csv", keep_default_na=False)
     offline = offline_table(run, recording.parents[1] / "store")
-    classes = load_model(run).classes
+    classes = AddresseeNet.from_run(run).classes
     estimated = streamed[streamed["reason"] == ""]
     both = offline.merge(estimated, on=["utterance", "position"], suffixes=("", "_stream"), validate="1:1")
     assert len(both) == len(offline) > 20  # every offline sequence was estimated live
@@ -274,7 +276,7 @@ def test_a_two_hour_stream_keeps_memory_flat(pose_run):
     someone speaking a third of the time."""
 
     def rss_mb() -> float:
-        return int(Path("/proc/self/statm").read_text().split()[1]) * 4096 / 2**20
+        return psutil.Process().memory_info().rss / 2**20
 
     est = StreamingEstimator.from_run(pose_run)
     image, people = np.full((96, 128, 3), 90, np.uint8), two_people()

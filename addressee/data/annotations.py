@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from addressee import grid
 from addressee.errors import AddresseeError
+from addressee.grid import FRAME_MS
 from addressee.labels import ADDRESSEES, REFERENCE_NAMES
 
 ENTRY_MS = 40  # Vernissage annotation resolution
-FRAME_MS = 80  # method §3.2: one frame every 80 ms
 #: Corpus names → store names; extend with `preprocess.addressee_map`.
 DEFAULT_MAPPING: dict[str, str] = {**REFERENCE_NAMES, **{name: name for name in ADDRESSEES}}
 SILENCE = frozenset({"", "NOLABEL", "SILENCE", "NONE", "NAN"})
@@ -38,15 +39,11 @@ class Utterance:
 
     @property
     def n_frames(self) -> int:
-        return (self.end_ms - self.start_ms) // FRAME_MS
+        return grid.n_frames(self.start_ms, self.end_ms)
 
     def frame_times(self) -> np.ndarray:
         """The centre of each 80 ms window (as the reference samples its frames)."""
-        return self.start_ms + FRAME_MS // 2 + FRAME_MS * np.arange(self.n_frames)
-
-
-def _round_up(start_ms: int, end_ms: int) -> int:
-    return start_ms + math.ceil((end_ms - start_ms) / FRAME_MS) * FRAME_MS
+        return grid.sample_times(self.start_ms, self.n_frames)
 
 
 def _keep_or_count(
@@ -62,7 +59,7 @@ def _keep_or_count(
         drops["unknown label"] += 1
         drops[f"unknown label {name!r}"] += 1
     else:
-        utterances.append(Utterance(speaker, start, _round_up(start, end), mapping[name]))
+        utterances.append(Utterance(speaker, start, grid.rounded_end(start, end), mapping[name]))
 
 
 def utterances_from_entries(

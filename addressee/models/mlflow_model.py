@@ -25,9 +25,9 @@ import torch
 from mlflow.models import ModelSignature
 from mlflow.pyfunc import PythonModel
 from mlflow.types import Schema, TensorSpec
-from omegaconf import OmegaConf
 
-from addressee.models.network import AddresseeNet, build_model
+from addressee.errors import AddresseeError
+from addressee.models.network import AddresseeNet
 from addressee.models.registry import MODEL_FILES, MODEL_NAME
 from addressee.models.transform import InputTransform
 
@@ -35,12 +35,11 @@ T, FACE, KEYPOINTS = 10, 50, 18  # frames per sequence (method §3.7), crop side
 
 
 def load_network(config: str | Path, weights: str | Path) -> AddresseeNet:
-    """A run's `config.yaml` and `weights.pt` → its network, in evaluation mode."""
-    cfg = OmegaConf.load(config)
-    params = OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True)
-    net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.input.image_size, **params)
-    net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
-    return net.eval()
+    """The logged model's artifacts `config.yaml` and `weights.pt` (one folder) → its network."""
+    folder = Path(config).parent
+    if Path(weights).parent != folder:
+        raise AddresseeError(weights, f"is not beside {config}: a logged model keeps both in one folder")
+    return AddresseeNet.from_run(folder)
 
 
 def probabilities(net: AddresseeNet, faces: np.ndarray, poses: np.ndarray) -> pd.DataFrame:

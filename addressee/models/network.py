@@ -10,10 +10,16 @@ class here and one more file in conf/fusion/. Parameter counts match method §6 
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 import torch
 from torch import nn
 
 from addressee.labels import CLASSES, class_names
+
+if TYPE_CHECKING:
+    from addressee.models.loading import TrainedRun
 
 # ------------------------------------------------------------------------------------------- encoders
 
@@ -185,6 +191,7 @@ class AddresseeNet(nn.Module):
             raise ValueError(f"unknown head {head!r}; expected one of {sorted(HEADS)}")
         strategy = FUSIONS[fusion]
         self.fusion_name, self.head_name = fusion, head
+        self.run: TrainedRun | None = None  # set by from_run: where the trained weights came from
         self.classes = class_names(head)
         self.face_encoder = FaceEncoder(image_size) if "face" in strategy.uses else None
         self.pose_encoder = PoseEncoder() if "pose" in strategy.uses else None
@@ -194,6 +201,18 @@ class AddresseeNet(nn.Module):
         self.head = nn.Sequential(
             nn.LeakyReLU(), nn.Linear(self.fusion.out_features, HEADS[head]), nn.LogSoftmax(dim=-1)
         )
+
+    @classmethod
+    def from_run(cls, source: str | Path, tracking_uri: str | None = None) -> AddresseeNet:
+        """The trained network of a run folder, `runs:/<run_id>` or `models:/<name>/<version>`, in
+        evaluation mode; `net.run` holds its source, folder and config (models/loading.py)."""
+        from addressee.models.loading import from_run
+
+        return from_run(source, tracking_uri)
+
+    @property
+    def title(self) -> str:
+        return f"{self.fusion_name} fusion, {self.head_name} head"
 
     @staticmethod
     def _per_frame(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:

@@ -1,9 +1,10 @@
 """Serving: a trained model on a live stream (method §13). `StreamingEstimator` takes camera frames and
 who speaks, and answers per 0.8 s window as soon as it is complete; `python -m addressee.estimate` runs
 it on a video or a camera. Built on the perception layer's per-frame step and the model's per-frame /
-temporal split, so a stream is cut and scored exactly as the offline corpus is."""
+temporal split, so a stream is cut and scored exactly as the offline corpus is. A trained network is
+loaded with `AddresseeNet.from_run` (addressee/models/loading.py)."""
 
-from addressee.serving.model import TrainedModel, load_model
-from addressee.serving.stream import Estimate, StreamingEstimator, estimate_columns
+from addressee.serving.stream import StreamingEstimator
+from addressee.serving.utterance import Estimate, estimate_columns
 
-__all__ = ["Estimate", "StreamingEstimator", "TrainedModel", "estimate_columns", "load_model"]
+__all__ = ["Estimate", "StreamingEstimator", "estimate_columns"]

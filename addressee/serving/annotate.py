@@ -9,7 +9,7 @@ import numpy as np
 from addressee.perception.face import face_box
 from addressee.perception.frame import SIDES
 from addressee.perception.keypoints import order_people
-from addressee.serving.stream import Estimate
+from addressee.serving.utterance import Estimate
 
 #: COCO-18 limbs (keypoint pairs) drawn as the skeleton.
 LIMBS = (

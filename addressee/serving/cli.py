@@ -20,11 +20,14 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from addressee import grid
 from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
+from addressee.schemas import check
 from addressee.serving.annotate import annotate
 from addressee.serving.recording import FrameSource, OpenPoseFolder, Turn, read_turns, score_estimates, speech_events
-from addressee.serving.stream import Estimate, StreamingEstimator, UtteranceEnd, estimate_columns
+from addressee.serving.stream import StreamingEstimator
+from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
 
 OUTPUTS = ("estimates.csv", "annotated.mp4", "summary.json")
 
@@ -36,12 +39,9 @@ def check_output(out: Path) -> None:
 
 
 def turns_from(cfg: DictConfig, duration_ms: float | None) -> tuple[list[Turn], dict[str, int]]:
-    """Who speaks when: the utterance CSV's turns inside the video, or `speaker` throughout."""
-    if (cfg.utterances is None) == (cfg.speaker is None):
-        raise AddresseeError("utterances / speaker", "give exactly one: an utterance CSV, or speaker=left|right")
+    """Who speaks when: the utterance CSV's turns inside the video, or `speaker` throughout (exactly one of
+    the two is set: the schema says so)."""
     if cfg.speaker is not None:
-        if cfg.speaker not in ("left", "right"):
-            raise AddresseeError("speaker", f"is {cfg.speaker!r}; expected left or right")
         return [Turn(cfg.speaker, 0.0, duration_ms if duration_ms is not None else float("inf"))], {}
     speakers = {str(k): str(v) for k, v in cfg.speakers.items()}
     mapping = OmegaConf.to_container(cfg.addressee_map, resolve=True)
@@ -59,24 +59,21 @@ def turns_from(cfg: DictConfig, duration_ms: float | None) -> tuple[list[Turn], 
             f"{t.start_ms:.0f} ms: is it the CSV of another video, or in other units?",
         )
     # as preprocessing: an utterance whose last 80 ms window the video does not reach is left out
-    inside = [t for t in turns if np.ceil((t.end_ms - t.start_ms) / 80) * 80 + t.start_ms - 40 < duration_ms]
+    inside = [t for t in turns if grid.sample_ms(t.start_ms, grid.n_frames(t.start_ms, t.end_ms) - 1) < duration_ms]
     drops["outside the video"] = len(turns) - len(inside)
     return inside, drops
 
 
 def estimate(cfg: DictConfig) -> dict:
     """The whole command: returns the summary (also written as summary.json)."""
+    check("estimate", cfg)  # every key's type and range, and who speaks (addressee/schemas/serving.py)
     out = Path(cfg.out)
     check_output(out)
-    if cfg.threads:
-        torch.set_num_threads(int(cfg.threads))
-    if cfg.pose.source not in ("openpose", "mediapipe"):
-        raise AddresseeError("pose.source", f"is {cfg.pose.source!r}; expected openpose or mediapipe")
+    if cfg.threads is not None:
+        torch.set_num_threads(cfg.threads)
     video = FrameSource(str(cfg.video), cfg.max_seconds)
     poses = None
-    if cfg.pose.source == "openpose":
-        if cfg.pose.dir is None:
-            raise AddresseeError("pose.dir", "is not set: pose.source=openpose reads an OpenPose JSON folder")
+    if cfg.pose.source == "openpose":  # the schema asks for pose.dir with it
         poses = OpenPoseFolder(cfg.pose.dir, video.width, video.height, bool(cfg.pose.normalised))
     turns, drops = turns_from(cfg, video.duration_ms)
     mediapipe = OmegaConf.to_container(cfg.pose.mediapipe, resolve=True)
@@ -153,10 +150,10 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
     table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
     table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
     video_seconds = frames / video.fps
-    scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.head)
+    scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.head_name)
     summary = {
         "run": str(cfg.run),
-        "model": estimator.model.name,
+        "model": estimator.model.title,
         "video": str(cfg.video),
         "pose_source": cfg.pose.source,
         "frames": frames,
@@ -176,7 +173,7 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
         summary["scores"] = {k: float(v) for k, v in scored[0].items()}
         # method §3.6, as offline: only utterances with no frame lacking the speaker's face or pose
         whole = {u.utterance for u in ended if u.lost_frames == 0}
-        offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.head, whole)
+        offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.head_name, whole)
         summary["scores_as_offline"] = {k: float(v) for k, v in offline[0].items()} if offline else None
         summary["utterances"]["with_lost_frames"] = sum(u.lost_frames > 0 for u in ended)
     (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")

@@ -8,7 +8,8 @@
 measured at export) and the run's `config.yaml`. The evaluation input transform (§5: resize to 160,
 normalise) is inside the graphs; a model without a face (or pose) encoder takes that input and ignores
 it. A streaming runtime encodes each frame once with the first and decides with the second;
-`StreamingEstimator.from_run(<export folder>)` does so on ONNX Runtime.
+`StreamingEstimator.from_run(<export folder>, backend="onnxruntime")` does so on ONNX Runtime, through
+`runtime.py`, which loads what this module writes.
 
 `quantize=int8`: ONNX Runtime's dynamic quantisation of the linear layers (weights int8, activations
 quantised on the fly), for CPUs: a quarter of the size, and faster where the weights' reading dominates.
@@ -17,8 +18,6 @@ quantised on the fly), for CPUs: a quarter of the size, and faster where the wei
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import time
 import warnings
 from pathlib import Path
@@ -29,14 +28,15 @@ from omegaconf import OmegaConf
 
 from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
+from addressee.files import atomic_dir, atomic_file
+from addressee.models.network import AddresseeNet
 from addressee.models.parts import SequenceModel, split_network
 from addressee.perception.face import FACE_SIZE
 from addressee.perception.keypoints import N_KEYPOINTS
-from addressee.serving.model import TrainedModel, load_model
+from addressee.serving.runtime import GRAPH_IO, MANIFEST, Graph
 
 FORMATS = {"onnx": ".onnx", "torchscript": ".pt"}
 GRAPHS = ("frame_encoder", "temporal", "sequence")
-MANIFEST = "export.json"
 OPSET = 17
 #: fp32 graphs must give PyTorch's log-probabilities to this (method §13 parity)
 FP32_TOLERANCE = 1e-4
@@ -57,16 +57,9 @@ def example_inputs(encoder_features: int, n: int = 2, seed: int = 0) -> dict[str
     }
 
 
-GRAPH_IO = {  # graph → (input names, output name, batch axis name)
-    "frame_encoder": (("face", "pose"), "embedding", "N"),
-    "temporal": (("embeddings",), "log_probs", "B"),
-    "sequence": (("faces", "poses"), "log_probs", "B"),
-}
-
-
-def _modules(model: TrainedModel) -> dict[str, torch.nn.Module]:
-    encoder, temporal = split_network(model.net)
-    return {"frame_encoder": encoder, "temporal": temporal, "sequence": SequenceModel(model.net).eval()}
+def _modules(net: AddresseeNet) -> dict[str, torch.nn.Module]:
+    encoder, temporal = split_network(net)
+    return {"frame_encoder": encoder, "temporal": temporal, "sequence": SequenceModel(net).eval()}
 
 
 def _write_onnx(module: torch.nn.Module, graph: str, inputs: dict, path: Path) -> None:
@@ -98,54 +91,18 @@ def _quantize(path: Path) -> None:
 
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
-    tmp = path.with_name(f"{path.stem}.int8{path.suffix}")
     root = logging.getLogger()
     level = root.level
     root.setLevel(logging.ERROR)  # its advice to run shape inference first: dynamic quantisation needs none
     try:
-        quantize_dynamic(str(path), str(tmp), op_types_to_quantize=["MatMul", "Gemm"], weight_type=QuantType.QInt8)
+        with atomic_file(path) as tmp:
+            quantize_dynamic(str(path), str(tmp), op_types_to_quantize=["MatMul", "Gemm"], weight_type=QuantType.QInt8)
     finally:
         root.setLevel(level)
-    os.replace(tmp, path)
-
-
-class Graph:
-    """One exported graph, loaded once (ONNX Runtime, or TorchScript for `.pt`): `inputs` names what it
-    takes, and a call runs it on a dict of arrays holding at least those."""
-
-    def __init__(self, path: Path, threads: int | None = None):
-        self.name = path.stem
-        self.session = self.module = None
-        if path.suffix == ".pt":
-            self.module = torch.jit.load(str(path))
-            self.inputs = list(GRAPH_IO[self.name][0])  # TorchScript keeps an unused input, ignored
-        else:
-            self.session = onnx_session(path, threads)
-            self.inputs = [i.name for i in self.session.get_inputs()]  # ONNX drops an unused one
-
-    def __call__(self, arrays: dict[str, np.ndarray]) -> np.ndarray:
-        if self.session is None:
-            with torch.no_grad():
-                return self.module(*(torch.from_numpy(arrays[n]) for n in self.inputs)).numpy()
-        return self.session.run(None, {n: arrays[n] for n in self.inputs})[0]
-
-
-def run_graph(path: Path, inputs: dict[str, np.ndarray]) -> np.ndarray:
-    """One exported graph on the inputs it names."""
-    return Graph(path)(inputs)
-
-
-def onnx_session(path: Path, threads: int | None = None):
-    import onnxruntime as ort
-
-    options = ort.SessionOptions()
-    if threads:
-        options.intra_op_num_threads = threads
-    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
 
 def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str | None = None) -> dict:
-    """Export the model at `source` (as `load_model`) into `out`; returns the manifest."""
+    """Export the model at `source` (as `AddresseeNet.from_run`) into `out`; returns the manifest."""
     if fmt not in FORMATS:
         raise AddresseeError("format", f"is {fmt!r}; expected onnx or torchscript")
     if quantize not in (None, "int8"):
@@ -155,14 +112,10 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
     out = Path(out)
     if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / MANIFEST).is_file())):
         raise AddresseeError(out, "exists and is not an earlier export; choose another out=")
-    model = load_model(source)
-    modules = _modules(model)
-    features = modules["frame_encoder"].out_features
-    inputs = example_inputs(features)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    net = AddresseeNet.from_run(source)
+    modules = _modules(net)
+    inputs = example_inputs(modules["frame_encoder"].out_features)
+    with atomic_dir(out) as tmp:
         start = time.perf_counter()
         graphs = {}
         for graph, module in modules.items():
@@ -173,14 +126,14 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
             graphs[graph] = path
         parity, graph_inputs = check_parity(modules, graphs, inputs)
         if not quantize and max(parity.values()) > FP32_TOLERANCE:
-            raise AddresseeError(tmp, f"an exported graph differs from PyTorch by {max(parity.values()):.2g} (> 1e-4)")
-        OmegaConf.save(model.cfg, tmp / "config.yaml", resolve=True)
+            raise AddresseeError(out, f"an exported graph differs from PyTorch by {max(parity.values()):.2g} (> 1e-4)")
+        OmegaConf.save(net.run.cfg, tmp / "config.yaml", resolve=True)
         manifest = {
             "source": str(source),
-            "fusion": model.net.fusion_name,
-            "head": model.net.head_name,
-            "classes": list(model.classes),
-            "embedding_features": features,
+            "fusion": net.fusion_name,
+            "head": net.head_name,
+            "classes": list(net.classes),
+            "embedding_features": modules["frame_encoder"].out_features,
             "format": fmt,
             "quantize": quantize,
             "opset": OPSET if fmt == "onnx" else None,
@@ -192,12 +145,6 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
             "torch": torch.__version__,
         }
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out.exists():
-        shutil.rmtree(out)
-    os.replace(tmp, out)
     return manifest
 
 
@@ -224,47 +171,3 @@ def print_manifest(manifest: dict, out: str | Path) -> None:
         size = manifest["bytes"][graph] / 2**20
         diff = manifest["max_abs_difference_vs_pytorch"][graph]
         print(f"  {name:<22}{size:>9.1f} MB   max |exported − PyTorch| {diff:.2g}")
-
-
-class _OnnxPart:
-    """One exported graph as a stream calls it: torch tensors in, a torch tensor out."""
-
-    def __init__(self, path: Path, threads: int | None = None):
-        self.graph = Graph(path, threads)
-
-    def __call__(self, *tensors: torch.Tensor) -> torch.Tensor:
-        feeds = {n: t.numpy() for n, t in zip(GRAPH_IO[self.graph.name][0], tensors, strict=True)}
-        return torch.from_numpy(self.graph(feeds))
-
-
-class ExportedModel:
-    """An ONNX export folder as the streaming estimator uses a trained model (ONNX Runtime backend)."""
-
-    def __init__(self, folder: str | Path, threads: int | None = None):
-        self.folder = Path(folder)
-        manifest_path = self.folder / MANIFEST
-        if not manifest_path.is_file():
-            raise AddresseeError(
-                self.folder, "is not an export folder (no export.json): export it with python -m addressee.export"
-            )
-        try:
-            self.manifest = json.loads(manifest_path.read_text())
-        except json.JSONDecodeError as err:
-            raise AddresseeError(manifest_path, f"is not readable JSON ({err})") from None
-        if self.manifest.get("format") != "onnx":
-            raise AddresseeError(self.folder, "holds a TorchScript export; backend=onnxruntime needs format=onnx")
-        self.classes = tuple(self.manifest["classes"])
-        self.head = self.manifest["head"]
-        self.cfg = OmegaConf.load(self.folder / "config.yaml")
-        self.source = str(folder)
-        self.threads = threads
-        kind = ", int8" if self.manifest.get("quantize") else ""
-        self.name = f"{self.manifest['fusion']} fusion, {self.head} head (ONNX Runtime{kind})"
-
-    def parts(self):
-        graphs = self.manifest["graphs"]
-        return tuple(_OnnxPart(self.folder / graphs[g], self.threads) for g in ("frame_encoder", "temporal"))
-
-
-def load_export(folder: str | Path, threads: int | None = None) -> ExportedModel:
-    return ExportedModel(folder, threads)

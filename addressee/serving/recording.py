@@ -19,7 +19,7 @@ from addressee.evaluation.metrics import score
 from addressee.labels import encode
 from addressee.perception.frame import SIDES
 from addressee.perception.openpose import index_openpose, read_openpose_json
-from addressee.serving.stream import Estimate
+from addressee.serving.utterance import Estimate
 
 
 @dataclass(frozen=True)

@@ -24,111 +24,25 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
-from addressee.data.annotations import FRAME_MS
+from addressee import grid
 from addressee.data.sequences import MIN_FRAMES, sequence_frames
 from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
 from addressee.evaluation.vote import RunningVote
+from addressee.grid import FRAME_MS
+from addressee.models.network import AddresseeNet
+from addressee.models.parts import split_network
 from addressee.perception.frame import MISSING_POSE, SIDES, speaker_frame
 from addressee.perception.keypoints import N_KEYPOINTS
-from addressee.serving.model import TrainedModel, load_model
+from addressee.serving.runtime import ExportedModel
+from addressee.serving.utterance import Estimate, Frame, OpenUtterance, UtteranceEnd, check_pose
 
 #: A pose source: a BGR frame → every person's COCO-18 pose in pixels [18, 3] (e.g. MediaPipePose).
 PoseSource = Callable[[np.ndarray], list[np.ndarray]]
-
-
-def estimate_columns(classes: tuple[str, ...]) -> list[str]:
-    """method §13: the columns of an estimate, in order (also `estimates.csv`'s)."""
-    head = ["time_ms", "speaker", "utterance", "position", "window_start_ms", "window_end_ms", "prediction"]
-    return head + [f"prob_{c}" for c in classes] + ["utterance_prediction", "reason"]
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """One window's answer (method §13). Without an estimate, `prediction` is empty, the probabilities NaN
-    and `reason` says why (`missing face`, `missing pose`)."""
-
-    time_ms: float  # stream time of the push that completed the window
-    speaker: str  # "left" | "right"
-    utterance: int  # the stream's utterance counter, from 0
-    position: int  # index of the window in its utterance, from 0
-    window_start_ms: float
-    window_end_ms: float
-    prediction: str
-    probs: dict[str, float]
-    utterance_prediction: str  # the §8 vote over the utterance's windows so far ("" before any)
-    reason: str = ""
-
-    def row(self) -> dict[str, object]:
-        values = {k: getattr(self, k) for k in estimate_columns(())[:-2]}
-        values.update({f"prob_{c}": p for c, p in self.probs.items()})
-        return {**values, "utterance_prediction": self.utterance_prediction, "reason": self.reason}
-
-
-@dataclass(frozen=True)
-class UtteranceEnd:
-    """An utterance whose last window is out: its span, its grid frames and how many of them lacked the
-    speaker's face or pose (method §3.6 would have dropped it offline for any)."""
-
-    utterance: int
-    speaker: str
-    start_ms: float
-    end_ms: float
-    frames: int
-    lost_frames: int
-    windows: int
-
-
-@dataclass
-class _Frame:
-    """A pushed camera frame, kept until no open utterance can sample it any more."""
-
-    time_ms: float
-    image: np.ndarray
-    people: list[np.ndarray] | None  # None: the pose source runs on it when first needed
-    encoded: dict[int, tuple[torch.Tensor | None, str]] = field(default_factory=dict)  # side → (embedding, reason)
-
-
-@dataclass
-class _Utterance:
-    id: int
-    speaker: str
-    start_ms: float
-    end_ms: float | None = None  # known once the speech stopped (a pause ≥ 80 ms, another speaker, split)
-    pause_ms: float | None = None  # speech(None) at this time; an end unless speech resumes within 80 ms
-    taken: int = 0  # grid samples taken so far
-    samples: deque = field(default_factory=lambda: deque(maxlen=FRAMES_PER_SEQUENCE))  # (time, embedding, reason)
-    windows: int = 0
-    last_end: int = 0  # frame count at the end of the last regular window
-    vote: RunningVote | None = None
-    held: torch.Tensor | None = None  # the last good embedding, for bridging
-    gap: int = 0  # consecutive frames bridged so far
-    lost: int = 0  # frames without the speaker's face or pose (bridged or not)
-
-    @property
-    def side(self) -> int:
-        return SIDES[self.speaker]
-
-    def grid_ms(self, k: int) -> float:
-        """method §3.2: the k-th sample time, the centre of its 80 ms window."""
-        return self.start_ms + FRAME_MS // 2 + FRAME_MS * k
-
-    def n_frames(self, end_ms: float) -> int:
-        """method §3.1: an utterance ending at `end_ms` has its length rounded up to a multiple of 80 ms."""
-        return max(0, math.ceil((end_ms - self.start_ms) / FRAME_MS - 1e-9))
-
-    def certain(self) -> int | None:
-        """How many grid samples surely belong to the utterance (None: every one so far)."""
-        if self.end_ms is not None:
-            return self.n_frames(self.end_ms)
-        if self.pause_ms is not None:
-            return self.n_frames(self.pause_ms)
-        return None
 
 
 class StreamingEstimator:
@@ -151,7 +65,7 @@ class StreamingEstimator:
 
     def __init__(
         self,
-        model: TrainedModel,
+        model: AddresseeNet | ExportedModel,
         hop: int | None = None,
         bridge: int = 0,
         pose_source: PoseSource | None = None,
@@ -165,26 +79,18 @@ class StreamingEstimator:
         if not 0 <= int(bridge) < FRAMES_PER_SEQUENCE:
             raise AddresseeError("bridge", f"is {bridge}; expected 0 to {FRAMES_PER_SEQUENCE - 1} frames")
         self.model, self.classes = model, model.classes
-        self.encoder, self.temporal = model.parts()
+        self.encoder, self.temporal = split_network(model) if isinstance(model, AddresseeNet) else model.parts()
         self.hop, self.bridge = hop, int(bridge)
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
         self.on_estimate, self.on_utterance = on_estimate, on_utterance
-        self.frames: deque[_Frame] = deque()
-        self.utterances: list[_Utterance] = []  # open, or closed with grid samples still to take
-        self.speaking: _Utterance | None = None
+        self.frames: deque[Frame] = deque()
+        self.utterances: list[OpenUtterance] = []  # open, or closed with grid samples still to take
+        self.speaking: OpenUtterance | None = None
         self.next_id = 0
         self.last_ms: float | None = None
         self.interval_ms = float(FRAME_MS)  # the camera's frame interval, as last seen
-        self.stats = {
-            "frames": 0,
-            "frames_out_of_order": 0,
-            "samples": 0,
-            "bridged": 0,
-            "utterances": 0,
-            "too_short": 0,
-            "windows": 0,
-            "estimates": 0,
-        }
+        counted = ("frames", "frames_out_of_order", "samples", "bridged", "utterances", "too_short", "windows")
+        self.stats = dict.fromkeys((*counted, "estimates"), 0)
         self.missing: dict[str, int] = {}
         self.seconds = {"pose": 0.0, "encode": 0.0, "decide": 0.0}
         self.counts = {"pose": 0, "encode": 0, "decide": 0}
@@ -204,12 +110,10 @@ class StreamingEstimator:
         (`python -m addressee.export`; `backend="onnxruntime"`, with `threads=` for its sessions).
         Other `options` as the constructor's."""
         if backend == "onnxruntime":
-            from addressee.serving.export import load_export
-
-            return cls(load_export(source, options.pop("threads", None)), **options)
+            return cls(ExportedModel(source, options.pop("threads", None)), **options)
         if backend != "torch":
             raise AddresseeError("backend", f"is {backend!r}; expected torch or onnxruntime")
-        return cls(load_model(source, tracking_uri), **options)
+        return cls(AddresseeNet.from_run(source, tracking_uri), **options)
 
     # ------------------------------------------------------------------------------------ the inputs
     def speech(self, speaker: str | None, time_ms: float | None = None, split: bool = False) -> list[Estimate]:
@@ -235,7 +139,7 @@ class StreamingEstimator:
                 return []
             self._end(current, now)  # another speaker, or a split
         if speaker is not None:
-            self.speaking = _Utterance(self.next_id, speaker, now, vote=RunningVote(len(self.classes)))
+            self.speaking = OpenUtterance(self.next_id, speaker, now, vote=RunningVote(len(self.classes)))
             self.utterances.append(self.speaking)
             self.next_id += 1
             self.stats["utterances"] += 1
@@ -249,7 +153,7 @@ class StreamingEstimator:
             got = f"{image.dtype} {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
             raise AddresseeError("push", f"image must be a BGR uint8 array [H, W, 3], got {got}")
         if people is not None:
-            people = [_check_pose(p) for p in people]
+            people = [check_pose(p) for p in people]
         time_ms = float(time_ms)
         if self.last_ms is not None and time_ms <= self.last_ms:
             self.stats["frames_out_of_order"] += 1  # a camera glitch must not stop the robot: counted, skipped
@@ -258,7 +162,7 @@ class StreamingEstimator:
             self.interval_ms = time_ms - self.last_ms
         self.stats["frames"] += 1
         out = self._advance(time_ms)  # the grid times before this frame: shown by earlier frames
-        self.frames.append(_Frame(time_ms, image.copy(), people))
+        self.frames.append(Frame(time_ms, image.copy(), people))
         self.last_ms = time_ms
         self._encode_ahead(self.frames[-1])
         self._forget()
@@ -272,7 +176,7 @@ class StreamingEstimator:
         stream_end = self._stream_end()
         for utterance in self.utterances:  # grid times past the last frame's display were never filmed
             utterance.end_ms = min(
-                utterance.end_ms, utterance.start_ms + FRAME_MS * _floor_frames(utterance, stream_end)
+                utterance.end_ms, utterance.start_ms + FRAME_MS * grid.samples_before(utterance.start_ms, stream_end)
             )
         out = self._advance(math.inf)
         self.frames.clear()
@@ -290,7 +194,7 @@ class StreamingEstimator:
     def _stream_end(self) -> float:
         return (self.last_ms + self.interval_ms) if self.last_ms is not None else 0.0
 
-    def _end(self, utterance: _Utterance, end_ms: float) -> None:
+    def _end(self, utterance: OpenUtterance, end_ms: float) -> None:
         utterance.end_ms, utterance.pause_ms = max(end_ms, utterance.start_ms), None
         if self.speaking is utterance:
             self.speaking = None
@@ -323,7 +227,7 @@ class StreamingEstimator:
                 self.on_estimate(estimate)
         return out
 
-    def _shown_at(self, t_ms: float) -> _Frame | None:
+    def _shown_at(self, t_ms: float) -> Frame | None:
         """The frame on screen at `t_ms`: the latest pushed at or before it."""
         shown = None
         for frame in self.frames:
@@ -333,7 +237,7 @@ class StreamingEstimator:
                 break
         return shown
 
-    def _encode(self, frame: _Frame, side: int) -> tuple[torch.Tensor | None, str]:
+    def _encode(self, frame: Frame, side: int) -> tuple[torch.Tensor | None, str]:
         """The frame's embedding for the speaker at `side` (computed once per frame and side)."""
         if side not in frame.encoded:
             if frame.people is None:
@@ -356,12 +260,12 @@ class StreamingEstimator:
 
             self.pose_source = MediaPipePose(**self.mediapipe)
         start = time.perf_counter()
-        people = [_check_pose(p) for p in self.pose_source(image)]
+        people = [check_pose(p) for p in self.pose_source(image)]
         self.seconds["pose"] += time.perf_counter() - start
         self.counts["pose"] += 1
         return people
 
-    def _encode_ahead(self, frame: _Frame) -> None:
+    def _encode_ahead(self, frame: Frame) -> None:
         """Encode a new frame at once when it will probably be sampled (an open utterance's next grid time
         falls before the next frame is due), so that the decision after a window's last frame is only
         the temporal part. A wrong guess costs nothing but time: sampling encodes what is missing."""
@@ -373,7 +277,7 @@ class StreamingEstimator:
             if frame.time_ms <= due < frame.time_ms + self.interval_ms:
                 self._encode(frame, utterance.side)
 
-    def _take(self, utterance: _Utterance, frame: _Frame | None) -> None:
+    def _take(self, utterance: OpenUtterance, frame: Frame | None) -> None:
         # no frame shown yet at this time (the utterance began before the stream): nobody was seen
         embedding, reason = self._encode(frame, utterance.side) if frame is not None else (None, MISSING_POSE)
         utterance.lost += embedding is None
@@ -387,14 +291,14 @@ class StreamingEstimator:
         utterance.taken += 1
         self.stats["samples"] += 1
 
-    def _regular_window(self, utterance: _Utterance, now: float) -> list[Estimate]:
+    def _regular_window(self, utterance: OpenUtterance, now: float) -> list[Estimate]:
         n = utterance.taken
         if n < FRAMES_PER_SEQUENCE or (n - FRAMES_PER_SEQUENCE) % self.hop:
             return []
         utterance.last_end = n
         return [self._window(utterance, list(utterance.samples), now)]
 
-    def _final_window(self, utterance: _Utterance, now: float) -> list[Estimate]:
+    def _final_window(self, utterance: OpenUtterance, now: float) -> list[Estimate]:
         """method §3.7's last sequence: the final 10 frames when ≥ 5 are new, or a short utterance padded."""
         n = utterance.taken
         if n < MIN_FRAMES:
@@ -407,7 +311,7 @@ class StreamingEstimator:
             return [self._window(utterance, list(utterance.samples), now)]
         return []
 
-    def _window(self, utterance: _Utterance, samples: list[tuple], now: float) -> Estimate:
+    def _window(self, utterance: OpenUtterance, samples: list[tuple], now: float) -> Estimate:
         lost = [reason for _, embedding, reason in samples if embedding is None]
         probs = dict.fromkeys(self.classes, float("nan"))
         prediction = reason = ""
@@ -426,21 +330,7 @@ class StreamingEstimator:
             utterance.vote.add(p)
             self.stats["estimates"] += 1
         self.stats["windows"] += 1
-        times = [t for t, _, _ in samples]
-        estimate = Estimate(
-            time_ms=now,
-            speaker=utterance.speaker,
-            utterance=utterance.id,
-            position=utterance.windows,
-            window_start_ms=min(times) - FRAME_MS // 2,
-            window_end_ms=max(times) + FRAME_MS // 2,
-            prediction=prediction,
-            probs=probs,
-            utterance_prediction=self.classes[utterance.vote.prediction] if utterance.vote.count else "",
-            reason=reason,
-        )
-        utterance.windows += 1
-        return estimate
+        return utterance.estimate([t for t, _, _ in samples], now, prediction, probs, self.classes, reason)
 
     def _forget(self) -> None:
         """Drop frames no open utterance can sample any more (all but the one shown at the earliest
@@ -453,17 +343,3 @@ class StreamingEstimator:
     def timings_ms(self) -> dict[str, float]:
         """Mean milliseconds per pose estimation, per frame encoding and per decision (temporal part)."""
         return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in self.seconds}
-
-
-def _floor_frames(utterance: _Utterance, stream_end: float) -> int:
-    """Grid samples of `utterance` whose time lies before the stream's end."""
-    return max(0, math.ceil((stream_end - utterance.start_ms - FRAME_MS // 2) / FRAME_MS - 1e-9))
-
-
-def _check_pose(pose) -> np.ndarray:
-    pose = np.asarray(pose, dtype=np.float32)
-    if pose.shape != (N_KEYPOINTS, 3):
-        raise AddresseeError(
-            "people", f"a person's pose has shape {pose.shape}; expected COCO-18 keypoints [{N_KEYPOINTS}, 3]"
-        )
-    return pose

@@ -152,3 +152,37 @@ def check_server(uri: str) -> None:
             f"the MLflow tracking server is not reachable ({reason}); start it, point MLFLOW_TRACKING_URI "
             "elsewhere, or train with logger=none",
         ) from None
+
+
+#: How long an MLflow call waits for a server that went away before the run goes on off-line (unless set
+#: in the environment): 3 retries 1, 2 and 4 s apart, 20 s per request — not MLflow's 7 retries over 255 s.
+HTTP_RETRIES = {
+    "MLFLOW_HTTP_REQUEST_MAX_RETRIES": "3",
+    "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
+    "MLFLOW_HTTP_REQUEST_TIMEOUT": "20",
+}
+
+
+@contextmanager
+def restored_environment(*names: str) -> Iterator[None]:
+    """Environment variables `names` as they were before the block."""
+    before = {name: os.environ.get(name) for name in names}
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+@contextmanager
+def bounded_retries() -> Iterator[None]:
+    """Inside the block MLflow gives up on a server that went away after `HTTP_RETRIES` (unless the
+    environment says otherwise); the process's environment, and the tracking URI that Lightning's logger
+    sets, are restored after it."""
+    with restored_environment("MLFLOW_TRACKING_URI", *HTTP_RETRIES):
+        for name, value in HTTP_RETRIES.items():
+            os.environ.setdefault(name, value)
+        yield

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from mlflow import MlflowClient
-from mlflow.entities import Metric, Param
+from mlflow.entities import Metric, Param, Run
 from mlflow.exceptions import MlflowException
 
 from addressee.errors import AddresseeError
@@ -34,54 +34,63 @@ def sync(folder: str | Path, tracking_uri: str | None = None) -> dict[str, int]:
             folder, "holds no predictions.csv: the run did not finish testing, so there is nothing to sync"
         )
     uri = tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or record["tracking_uri"]
-    counts = {"params": 0, "metrics": 0, "artifacts": 0, "new_run": 0}
     check_server(uri)
     with opening_store(uri):
         client = MlflowClient(uri)
-        try:
-            run = client.get_run(record["run_id"])
-        except MlflowException:
-            run = None
-        if run is None:
-            exp_id = prepare_store(uri, "addressee")
-            run = client.create_run(exp_id, tags=record.get("tags") or {})
-            record = {**record, "run_id": run.info.run_id, "tracking_uri": uri, "experiment_id": exp_id}
-            write_run_record(
-                folder, **{k: record.get(k) for k in ("run_id", "tracking_uri", "experiment_id", "tags", "params")}
-            )
-            counts["new_run"] = 1
+        run, record, new_run = _run_of(client, uri, folder, record)
         run_id = run.info.run_id
         params = [Param(k, v) for k, v in (record.get("params") or {}).items() if k not in run.data.params]
         for i in range(0, len(params), 100):
             client.log_batch(run_id, params=params[i : i + 100])
-        counts["params"] = len(params)
-        metrics = [Metric(k, float(v), ts, step) for k, v, ts, step in journaled_metrics(folder)]
-        have: dict[str, set] = {}
-        missing = []
-        for m in metrics:
-            if m.key not in have:
-                have[m.key] = {(h.step, h.timestamp, h.value) for h in client.get_metric_history(run_id, m.key)}
-            if (m.step, m.timestamp, m.value) not in have[m.key]:
-                missing.append(m)
-                have[m.key].add((m.step, m.timestamp, m.value))
-        for i in range(0, len(missing), 1000):
-            client.log_batch(run_id, metrics=missing[i : i + 1000])
-        counts["metrics"] = len(missing)
-        logged = {a.path for a in client.list_artifacts(run_id)}
-        logged |= {a.path for a in client.list_artifacts(run_id, "explain")} if "explain" in logged else set()
-        for name in SYNCED_ARTIFACTS:
-            if (folder / name).is_file() and name not in logged:
-                client.log_artifact(run_id, str(folder / name))
-                counts["artifacts"] += 1
-        explain = folder / "explain"
-        if explain.is_dir():
-            for path in sorted(explain.iterdir()):
-                if path.is_file() and f"explain/{path.name}" not in logged:
-                    client.log_artifact(run_id, str(path), artifact_path="explain")
-                    counts["artifacts"] += 1
+        counts = {"params": len(params), "metrics": _log_missing_metrics(client, run_id, folder)}
+        counts |= {"artifacts": _log_missing_artifacts(client, run_id, folder), "new_run": int(new_run)}
         if client.get_run(run_id).info.status != "FINISHED":
             client.set_terminated(run_id, status="FINISHED")
     return {"run_id": run_id, **counts}
+
+
+def _run_of(client: MlflowClient, uri: str, folder: Path, record: dict) -> tuple[Run, dict, bool]:
+    """The run that run.json names, or a new one with its tags (run.json updated); whether it is new."""
+    try:
+        return client.get_run(record["run_id"]), record, False
+    except MlflowException:
+        pass
+    exp_id = prepare_store(uri, "addressee")
+    run = client.create_run(exp_id, tags=record.get("tags") or {})
+    record = {**record, "run_id": run.info.run_id, "tracking_uri": uri, "experiment_id": exp_id}
+    write_run_record(
+        folder, **{k: record.get(k) for k in ("run_id", "tracking_uri", "experiment_id", "tags", "params")}
+    )
+    return run, record, True
+
+
+def _log_missing_metrics(client: MlflowClient, run_id: str, folder: Path) -> int:
+    """Log the journaled metric values (key, step, timestamp, value) the run does not have; how many."""
+    have: dict[str, set] = {}
+    missing = []
+    for m in (Metric(k, float(v), ts, step) for k, v, ts, step in journaled_metrics(folder)):
+        if m.key not in have:
+            have[m.key] = {(h.step, h.timestamp, h.value) for h in client.get_metric_history(run_id, m.key)}
+        if (m.step, m.timestamp, m.value) not in have[m.key]:
+            missing.append(m)
+            have[m.key].add((m.step, m.timestamp, m.value))
+    for i in range(0, len(missing), 1000):
+        client.log_batch(run_id, metrics=missing[i : i + 1000])
+    return len(missing)
+
+
+def _log_missing_artifacts(client: MlflowClient, run_id: str, folder: Path) -> int:
+    """Log the folder's results and explain/ files the run does not have; how many."""
+    logged = {a.path for a in client.list_artifacts(run_id)}
+    logged |= {a.path for a in client.list_artifacts(run_id, "explain")} if "explain" in logged else set()
+    files = [(folder / name, None) for name in SYNCED_ARTIFACTS if (folder / name).is_file() and name not in logged]
+    explain = folder / "explain"
+    if explain.is_dir():
+        fresh = [p for p in sorted(explain.iterdir()) if p.is_file() and f"explain/{p.name}" not in logged]
+        files += [(path, "explain") for path in fresh]
+    for path, under in files:
+        client.log_artifact(run_id, str(path), artifact_path=under)
+    return len(files)
 
 
 def journaled_metrics(folder: Path) -> list[tuple[str, float, int, int]]:

@@ -4,6 +4,6 @@ cached store through the same per-frame step as real data) and `raw` (the same s
 video, OpenPose JSON, annotations)."""
 
 from addressee.data.synthetic.corpus import SyntheticConfig, generate, render_slot, synthetic_store
-from addressee.data.synthetic.scene import FRAME_MS, HEIGHT, WIDTH
+from addressee.data.synthetic.scene import HEIGHT, WIDTH
 
-__all__ = ["FRAME_MS", "HEIGHT", "WIDTH", "SyntheticConfig", "generate", "render_slot", "synthetic_store"]
+__all__ = ["HEIGHT", "WIDTH", "SyntheticConfig", "generate", "render_slot", "synthetic_store"]

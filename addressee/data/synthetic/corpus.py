@@ -30,7 +30,8 @@ from addressee.data.sequences import append_sequences, sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
 from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
-from addressee.data.synthetic.scene import FRAME_MS, MARGIN, Scene, make_scene
+from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
+from addressee.grid import FRAME_MS, sample_ms
 from addressee.files import atomic_write_bytes
 from addressee.paths import cache_dir
 from addressee.perception.frame import MISSING_FACE, speaker_frame
@@ -102,7 +103,7 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
         # pauses, the robot's turns; utterances start on the 80 ms grid that the raw-video corpus
         # samples, and each frame stands for the centre of its 80 ms window
         now_ms += FRAME_MS * int(rng.integers(4, 32))
-        times = [now_ms + FRAME_MS // 2 + i * FRAME_MS for i in range(n)]
+        times = [sample_ms(now_ms, i) for i in range(n)]
         speaker = scene.speakers[side]
         emit = None
         if on_frame is not None:

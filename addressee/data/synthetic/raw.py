@@ -23,7 +23,8 @@ import numpy as np
 from tqdm import tqdm
 
 from addressee.data.synthetic.corpus import SyntheticConfig, render_slot
-from addressee.data.synthetic.scene import FRAME_MS, HEIGHT, WIDTH
+from addressee.data.synthetic.scene import HEIGHT, WIDTH
+from addressee.grid import FRAME_MS, HALF_MS
 from addressee.files import atomic_dir
 from addressee.labels import REFERENCE_NAMES
 
@@ -59,7 +60,7 @@ def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: t
     utterances: dict[int, list] = {}
 
     def on_frame(image, detections, speaker, addressee, utterance_id, frame, time_ms):
-        k = (time_ms - FRAME_MS // 2) // FRAME_MS
+        k = (time_ms - HALF_MS) // FRAME_MS
         people = {
             "version": 1.3,
             "people": [{"pose_keypoints_2d": d.astype(float).ravel().tolist()} for d in detections],
@@ -69,8 +70,8 @@ def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: t
             writer.write(image)
             (tmp / "openpose" / f"naovideo_{state['next']:012d}_keypoints.json").write_text(text)
             state["next"] += 1
-        entry = utterances.setdefault(utterance_id, [_speaker(speaker.name), time_ms - FRAME_MS // 2, 0, addressee])
-        entry[2] = time_ms + FRAME_MS // 2
+        entry = utterances.setdefault(utterance_id, [_speaker(speaker.name), time_ms - HALF_MS, 0, addressee])
+        entry[2] = time_ms + HALF_MS
         if progress is not None:
             progress.update(1)
 

@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 
 WIDTH, HEIGHT = 640, 480  # the robot camera's image (method §2)
-FRAME_MS = 80  # one rendered frame per 80 ms window (method §3.2)
 MARGIN = 40  # camera motion room around the visible window
 
 

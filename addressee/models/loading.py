@@ -1,5 +1,8 @@
-"""A trained model, loaded from wherever a run left it: its run folder, its MLflow run or a registered
-MLflow model. The architecture always comes from the run's own `config.yaml`, never from the caller."""
+"""One loader for a trained network, wherever its run left it (`AddresseeNet.from_run`): a run folder
+(`config.yaml` + `weights.pt`, as train.py writes them), the model its MLflow run logged (`runs:/<run_id>`)
+or a registered one (`models:/<name>/<version>`). The architecture always comes from the run's own
+`config.yaml`, never from the caller. Serving, export, explanations, the MLflow model and the tests all
+load through here."""
 
 from __future__ import annotations
 
@@ -9,55 +12,33 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from addressee.errors import AddresseeError
-from addressee.models import AddresseeNet, build_model
-from addressee.models.parts import split_network
+from addressee.errors import AddresseeError, first_line
+from addressee.models.network import AddresseeNet, build_model
 
 MLFLOW_SCHEMES = ("runs:/", "models:/")
 
 
-@dataclass
-class TrainedModel:
-    """A network in evaluation mode with the config it was trained with."""
+@dataclass(frozen=True)
+class TrainedRun:
+    """Where a loaded network came from: what the caller named, the local folder and its run config."""
 
-    net: AddresseeNet
+    source: str
+    folder: Path
     cfg: DictConfig
-    source: str  # what it was loaded from, as the caller named it
-    folder: Path  # the local folder holding config.yaml and weights.pt
-
-    @property
-    def classes(self) -> tuple[str, ...]:
-        return self.net.classes
-
-    @property
-    def name(self) -> str:
-        return f"{self.net.fusion_name} fusion, {self.net.head_name} head"
-
-    @property
-    def head(self) -> str:
-        return self.net.head_name
-
-    def parts(self):
-        """The per-frame encoder and the temporal head a stream calls (PyTorch, sharing `net`'s weights)."""
-        return split_network(self.net)
 
 
-def model_folder(source: str | Path, tracking_uri: str | None = None) -> Path:
+def run_folder(source: str | Path, tracking_uri: str | None = None) -> Path:
     """A run folder as given; `runs:/<id>` and `models:/<name>/<version>` downloaded from MLflow."""
     text = str(source)
     if text.startswith(MLFLOW_SCHEMES):
-        from addressee.models.registry import model_folder as download
+        from addressee.models.registry import model_folder
 
-        return download(text, tracking_uri)
+        return model_folder(text, tracking_uri)
     return Path(source)
 
 
-def load_model(source: str | Path, tracking_uri: str | None = None) -> TrainedModel:
-    """`source` → the trained network (on the CPU, evaluation mode) and its run config.
-
-    A run folder must hold `config.yaml` (the run's resolved config, as train.py writes it) and
-    `weights.pt` (the tested weights, `checkpoint.save=true`)."""
-    folder = model_folder(source, tracking_uri)
+def read_run_config(folder: Path, source: str | Path) -> DictConfig:
+    """The run's `config.yaml`, checked to describe a network; the folder must hold `weights.pt` too."""
     if not folder.is_dir():
         raise AddresseeError(source, "is not a run folder, a runs:/<run_id> or a models:/<name>/<version>")
     config, weights = folder / "config.yaml", folder / "weights.pt"
@@ -72,12 +53,26 @@ def load_model(source: str | Path, tracking_uri: str | None = None) -> TrainedMo
     missing = [key for key in ("fusion.name", "head.name") if OmegaConf.select(cfg, key) is None]
     if not isinstance(cfg, DictConfig) or missing:
         raise AddresseeError(config, f"is not a training run's config: it lacks {', '.join(missing) or 'keys'}")
+    return cfg
+
+
+def network_for(cfg: DictConfig, where: str | Path | None = None) -> AddresseeNet:
+    """The (untrained) network a run config describes."""
     params = OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True)
     image_size = OmegaConf.select(cfg, "input.image_size", default=160)
     try:
-        net = build_model(cfg.fusion.name, cfg.head.name, image_size=image_size, **params)
+        return build_model(cfg.fusion.name, cfg.head.name, image_size=image_size, **params)
     except (ValueError, TypeError) as err:
-        raise AddresseeError(config, f"does not describe a network this version builds ({err})") from None
+        raise AddresseeError(where, f"does not describe a network this version builds ({err})") from None
+
+
+def from_run(source: str | Path, tracking_uri: str | None = None) -> AddresseeNet:
+    """`source` → the trained network, on the CPU in evaluation mode, with `net.run` saying where it
+    came from (`TrainedRun`: source, folder, config). `tracking_uri`: the store for runs:/ and models:/."""
+    folder = run_folder(source, tracking_uri)
+    cfg = read_run_config(folder, source)
+    net = network_for(cfg, folder / "config.yaml")
+    weights = folder / "weights.pt"
     try:
         state = torch.load(weights, map_location="cpu", weights_only=True)
     except Exception as err:  # a truncated or foreign file: pickle, zip and torch errors alike
@@ -85,12 +80,13 @@ def load_model(source: str | Path, tracking_uri: str | None = None) -> TrainedMo
     try:
         net.load_state_dict(state)
     except (RuntimeError, TypeError, AttributeError) as err:
-        first = str(err).strip().splitlines()
-        detail = first[1].strip() if len(first) > 1 else first[0] if first else type(err).__name__
+        lines = str(err).strip().splitlines()
+        detail = lines[1].strip() if len(lines) > 1 else first_line(err)
         raise AddresseeError(
             weights, f"does not fit the {cfg.fusion.name} fusion, {cfg.head.name} head of its config.yaml ({detail})"
         ) from None
-    return TrainedModel(net.eval(), cfg, str(source), folder)
+    net.run = TrainedRun(str(source), folder, cfg)
+    return net.eval()
 
 
 def untrained_run(
@@ -102,7 +98,7 @@ def untrained_run(
 
     cfg = compose([f"fusion={fusion}", f"head={head}", f"input.image_size={image_size}"])
     torch.manual_seed(seed)
-    net = build_model(cfg.fusion.name, cfg.head.name, image_size=image_size, **cfg.fusion.params)
+    net = network_for(cfg)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(cfg, folder / "config.yaml", resolve=True)
