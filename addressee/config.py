@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import re
 import sys
 
 from omegaconf import DictConfig, OmegaConf
 
-from addressee.errors import AddresseeError
+from addressee.errors import AddresseeError, unknown_key
 from addressee.paths import CONF_DIR, outputs_dir
 
 # `${outputs_dir:}` in conf/: the project's outputs folder, wherever the command is run from.
@@ -59,3 +60,70 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
             return hydra_compose(config_name, overrides=normalise_overrides(list(overrides or [])))
     except (HydraException, OmegaConfBaseException) as err:
         raise AddresseeError("overrides", str(err).splitlines()[0]) from None
+
+
+#: The Hydra config each command composes (conf/<name>.yaml).
+CONFIG_NAMES = {"train": "config", "preprocess": "preprocess", "estimate": "estimate", "explain": "explain",
+                "export": "export"}  # fmt: skip
+
+
+def check_overrides(command: str, argv: list[str] | None = None) -> None:
+    """Before `hydra.main` runs: an override of a key the config does not have (`trainer.precison=bf16`) is
+    refused in one line naming the nearest known key, where Hydra would print several lines and exit 1.
+    Left to Hydra: its flags (`--help`, `--cfg`, `-m`, …), sweeps (`fold=0,1`, `range(…)`) and syntax
+    errors; each job of a multirun is still checked by its schema when it starts (addressee.schemas)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(arg.startswith("-") for arg in argv):
+        return
+    try:
+        parsed = OverridesParser.create().parse_overrides(argv)
+    except HydraException:
+        return
+    if any(override.is_sweep_override() for override in parsed):
+        return
+    key = _unknown_override(CONFIG_NAMES[command], argv)
+    if key is not None:
+        others = [arg for arg, override in zip(argv, parsed, strict=True)
+                  if override.key_or_group != key and not override.key_or_group.startswith(f"{key}.")]  # fmt: skip
+        raise unknown_key(key, command, _keys_beside(key, CONFIG_NAMES[command], others))
+
+
+def _unknown_override(config_name: str, overrides: list[str]) -> str | None:
+    """The key of the first override the config has no such key for, or None (composes, or fails otherwise)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.errors import ConfigCompositionException
+
+    try:
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+            hydra_compose(config_name, overrides=overrides)
+    except ConfigCompositionException as err:
+        message = str(err)
+        deleted = re.search(r"Could not delete from config\. '([^']+)' does not exist", message)
+        if deleted:
+            return deleted.group(1)
+        if message.startswith("Could not override"):
+            return getattr(err.__cause__, "full_key", None) or re.search(r"'([^']+)'", message).group(1)
+    except Exception:  # noqa: BLE001  any other fault is Hydra's to report, when it composes for real
+        return None
+    return None
+
+
+def _keys_beside(key: str, config_name: str, overrides: list[str]) -> list[str]:
+    """The dotted keys beside `key` (same parent) in the config composed with the other overrides."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    try:
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+            cfg = hydra_compose(config_name, overrides=overrides, return_hydra_config=key.startswith("hydra."))
+    except Exception:  # noqa: BLE001  another override is wrong too: no suggestion, Hydra reports it later
+        return []
+    parent = key.rpartition(".")[0]
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    if not isinstance(node, DictConfig):
+        return []
+    return [f"{parent}.{k}" if parent else str(k) for k in node.keys()]

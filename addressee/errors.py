@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import errno
 import sys
 from collections.abc import Callable, Iterator
@@ -20,6 +21,17 @@ class AddresseeError(ValueError):
 
     def __reduce__(self):  # survives pickling, so that a worker process's error reaches the parent whole
         return type(self), (self.where, self.problem)
+
+
+def unknown_key(key: str, command: str, known: list[str]) -> AddresseeError:
+    """A config key `command` does not have, with the known key (`known`: dotted keys, its siblings first)
+    whose last part is nearest its own: `trainer.precison` → `trainer.precision`."""
+    last = {}
+    for full in known:
+        last.setdefault(full.rpartition(".")[2], full)
+    nearest = difflib.get_close_matches(key.rpartition(".")[2], list(last), n=1, cutoff=0.6)
+    hint = f"; did you mean {last[nearest[0]]}?" if nearest else ""
+    return AddresseeError(key, f"is not a key of {command}{hint}")
 
 
 def exit_on_error(main: Callable[..., int | None]) -> Callable[..., int | None]:

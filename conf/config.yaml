@@ -14,6 +14,7 @@ defaults:
   - trainer: cpu
   - logger: mlflow
   - _self_
+  - explain_options@evaluation.explain_args: default
   - experiment: null
   - sweep: null
 
@@ -38,11 +39,7 @@ output_dir: null  # null = Hydra's run directory
 
 evaluation:
   explain: false  # after testing, explain the tested weights' decisions into <run>/explain, logged to the run (docs/explain.md)
-  explain_args:  # the options of python -m addressee.explain that apply here (conf/explain.yaml)
-    steps: 32  # integration steps of integrated gradients (face saliency)
-    batch_size: 4  # sequences attributed at once
-    max_sequences: null  # explain only the first N test sequences (null = all)
-    saliency_per_class: 2  # face saliency overlays per true class in saliency.png
+  # explain_args: python -m addressee.explain's options (conf/explain_options/default.yaml)
 
 sweep:  # set by the files in sweeps/ (python train.py -m sweep=exp1); see addressee/training/sweeps.py
   name: null  # a named sweep gets one MLflow parent run; its runs become children of it

@@ -1,5 +1,9 @@
 # `python -m addressee.estimate`: a trained model on a video or a camera (method §13, docs/serving.md).
 #   python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left) [pose.source=...]
+defaults:
+  - _self_
+  - mediapipe@pose.mediapipe: default
+
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 video: ???  # a video file, or a camera index (0, 1, …)
 backend: torch  # torch (a run) | onnxruntime (run= an ONNX export folder: python -m addressee.export)
@@ -15,13 +19,7 @@ pose:
   source: openpose  # openpose: read OpenPose JSON from pose.dir | mediapipe: estimate the poses in each frame
   dir: null  # (openpose) folder of *_keypoints.json, one per video frame (frame number in the name)
   normalised: false  # (openpose) true if written with --keypoint_scale 4
-  mediapipe:  # (mediapipe) as preprocessing's pose.mediapipe (docs/preprocessing.md)
-    max_people: 2
-    model_complexity: 1
-    min_detection_confidence: 0.5
-    min_visibility: 0.5
-    mask_margin: 0.15
-    face_rule: eyes  # the face only where MediaPipe sees it: nose and both eyes, facing the camera (none: off)
+  # mediapipe: (mediapipe) conf/mediapipe/default.yaml, as preprocessing's pose.mediapipe
 
 hop: 10  # frames between estimates: 10 = the paper's non-overlapping 0.8 s windows; 1–9 = a sliding window
 bridge: 0  # frames without the speaker's face or pose bridged by holding the last good frame (0 = none)

@@ -1,5 +1,9 @@
 # `python -m addressee.explain`: why a trained model decided, per test sequence (method §13, docs/explain.md).
 #   python -m addressee.explain run=RUN [out=DIR] [fold=K] [data.path=STORE ...]
+defaults:
+  - _self_
+  - explain_options@_here_: default
+
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 out: null  # output folder; null = <the run folder>/explain
 fold: null  # null = the run's own fold
@@ -7,10 +11,7 @@ data:  # set keys are merged over the run's data config (null: the run's own)
   source: null  # synthetic | store
   path: null  # a store directory (with data.source=store)
   val_per_class: null
-steps: 32  # integration steps of integrated gradients
-batch_size: 4  # sequences attributed at once
-max_sequences: null  # attribute only the first N test sequences (null = all)
-saliency_per_class: 2  # face saliency overlays per true class in saliency.png
+# steps, batch_size, max_sequences, saliency_per_class: conf/explain_options/default.yaml (shared with training)
 tracking_uri: null  # for runs:/ and models:/ (null: $MLFLOW_TRACKING_URI, else outputs/mlflow.db)
 log: auto  # log the outputs to the run's MLflow run: auto = where it is known (runs:/, models:/, a run folder's run.json)
 

@@ -1,6 +1,10 @@
 # `python -m addressee.preprocess`: a recorded corpus → a sequence store (method §3).
 #   python -m addressee.preprocess corpus.root=DIR output=STORE [annotations.format=csv] [...]
 # One folder per slot under corpus.root, each with the video, the annotations and the poses.
+defaults:
+  - _self_
+  - mediapipe@pose.mediapipe: default
+
 corpus:
   root: ???
   slots: null  # list of slot folder names; null = every folder, sorted (fold k = the k-th)
@@ -27,16 +31,7 @@ pose:
   source: openpose  # openpose: read OpenPose JSON | mediapipe: estimate them (built in, offline; `make mediapipe`)
   dir: openpose  # (openpose) folder of *_keypoints.json inside each slot folder (frame number in the name)
   normalised: false  # (openpose) true if written with --keypoint_scale 4
-  mediapipe:  # (mediapipe) MediaPipe Pose 0.10.14: BlazePose's 33 landmarks mapped to COCO-18 (README)
-    max_people: 2  # passes per frame at most: each finds one person, whose box is then masked out
-    model_complexity: 1  # 1 = the model inside the wheel; 0 (lite) and 2 (heavy) need their file installed
-    min_detection_confidence: 0.5  # the person detector's threshold
-    min_visibility: 0.5  # a landmark less visible than this (or outside the image) is undetected, (0, 0, 0)
-    mask_margin: 0.15  # masked box = the visible landmarks' extent + this fraction of its longer side, each side
-    # eyes: nose, eyes and ears reported only when the nose and both eyes are detected and the eyes face the
-    # camera (the person's left eye on the image's right); MediaPipe puts a "visible" face on the back of a
-    # head, a missing face this way | none: every face keypoint as MediaPipe reports it
-    face_rule: eyes
+  # mediapipe: (mediapipe) conf/mediapipe/default.yaml, shared with the streaming estimator
 
 flip:
   swap_keypoints: true  # method §5

@@ -228,7 +228,7 @@ def test_parallel_jobs_report_the_same_error_as_one_job(raw_corpus, tmp_path):
     done = subprocess.run([*command[:-1], "jobs=abc"], capture_output=True, text=True)
     assert (
         done.returncode == 2
-        and done.stderr.strip().splitlines()[-1] == "error: jobs: must be a whole number of processes, not 'abc'"
+        and done.stderr.strip().splitlines()[-1] == "error: jobs: must be a number of processes ≥ 1, not 'abc'"
     )
 
 

@@ -13,6 +13,7 @@ import pandas as pd
 from addressee.config import compose
 from addressee.errors import exit_on_error
 from addressee.labels import ADDRESSEES
+from addressee.schemas import check
 
 
 def summary_table(store) -> pd.DataFrame:
@@ -37,9 +38,10 @@ def summary(overrides: list[str]) -> None:
     from addressee.data.store import SequenceStore
 
     cfg = compose(overrides)
+    check("train", cfg)  # the data group's keys, as a run checks them
     data = cfg.data
     start = time.perf_counter()
-    root = resolve_store(data.source, data.path, data.get("synthetic"), data.get("flip"))
+    root = resolve_store(data.source, data.path, data.synthetic, data.flip)
     store = SequenceStore(root)
     opened = time.perf_counter() - start
     table = summary_table(store)

@@ -38,18 +38,18 @@ OUTPUT_SUFFIXES = (".csv", ".json", ".png")
 
 
 def default_options(overrides: dict | None = None) -> DictConfig:
-    """The options of `python -m addressee.explain` (conf/explain.yaml, without its Hydra section),
-    `overrides` merged over them: for callers that are not that command (training, benchmarks)."""
-    options = OmegaConf.load(CONF_DIR / "explain.yaml")
-    options.pop("hydra")
-    return OmegaConf.merge(options, overrides or {})
+    """How decisions are attributed (conf/explain_options/default.yaml: `python -m addressee.explain`'s
+    options and training's `evaluation.explain_args`), `overrides` merged over them: for callers that
+    compose neither config (benchmarks)."""
+    return OmegaConf.merge(OmegaConf.load(CONF_DIR / "explain_options" / "default.yaml"), overrides or {})
 
 
 def explain_network(
     net, run_cfg: DictConfig, options: DictConfig, out: Path, name: str, log_to: tuple[str, str] | None = None
 ) -> dict:
-    """Attribute the test sequences of `run_cfg`'s fold (with `options`: fold, data, steps, batch_size,
-    max_sequences, saliency_per_class) and write them into `out`; `log_to` = (tracking URI, run id) also
+    """Attribute the test sequences of `run_cfg`'s fold (with `options`: steps, batch_size, max_sequences,
+    saliency_per_class — conf/explain_options — and, from `python -m addressee.explain`, fold and data
+    overrides) and write them into `out`; `log_to` = (tracking URI, run id) also
     logs the folder as artifacts under explain/ and the summary's metrics to that run."""
     run_cfg = run_cfg.copy()
     OmegaConf.set_struct(run_cfg, False)

@@ -20,6 +20,7 @@ from addressee.errors import AddresseeError, writing
 from addressee.files import atomic_write_bytes
 from addressee.labels import ADDRESSEES
 from addressee.preprocess.slot import DROP_REASONS, process_slot
+from addressee.schemas import check
 
 
 def _process_and_write(slot_dir: str, cfg_container: dict, quiet: bool, position: int) -> tuple[str, dict]:
@@ -44,7 +45,7 @@ def slot_fingerprint(slot_dir: Path, container: dict) -> str:
     """A hash of everything a slot's sequences come from: every file of its folder and the settings."""
     digest = hashlib.sha256()
     settings = {k: v for k, v in container.items() if k not in NOT_FINGERPRINTED}
-    settings["video"] = container.get("corpus", {}).get("video")
+    settings["video"] = container["corpus"]["video"]
     digest.update(json.dumps(settings, sort_keys=True, default=str).encode())
     for path in sorted(p for p in slot_dir.rglob("*") if p.is_file()):
         stat = path.stat()
@@ -56,16 +57,6 @@ def slot_fingerprint(slot_dir: Path, container: dict) -> str:
     return digest.hexdigest()[:16]
 
 
-def parse_jobs(value) -> int:
-    try:
-        jobs = int(value)
-    except (TypeError, ValueError):
-        raise AddresseeError("jobs", f"must be a whole number of processes, not {value!r}") from None
-    if jobs < 1:
-        raise AddresseeError("jobs", f"must be at least 1, not {jobs}")
-    return jobs
-
-
 def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
     """All slots of `cfg.corpus.root` into the store at `cfg.output`; returns (and saves) the summary.
 
@@ -73,13 +64,14 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
     fingerprint, in its report.json) and redone otherwise: a rerun resumes, and never keeps a slot made
     from other inputs. `jobs` > 1 processes slots in parallel processes — video decoding is the
     bottleneck, and slots are independent. The output must be empty or a store."""
+    check("preprocess", cfg)  # every key's type and range (addressee/schemas/preprocess.py)
     root = Path(cfg.corpus.root)
     if not root.is_dir():
         raise AddresseeError(root, "corpus folder is missing")
     names = list(cfg.corpus.slots) if cfg.corpus.slots else sorted(d.name for d in root.iterdir() if d.is_dir())
     if not names:
         raise AddresseeError(root, "holds no slot folders")
-    jobs = parse_jobs(cfg.get("jobs", 1))
+    jobs = cfg.jobs
     check_store_output(cfg.output)
     with writing(cfg.output):
         writer = StoreWriter(cfg.output)

@@ -22,6 +22,8 @@ from addressee.files import atomic_dir
 from addressee.paths import outputs_dir
 from addressee.report import figures, paper, tables
 from addressee.report.collect import SweepRuns, load_sweep
+from addressee.schemas import check
+from addressee.schemas.report import options
 
 SYNTHETIC_NOTE = (
     "> These runs used the embedded **synthetic corpus**, a test bed: its scores say whether the code "
@@ -158,6 +160,7 @@ def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> t
 @exit_on_error
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    check("report", options(vars(args)))
     uri = args.tracking_uri or tracking.resolve_uri()  # an explicit --tracking-uri wins
     if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
         raise AddresseeError(uri.removeprefix("sqlite:///"), "MLflow database is missing (no run logged there yet)")

@@ -38,10 +38,10 @@ def build_datamodule(cfg: DictConfig, quiet: bool = False) -> AddresseeDataModul
 
 def processes(cfg: DictConfig) -> int:
     """How many training processes the Trainer config starts (1 without a DDP strategy)."""
-    trainer = cfg.get("trainer") or {}
+    trainer = cfg.trainer  # strategy and num_nodes are Lightning's to default: absent unless set
     if "ddp" not in str(trainer.get("strategy") or ""):
         return 1
-    devices, nodes = trainer.get("devices", 1), int(trainer.get("num_nodes") or 1)
+    devices, nodes = trainer.devices, int(trainer.get("num_nodes") or 1)
     if isinstance(devices, int) and not isinstance(devices, bool) and devices > 0:
         return devices * nodes
     if OmegaConf.is_list(devices) or isinstance(devices, list):
@@ -58,13 +58,13 @@ def is_primary() -> bool:
 def build_module(cfg: DictConfig) -> AddresseeModule:
     """conf/fusion + conf/head → the network; `input` → its input transform; conf/optim → its optimisers."""
     net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.input.image_size, **cfg.fusion.params)
-    if cfg.trainer.get("channels_last") and net.face_encoder is not None:
+    if cfg.trainer.channels_last and net.face_encoder is not None:
         net.face_encoder.use_channels_last()
     transform = instantiate(cfg.input, faces=net.face_encoder is not None)
     optim = cfg.optim
-    scheduler = instantiate(optim.scheduler) if optim.get("scheduler") else None
+    scheduler = instantiate(optim.scheduler) if optim.scheduler else None
     return AddresseeModule(
-        net, instantiate(optim.face), instantiate(optim.other), scheduler, transform, list(optim.get("frozen") or [])
+        net, instantiate(optim.face), instantiate(optim.other), scheduler, transform, list(optim.frozen)
     )
 
 
@@ -95,7 +95,7 @@ def build_logger(cfg: DictConfig, tags: dict[str, str]):
     ones and the tracking URI resolved once (`MLFLOW_TRACKING_URI` wins, method §10)."""
     if not cfg.logger or "_target_" not in cfg.logger:
         return False
-    extra: dict = {"tags": {**tags, **(cfg.logger.get("tags") or {})}}
+    extra: dict = {"tags": {**tags, **cfg.logger.tags}}
     if "tracking_uri" in cfg.logger:
         extra["tracking_uri"] = resolve_uri(cfg.logger.tracking_uri)
     return instantiate(cfg.logger, **extra)
@@ -118,5 +118,5 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
 
 def is_mlflow(cfg: DictConfig) -> bool:
     """Whether the configured logger is MLflow (sweeps keep their parent/child bookkeeping there)."""
-    target = cfg.logger.get("_target_") if cfg.get("logger") else None
+    target = cfg.logger.get("_target_") if cfg.logger else None  # logger=none has no _target_
     return target is not None and issubclass(get_class(target), MLFlowLogger)

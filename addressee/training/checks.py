@@ -1,6 +1,7 @@
 """What a run checks before it builds anything: every value a user can mistype, each refused in one
 sentence naming the key (or file) and what is wrong — before data is built, an MLflow run is created or
-an epoch is trained. The list of faults tried, with what the user sees: docs/reliability.md."""
+an epoch is trained. Each key's type and range is its schema's (addressee/schemas, docs/configuration.md);
+the rest is here. The list of faults tried, with what the user sees: docs/reliability.md."""
 
 from __future__ import annotations
 
@@ -10,68 +11,33 @@ import urllib.request
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from addressee.errors import AddresseeError, writing
 from addressee.models.network import FUSIONS, MIN_IMAGE_SIZE
 from addressee.paths import outputs_dir
+from addressee.schemas import check
 
 #: Seconds an MLflow server has to answer its health check before a run refuses to start.
 SERVER_TIMEOUT_S = 5.0
 
 
-def whole(cfg: DictConfig, key: str, minimum: int, what: str) -> int:
-    """`cfg[key]` as a whole number ≥ `minimum`, or one line saying why not."""
-    value = cfg
-    for part in key.split("."):
-        value = value.get(part) if value is not None else None
-    if isinstance(value, bool) or value is None:
-        raise AddresseeError(key, f"must be {what}, not {value!r}")
-    try:
-        number = int(value)
-    except (TypeError, ValueError):
-        raise AddresseeError(key, f"must be {what}, not {value!r}") from None
-    if number != value and str(number) != str(value):
-        raise AddresseeError(key, f"must be {what}, not {value!r}")
-    if number < minimum:
-        raise AddresseeError(key, f"must be {what}, not {number}")
-    return number
-
-
 def check_config(cfg: DictConfig) -> None:
-    """The composed config's values, before anything is built."""
-    whole(cfg, "seed", 0, "a whole number ≥ 0")
-    whole(cfg, "fold", 0, "a slot index ≥ 0")
-    whole(cfg, "data.val_per_class", 0, "a number of sequences ≥ 0")
-    whole(cfg, "data.batch_size", 1, "a number of sequences ≥ 1")
-    whole(cfg, "data.num_workers", 0, "a number of processes ≥ 0")
-    fusion = FUSIONS.get(cfg.fusion.name)
-    if fusion is None:
-        raise AddresseeError("fusion", f"is {cfg.fusion.name!r}; expected one of {', '.join(FUSIONS)}")
-    if "face" in fusion.uses:
-        size = whole(cfg, "input.image_size", 1, "a face size in pixels")
-        if size < MIN_IMAGE_SIZE:
-            raise AddresseeError(
-                "input.image_size", f"is {size}: the face CNN's convolutions need at least {MIN_IMAGE_SIZE} pixels"
-            )
-    for key in ("evaluation.explain", "checkpoint.save", "checkpoint.full_state"):
-        value = OmegaConf.select(cfg, key)
-        if value is not None and not isinstance(value, bool):
-            raise AddresseeError(key, f"must be true or false, not {value!r}")
-    epochs = cfg.trainer.get("max_epochs")
-    if epochs is not None:
-        epochs = whole(cfg, "trainer.max_epochs", -1, "a number of epochs (≥ 1, or -1 for no limit)")
-        if epochs == 0:
-            raise AddresseeError(
-                "trainer.max_epochs", "is 0: the run would test an untrained network; use 1 or more epochs"
-            )
+    """The composed config, before anything is built: its schema (every key's type and range,
+    addressee/schemas), then what needs the network's code, Hydra's state or a file."""
+    check("train", cfg)
+    if "face" in FUSIONS[cfg.fusion.name].uses and cfg.input.image_size < MIN_IMAGE_SIZE:
+        raise AddresseeError(
+            "input.image_size",
+            f"is {cfg.input.image_size}: the face CNN's convolutions need at least {MIN_IMAGE_SIZE} pixels",
+        )
     if "ddp" in str(cfg.trainer.get("strategy") or "") and multirun_launcher() in ("basic", "joblib"):
         raise AddresseeError(
             "trainer.strategy",
             "ddp cannot run inside a Hydra multirun (its processes would relaunch the whole sweep): run DDP "
             "jobs one by one, or sweep with a launcher that gives each job its own processes (submitit_slurm)",
         )
-    resume = cfg.checkpoint.get("resume_from")
+    resume = cfg.checkpoint.resume_from
     if resume and not Path(resume).is_file():
         raise AddresseeError(resume, "checkpoint.resume_from: no such file")
 

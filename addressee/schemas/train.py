@@ -1,0 +1,278 @@
+"""`python train.py`: conf/config.yaml with its groups, every key of the composed config (the trainer's
+Lightning arguments: schemas/trainer.py). Checked by `training.checks.check_config` before anything is
+built; what needs files or Hydra's state (a checkpoint to resume, DDP in a multirun, the face CNN's
+minimum size) is checked there, after this."""
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from addressee.labels import Labeling
+from addressee.schemas.fields import (
+    Check,
+    Choice,
+    Flag,
+    ListOf,
+    MappingOf,
+    Maybe,
+    Number,
+    Probability,
+    Schema,
+    Text,
+    Variants,
+    Whole,
+    is_number,
+    refuse,
+)
+from addressee.schemas.serving import ExplainOptions
+from addressee.schemas.trainer import Trainer
+
+#: The fusions of addressee/models/network.py (`FUSIONS`; a test holds the two equal).
+FusionName = Literal["intermediate", "late", "face", "pose"]
+#: The network's parts an optimiser can leave out (`AddresseeNet`'s modules; a test holds them equal).
+NetworkPart = Literal["face_encoder", "pose_encoder", "fusion", "head"]
+
+Target = Text("a class path")
+Seed = Whole(0, "a whole number ≥ 0")
+Slot = Whole(0, "a slot index ≥ 0")
+Units = Whole(1, "a number of units ≥ 1")
+Metric = Text("a logged metric (val/loss)")
+Mode = Choice("min", "max")
+#: `_partial_: true`: the optimisers and scheduler are built later, over the network's parameters.
+Partial = Check("true (built later, over the network's parameters)", lambda v: v is True, "yes", False).field()
+
+
+class Synthetic(Schema):
+    seed: Seed
+    scale: Number("a corpus scale > 0", gt=0)
+    n_slots: Whole(1, "a number of slots ≥ 1")
+
+
+class Flip(Schema):
+    swap_keypoints: Flag()
+
+
+class Data(Schema):
+    """conf/data/synthetic.yaml and conf/data/store.yaml."""
+
+    target: Target = Field(alias="_target_")
+    name: Text("a corpus name")
+    source: Choice("synthetic", "store")
+    path: Maybe(Text("a folder"))
+    synthetic: Synthetic
+    flip: Flip
+    labeling: Choice(Labeling)
+    fold: Slot
+    seed: Seed
+    val_per_class: Whole(0, "a number of sequences ≥ 0")
+    batch_size: Whole(1, "a number of sequences ≥ 1")
+    num_workers: Whole(0, "a number of processes ≥ 0")
+
+    @model_validator(mode="after")
+    def _store_has_a_path(self):
+        if self.source == "store" and self.path is None:
+            raise refuse("is required with data=store (data.path=DIR)", "path")
+        return self
+
+
+class IntermediateParams(Schema):
+    pose_repeat: Whole(1, "a number of repetitions ≥ 1")
+    hidden: Units
+    out: Units
+
+
+class LateParams(Schema):
+    face_hidden: Units
+    pose_hidden: Units
+    out: Units
+
+
+class OneModalityParams(Schema):
+    hidden: Units
+    out: Units
+
+
+def fusion(name: str, params: type[Schema]) -> type[Schema]:
+    fields = {"__annotations__": {"name": Choice(name), "params": params}, "__module__": __name__}
+    return type(f"{name.title()}Fusion", (Schema,), fields)
+
+
+FUSION_PARAMS = {"intermediate": IntermediateParams, "late": LateParams, "face": OneModalityParams,
+                 "pose": OneModalityParams}  # fmt: skip
+Fusion = Variants("name", {n: fusion(n, p) for n, p in FUSION_PARAMS.items()}, lambda block: block.get("name"))
+
+
+class Head(Schema):
+    name: Choice(Labeling)
+
+
+class Optimizer(Schema):
+    """A torch.optim class's arguments (`lr`, `weight_decay`, and those SGD and Adam add when set)."""
+
+    target: Target = Field(alias="_target_")
+    partial: Partial = Field(alias="_partial_")
+    lr: Number("a learning rate > 0", gt=0)
+    weight_decay: Number("a weight decay ≥ 0", ge=0)
+    momentum: Number("a momentum ≥ 0", ge=0) = None
+    dampening: Number("a dampening ≥ 0", ge=0) = None
+    nesterov: Flag() = None
+    betas: ListOf(Probability(), "a list of two coefficients from 0 to 1", empty=False) = None
+    eps: Number("an epsilon > 0", gt=0) = None
+    amsgrad: Flag() = None
+    maximize: Flag() = None
+
+
+class FaceOptimizer(Optimizer):
+    momentum: Number("a momentum ≥ 0", ge=0)  # SGD's, in conf/optim/paper.yaml
+
+
+class StepLR(Schema):
+    target: Target = Field(alias="_target_")
+    partial: Partial = Field(alias="_partial_")
+    step_size: Whole(1, "a number of epochs ≥ 1")
+    gamma: Number("a factor > 0", gt=0)
+
+
+class Optim(Schema):
+    face: FaceOptimizer
+    other: Optimizer
+    scheduler: StepLR | None
+    frozen: ListOf(Choice(NetworkPart), "a list of network parts (face_encoder, pose_encoder, fusion, head)")
+
+
+class Nothing(Schema):
+    """An empty group option (callbacks/stopping=none, callbacks/checkpoint=last, logger=none)."""
+
+
+def by_target(block: dict) -> str | None:
+    """A callback's variant: its `_target_`; "" for an empty option (none, last); None (unknown) for keys
+    without a `_target_`."""
+    return block.get("_target_", None if block else "")
+
+
+class PaperStopping(Schema):
+    target: Target = Field(alias="_target_")
+    monitor: Metric
+    patience: Whole(1, "a number of epochs ≥ 1")
+
+
+class LightningStopping(PaperStopping):
+    mode: Mode
+    min_delta: Number("a change ≥ 0", ge=0) = None
+    verbose: Flag() = None
+    strict: Flag() = None
+    check_finite: Flag() = None
+    stopping_threshold: Maybe(Number("a threshold")) = None
+    divergence_threshold: Maybe(Number("a threshold")) = None
+    check_on_train_epoch_end: Maybe(Flag()) = None
+    log_rank_zero_only: Flag() = None
+
+
+Stopping = Variants("_target_", {"addressee.training.callbacks.PaperEarlyStopping": PaperStopping,
+                                 "lightning.pytorch.callbacks.EarlyStopping": LightningStopping, "": Nothing},
+                    by_target)  # fmt: skip
+
+
+class BestCheckpoint(Schema):
+    target: Target = Field(alias="_target_")
+    filename: Text("a file name")
+    monitor: Metric
+    mode: Mode
+    save_weights_only: Flag()
+    save_last: Maybe(Choice(True, False, "link")) = None
+    save_top_k: Whole(-1, "a number of checkpoints ≥ 0, or -1 for all") = None
+    every_n_epochs: Maybe(Whole(0, "a number of epochs ≥ 0")) = None
+    every_n_train_steps: Maybe(Whole(0, "a number of steps ≥ 0")) = None
+    verbose: Flag() = None
+    auto_insert_metric_name: Flag() = None
+    save_on_train_epoch_end: Maybe(Flag()) = None
+    save_on_exception: Flag() = None
+    enable_version_counter: Flag() = None
+
+
+Checkpoints = Variants("_target_", {"lightning.pytorch.callbacks.ModelCheckpoint": BestCheckpoint, "": Nothing},
+                       by_target)  # fmt: skip
+
+
+class Callbacks(Schema):
+    stopping: Stopping.field(nullable=True)
+    checkpoint: Checkpoints.field(nullable=True)
+
+
+Scalar = Check("a string, number or true/false", lambda v: isinstance(v, str | bool) or is_number(v), [1], {"a": 1})
+
+
+class MLflowLogger(Schema):
+    """Lightning's MLFlowLogger arguments (conf/logger/mlflow.yaml), and those it takes when set."""
+
+    target: Target = Field(alias="_target_")
+    experiment_name: Text("an experiment name")
+    tracking_uri: Maybe(Text("a tracking URI"))
+    artifact_location: Maybe(Text("an artifact URI or folder"))
+    run_name: Text("a run name")
+    tags: MappingOf(Scalar.field(), "a mapping of tag names to values")
+    save_dir: Maybe(Text("a folder")) = None
+    prefix: Text("a metric prefix") = None
+    run_id: Maybe(Text("a run id")) = None
+    synchronous: Maybe(Flag()) = None
+
+
+Logger = Variants(
+    "_target_", {"mlflow": MLflowLogger, "": Nothing}, lambda b: "mlflow" if "_target_" in b else by_target(b)
+)
+
+
+class Input(Schema):
+    """The model's input transform (addressee/models/transform.py, method §5)."""
+
+    target: Target = Field(alias="_target_")
+    image_size: Whole(1, "a face size in pixels")
+    pose_shift: Flag()
+    invert_p: Probability()
+    sharpness_p: Probability()
+    sharpness_factor: Number("a sharpness factor ≥ 0", ge=0)
+
+
+class Checkpoint(Schema):
+    save: Flag()
+    full_state: Flag()
+    resume_from: Maybe(Text("a checkpoint file"))
+    log_model: Choice("auto", True, False)
+
+
+class Evaluation(Schema):
+    explain: Flag()
+    explain_args: ExplainOptions
+
+
+class Sweep(Schema):
+    name: Maybe(Text("a sweep name"))
+    skip_finished: Flag()
+    folds: Maybe(ListOf(Slot, "a list of slot indices ≥ 0", empty=False))
+
+
+class Train(Schema):
+    # the run's own keys first: a bad `seed` is named as `seed`, not as the `data.seed` that follows it
+    fold: Slot
+    seed: Seed
+    input: Input
+    checkpoint: Checkpoint
+    output_dir: Maybe(Text("a folder"))
+    evaluation: Evaluation
+    sweep: Sweep
+    data: Data
+    fusion: Fusion.field()
+    head: Head
+    optim: Optim
+    callbacks: Callbacks
+    trainer: Trainer
+    logger: Logger.field(nullable=True)
+
+    @model_validator(mode="after")
+    def _data_follows_the_run(self):
+        if self.data.labeling != self.head.name:  # conf/data: labeling: ${head.name}
+            problem = f"is {self.data.labeling!r} but the head is {self.head.name!r}; leave it to head="
+            raise refuse(problem, "data.labeling")
+        if self.data.fold != self.fold:  # conf/data: fold: ${fold}
+            raise refuse(f"is {self.data.fold} but the run's fold is {self.fold}; set fold= instead", "data.fold")
+        return self
