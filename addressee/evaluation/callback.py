@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import lightning as L
 import matplotlib
@@ -10,6 +11,9 @@ import numpy as np
 import torch
 
 from addressee.evaluation.metrics import confusion, predictions_table, score, vote
+
+if TYPE_CHECKING:
+    from addressee.models.module import AddresseeModule
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -51,12 +55,13 @@ def gathered(trainer: L.Trainer, pl_module: L.LightningModule, outputs: list[dic
     the table and its scores are exactly those of one process."""
     local = {k: torch.cat([o[k] for o in outputs]) for k in outputs[0]}
     if trainer.world_size > 1:
-        everything = pl_module.all_gather(local)  # [world, n_local, ...]: the shares are padded to one length
+        # [world, n_local, ...]: the shares are padded to one length; a dict gathered is a dict
+        everything = cast(dict[str, torch.Tensor], pl_module.all_gather(local))
         local = {k: v.flatten(0, 1).cpu() for k, v in everything.items()}
     index = local["index"]
     unique, first = np.unique(index.numpy(), return_index=True)  # sorted, and the first of any repeat
     keep = torch.from_numpy(first)
-    expected = len(trainer.datamodule.sets["test"])
+    expected = len(trainer.datamodule.sets["test"])  # type: ignore[attr-defined]  # Lightning sets it at fit/test
     whole = trainer.limit_test_batches in (1.0, None)  # limit_test_batches tests a part, on purpose
     if whole and len(unique) != expected:
         raise RuntimeError(f"testing saw {len(unique)} of the test set's {expected} sequences")
@@ -73,13 +78,14 @@ class TestEvaluation(L.Callback):
         self.artifacts: list[Path] = []
 
     def on_test_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        outputs = gathered(trainer, pl_module, pl_module.test_outputs)
-        dm = trainer.datamodule
-        classes = pl_module.net.classes
+        module = cast("AddresseeModule", pl_module)  # the run's module: training/build.py attaches this callback
+        outputs = gathered(trainer, module, module.test_outputs)
+        dm = trainer.datamodule  # type: ignore[attr-defined]  # Lightning sets it at fit/test, its stubs lack it
+        classes = module.net.classes
         log_probs = outputs.pop("log_probs")
         table = predictions_table(log_probs, outputs, classes, dm.store.slot_names, dm.speaker_names)
         self.scores = score(table, classes)
-        pl_module.log_dict(self.scores, sync_dist=True)  # the same on every rank: the mean is the value
+        module.log_dict(self.scores, sync_dist=True)  # the same on every rank: the mean is the value
         if not trainer.is_global_zero:  # one process writes; the others scored the same table
             return
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -91,6 +97,6 @@ class TestEvaluation(L.Callback):
             "sequences": confusion(table["label"], table["prediction"], classes),
             "utterances (vote)": confusion(utterances["label"], utterances["prediction"], classes),
         }
-        net = pl_module.net
+        net = module.net
         plot_confusion(matrices, classes, png, f"{net.fusion_name} fusion, {net.head_name}, fold {dm.fold}")
         self.artifacts = [csv, png]

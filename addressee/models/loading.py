@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -58,7 +59,7 @@ def read_run_config(folder: Path, source: str | Path) -> DictConfig:
 
 def network_for(cfg: DictConfig, where: str | Path | None = None) -> AddresseeNet:
     """The (untrained) network a run config describes."""
-    params = OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True)
+    params = cast(dict[str, Any], OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True))
     image_size = OmegaConf.select(cfg, "input.image_size", default=160)
     try:
         return build_model(cfg.fusion.name, cfg.head.name, image_size=image_size, **params)

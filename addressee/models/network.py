@@ -11,12 +11,12 @@ class here and one more file in conf/fusion/. Parameter counts match method §6 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar, cast
 
 import torch
 from torch import nn
 
-from addressee.labels import CLASSES, class_names
+from addressee.labels import CLASSES, Labeling, class_names
 
 if TYPE_CHECKING:
     from addressee.models.loading import TrainedRun
@@ -55,7 +55,7 @@ class FaceEncoder(nn.Module):
     def use_channels_last(self) -> FaceEncoder:
         """Convolutions in channels-last memory format (NHWC): oneDNN's fast layout on CPUs, no reorders
         around every convolution and pooling. Same parameters, same state dict."""
-        self.features.to(memory_format=torch.channels_last)
+        self.features.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch's stubs lack it
         self.channels_last = True
         return self
 
@@ -105,7 +105,15 @@ class Temporal(nn.Module):
         return self.project(output[:, -1])
 
 
-class IntermediateFusion(nn.Module):
+class Fusion(nn.Module):
+    """What every fusion strategy is: it `uses` some of the modalities ("face", "pose"), takes the per-frame
+    embeddings of both (None for one it does not use) and gives `out_features` features per sequence."""
+
+    uses: ClassVar[tuple[str, ...]]
+    out_features: int
+
+
+class IntermediateFusion(Fusion):
     """Exp. 1.a: per frame, face embedding ⊕ pose embedding repeated `pose_repeat` times (578 + 29·20
     = 1,158), one LSTM over both. The repetition gives the 20-d pose as much room as the 578-d face."""
 
@@ -122,7 +130,7 @@ class IntermediateFusion(nn.Module):
         return self.temporal(torch.cat([face, pose.repeat(1, 1, self.pose_repeat)], dim=-1))
 
 
-class LateFusion(nn.Module):
+class LateFusion(Fusion):
     """Exp. 1.b: one LSTM per modality, their outputs concatenated and merged by Linear(256 → 128)."""
 
     uses = ("face", "pose")
@@ -140,7 +148,7 @@ class LateFusion(nn.Module):
         return self.merge(torch.cat([self.face(face), self.pose(pose)], dim=-1))
 
 
-class FaceOnly(nn.Module):
+class FaceOnly(Fusion):
     """Exp. 1.c: LSTM(578 → 512) over the face embeddings."""
 
     uses = ("face",)
@@ -154,7 +162,7 @@ class FaceOnly(nn.Module):
         return self.temporal(face)
 
 
-class PoseOnly(nn.Module):
+class PoseOnly(Fusion):
     """Exp. 1.d: LSTM(20 → 256) over the pose embeddings (256 as the paper's Table I, method §12)."""
 
     uses = ("pose",)
@@ -168,7 +176,7 @@ class PoseOnly(nn.Module):
         return self.temporal(pose)
 
 
-FUSIONS: dict[str, type[nn.Module]] = {
+FUSIONS: dict[str, type[Fusion]] = {
     "intermediate": IntermediateFusion,
     "late": LateFusion,
     "face": FaceOnly,
@@ -192,7 +200,7 @@ class AddresseeNet(nn.Module):
         strategy = FUSIONS[fusion]
         self.fusion_name, self.head_name = fusion, head
         self.run: TrainedRun | None = None  # set by from_run: where the trained weights came from
-        self.classes = class_names(head)
+        self.classes: tuple[str, ...] = class_names(cast(Labeling, head))  # a HEADS key: checked above
         self.face_encoder = FaceEncoder(image_size) if "face" in strategy.uses else None
         self.pose_encoder = PoseEncoder() if "pose" in strategy.uses else None
         face_features = self.face_encoder.out_features if self.face_encoder else None
@@ -215,7 +223,8 @@ class AddresseeNet(nn.Module):
         return f"{self.fusion_name} fusion, {self.head_name} head"
 
     @staticmethod
-    def _per_frame(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    def _per_frame(encoder: nn.Module, x: torch.Tensor | None) -> torch.Tensor:
+        assert x is not None, "the fusion uses this modality: its input may not be None"
         b, t = x.shape[:2]
         return encoder(x.flatten(0, 1)).view(b, t, -1)
 

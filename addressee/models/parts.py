@@ -29,7 +29,7 @@ class FrameEncoder(nn.Module):
         self.transform = InputTransform.for_network(net).eval()
         self.face_features = net.face_encoder.out_features if net.face_encoder is not None else 0
         self.pose_features = net.pose_encoder.out_features if net.pose_encoder is not None else 0
-        self.out_features = self.face_features + self.pose_features
+        self.out_features: int = self.face_features + self.pose_features
 
     def forward(self, face: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """face uint8 [N, 50, 50, 3] RGB, pose float32 [N, 18, 3] (normalised, as the store holds them)."""

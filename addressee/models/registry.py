@@ -72,12 +72,14 @@ def logged_model(client: MlflowClient, uri: str) -> LoggedModel:
         return found
     if models and (models.group(2) or models.group(3)):
         name, version, alias = models.groups()
-        found = client.get_model_version(name, version) if version else client.get_model_version_by_alias(name, alias)
+        registered = (
+            client.get_model_version(name, version) if version else client.get_model_version_by_alias(name, alias)
+        )
         # MLflow 3's SQL registry keeps a version's logged model only in its source, `models:/<model_id>`
-        source = re.fullmatch(r"models:/(m-[0-9a-f]+)/?", found.source or "")
-        model_id = found.model_id or (source.group(1) if source else None)
+        source = re.fullmatch(r"models:/(m-[0-9a-f]+)/?", registered.source or "")
+        model_id = registered.model_id or (source.group(1) if source else None)
         if model_id is None:
-            raise AddresseeError(uri, f"version {found.version} of {name} was not registered from a logged model")
+            raise AddresseeError(uri, f"version {registered.version} of {name} was not registered from a logged model")
         return client.get_logged_model(model_id)
     if models:
         return client.get_logged_model(models.group(1))
@@ -92,7 +94,8 @@ def run_model(client: MlflowClient, run: Run, name: str = MODEL_NAME) -> LoggedM
 
 def logged_models(client: MlflowClient, exp_id: str, name: str = MODEL_NAME) -> list[LoggedModel]:
     """Every READY model named `name` in the experiment (all pages)."""
-    found, token = [], None
+    found: list[LoggedModel] = []
+    token: str | None = None
     while True:
         page = client.search_logged_models(
             experiment_ids=[exp_id], filter_string=f"name = '{name}' AND status = 'READY'", page_token=token

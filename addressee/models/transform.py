@@ -7,9 +7,14 @@ device the batch is on.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+if TYPE_CHECKING:
+    from addressee.models.network import AddresseeNet
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -35,7 +40,7 @@ class InputTransform(nn.Module):
         self.invert_p, self.sharpness_p, self.sharpness_factor = invert_p, sharpness_p, sharpness_factor
 
     @classmethod
-    def for_network(cls, net: nn.Module) -> InputTransform:
+    def for_network(cls, net: AddresseeNet) -> InputTransform:
         """method §5 defaults at the image size `net`'s face encoder was built for (no faces without one)."""
         face = net.face_encoder
         return cls(face.image_size if face is not None else 160, faces=face is not None)
