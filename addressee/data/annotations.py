@@ -8,7 +8,6 @@ as a dropped utterance, never silently lost.
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from collections import Counter
 from dataclasses import dataclass
@@ -122,7 +121,7 @@ def read_utterance_csv(path: str | Path, mapping: dict[str, str] | None = None) 
     if missing:
         raise AddresseeError(path, f"missing column(s) {', '.join(sorted(missing))}")
     drops: Counter = Counter()
-    utterances = []
+    utterances: list[Utterance] = []
     for row_number, row in enumerate(table.itertuples(index=False), start=2):
         try:
             start, end = int(row.start_ms), int(row.end_ms)
@@ -151,7 +150,7 @@ def read_elan(
     except Exception as err:  # pympi raises bare exceptions for malformed files
         raise AddresseeError(path, f"is not a readable ELAN file ({type(err).__name__}: {err})") from None
     drops: Counter = Counter()
-    utterances = []
+    utterances: list[Utterance] = []
     for speaker, tier in tiers.items():
         if tier not in eaf.tiers:
             raise AddresseeError(path, f"has no tier {tier!r} (for speaker {speaker!r}); tiers: {sorted(eaf.tiers)}")

@@ -122,7 +122,7 @@ class AddresseeDataModule(L.LightningDataModule):
             batch_size=self.batch_size,
             shuffle=shuffle,
             generator=generator,
-            collate_fn=_batch_as_is,
+            collate_fn=_batch_as_is,  # type: ignore[arg-type]  # torch's stubs: a list, but __getitems__ gives a dict
             num_workers=self.num_workers,
             persistent_workers=self.num_workers > 0,
         )

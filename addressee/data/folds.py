@@ -44,7 +44,7 @@ def split_fold(
             where, f"has {n_slots} slot(s) and fold {fold} holds out slot {fold}, so no slot is left to train on"
         )
     rng = np.random.default_rng(seed)
-    val = []
+    drawn: list[np.ndarray] = []
     for c in np.unique(labels):
         members = pool[labels[pool] == c]
         if len(members) < val_per_class + 1:
@@ -53,8 +53,8 @@ def split_fold(
                 f"fold {fold}: class {c} has {len(members)} training sequences, too few to draw {val_per_class} "
                 "for validation and still train on it (lower data.val_per_class or use a larger corpus)",
             )
-        val.append(rng.choice(members, size=val_per_class, replace=False))
-    val = np.sort(np.concatenate(val)) if val else np.array([], dtype=np.int64)
+        drawn.append(rng.choice(members, size=val_per_class, replace=False))
+    val = np.sort(np.concatenate(drawn)) if drawn else np.array([], dtype=np.int64)
     train = np.setdiff1d(pool, val)
     split = FoldSplit(fold, train, val, test)
     check_no_leak(sequences, split)

@@ -106,8 +106,8 @@ def import_slot(slot_dir: Path, label_file: str, swap_keypoints: bool) -> tuple[
         for frame, (i, row) in enumerate(group.iterrows()):
             faces.append(_read_face(slot_dir / "face_s" / row["FACE_SPEAKER"].replace(".npy", ".jpg")))
             poses.append(_read_pose(slot_dir / "pose_s" / row["POSE_SPEAKER"]))
-            speaker = row.get("SPEAKER") or (_SPEAKER.search(row["FACE_SPEAKER"]) or [None, "?"])[1]
-            time_ms = row.get("FRAME_MSEC") or (_MSEC.search(row["FACE_SPEAKER"]) or [None, "-1"])[1]
+            speaker = row.get("SPEAKER") or (_SPEAKER.search(row["FACE_SPEAKER"]) or (None, "?"))[1]
+            time_ms = row.get("FRAME_MSEC") or (_MSEC.search(row["FACE_SPEAKER"]) or (None, "-1"))[1]
             rows.append(
                 (
                     name,
@@ -173,8 +173,8 @@ def _speaker_numbers(speakers: pd.Series) -> dict[str, int]:
     """The reference numbers speakers inside a slot: keep a trailing number where every id has a
     distinct one (`slot00-person2` → 2), else number them in order of appearance from 1."""
     names = list(dict.fromkeys(speakers))
-    numbers = [_TRAILING_NUMBER.search(name) for name in names]
-    if all(numbers) and len({int(m[1]) for m in numbers}) == len(names):
+    numbers = [m for m in (_TRAILING_NUMBER.search(name) for name in names) if m is not None]
+    if len(numbers) == len(names) and len({int(m[1]) for m in numbers}) == len(names):
         return {name: int(m[1]) for name, m in zip(names, numbers, strict=True)}
     return {name: k + 1 for k, name in enumerate(names)}
 

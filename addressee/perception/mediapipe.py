@@ -214,7 +214,8 @@ class MediaPipePose:
         height, width = image_bgr.shape[:2]
         image = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)  # a copy: masking never touches the caller's frame
         fill = image.reshape(-1, 3).mean(axis=0)
-        poses, boxes = [], []
+        poses: list[np.ndarray] = []
+        boxes: list[tuple[int, int, int, int]] = []
         while len(poses) < self.max_people:
             self.passes += 1
             landmarks = self.detector(image)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections import Counter
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -39,7 +40,7 @@ POSE_SOURCES = ("openpose", "mediapipe")
 
 def read_utterances(slot_dir: Path, cfg: DictConfig) -> tuple[list[Utterance], Counter]:
     """The slot's utterances in time order, from the configured annotation format."""
-    mapping = {**DEFAULT_MAPPING, **OmegaConf.to_container(cfg.addressee_map, resolve=True)}
+    mapping = {**DEFAULT_MAPPING, **cast(dict[str, str], OmegaConf.to_container(cfg.addressee_map, resolve=True))}
     ann = cfg.annotations
     drops: Counter = Counter()
     if ann.format == "vernissage_xml":
@@ -69,7 +70,9 @@ class SlotFrames:
         self.video = VideoReader(slot_dir / cfg.corpus.video)
         self.estimator, self.poses_at = None, {}
         if cfg.pose.source == "mediapipe":  # the people are found in the frames themselves: no OpenPose folder
-            self.estimator = MediaPipePose(**OmegaConf.to_container(cfg.pose.mediapipe, resolve=True))
+            self.estimator = MediaPipePose(
+                **cast(dict[str, Any], OmegaConf.to_container(cfg.pose.mediapipe, resolve=True))
+            )
         else:
             self.poses_at = index_openpose(slot_dir / cfg.pose.dir)
         self.normalised = bool(cfg.pose.normalised)

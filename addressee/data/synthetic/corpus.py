@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -31,8 +32,8 @@ from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
 from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
-from addressee.grid import FRAME_MS, sample_ms
 from addressee.files import atomic_write_bytes
+from addressee.grid import FRAME_MS, sample_ms
 from addressee.paths import cache_dir
 from addressee.perception.frame import MISSING_FACE, speaker_frame
 
@@ -156,13 +157,14 @@ class _World:
         for i in range(n):
             self.drift = 0.9 * self.drift + rng.normal(0, 1.2, 2)  # the robot moves its head
             self.camera = np.clip(self.camera + self.drift * 0.3, -MARGIN + 4, MARGIN - 4) + rng.normal(0, 1.0, 2)
-            per_person = [None, None]
+            per_person: list[dict | None] = [None, None]
             per_person[side] = script[i]
             per_person[1 - side] = listener_frame(rng, listener, self.states[1 - side])
             talk = [0.0, 0.0]
             talk[side] = float(rng.random())
             light = scene.light * (1 + 0.08 * np.sin(now_ms / 3000.0)) + rng.normal(0, 0.02)
-            image, detections = render_frame(scene, per_person, self.camera, blur, light, rng, talk)
+            # both set just above
+            image, detections = render_frame(scene, cast(list[dict], per_person), self.camera, blur, light, rng, talk)
             if emit is not None:
                 emit(i, image, detections)
             if reason is None:

@@ -36,7 +36,7 @@ def script_utterance(
     target_name = "OTHER" if addressee in ("LEFT", "RIGHT") else "ROBOT"
     frames = []
     fixation_left = 0
-    target = dirs[target_name]
+    target: tuple[float, float] | None = dirs[target_name]
     group_turn = 0
     gesture = rng.random() < speaker.gesture_rate
     gesture_dir = dirs[target_name][0] if rng.random() < 0.6 else scene.paintings[rng.integers(len(scene.paintings))][0]
@@ -58,6 +58,7 @@ def script_utterance(
                 else:
                     target = dirs["ROBOT" if target_name == "OTHER" else "OTHER"]
         fixation_left -= 1
+        assert target is not None  # a fixation that found no addressee picked a painting or the other
         yaw_goal = speaker.head_gain * target[0]
         pitch_goal = 0.7 * target[1]
         state.yaw += 0.5 * (yaw_goal - state.yaw) + rng.normal(0, 0.04)

@@ -24,8 +24,8 @@ from tqdm import tqdm
 
 from addressee.data.synthetic.corpus import SyntheticConfig, render_slot
 from addressee.data.synthetic.scene import HEIGHT, WIDTH
-from addressee.grid import FRAME_MS, HALF_MS
 from addressee.files import atomic_dir
+from addressee.grid import FRAME_MS, HALF_MS
 from addressee.labels import REFERENCE_NAMES
 
 #: Video codecs the writer offers: FFV1 is lossless (preprocessing gives the direct path's sequences
@@ -52,7 +52,10 @@ def write_raw_slot(
 def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: tqdm | None, codec: str) -> list[tuple]:
     (tmp / "openpose").mkdir()
     writer = cv2.VideoWriter(
-        str(tmp / "naovideo.avi"), cv2.VideoWriter_fourcc(*CODECS[codec]), 1000 / FRAME_MS, (WIDTH, HEIGHT)
+        str(tmp / "naovideo.avi"),
+        cv2.VideoWriter_fourcc(*CODECS[codec]),  # type: ignore[attr-defined]  # missing from OpenCV's stubs
+        1000 / FRAME_MS,
+        (WIDTH, HEIGHT),
     )
     if not writer.isOpened():
         raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")

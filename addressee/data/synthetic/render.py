@@ -19,8 +19,11 @@ def _rotate(p: np.ndarray, yaw: float, pitch: float) -> np.ndarray:
     return np.array([x, y, z])
 
 
-def _person_keypoints(person: Speaker, f: dict, camera: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Pixel COCO-18 keypoints (x, y, conf) of one person in one frame, with jitter and misses."""
+def _person_keypoints(
+    person: Speaker, f: dict, camera: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel COCO-18 keypoints (x, y, conf) of one person in one frame, with jitter and misses, and the
+    head's centre in pixels."""
     s = person.scale
     kp = np.zeros((18, 3), np.float32)
     neck = np.array([person.base_x + 30 * s * np.sin(f["body"]), person.base_y]) + camera

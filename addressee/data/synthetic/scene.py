@@ -35,6 +35,11 @@ class Scene:
     speakers: list[Speaker] = field(default_factory=list)
 
 
+def _rgb(values: np.ndarray) -> tuple[int, int, int]:
+    r, g, b = (int(v) for v in values)
+    return r, g, b
+
+
 def make_scene(rng: np.random.Generator, slot: str) -> Scene:
     bg = np.empty((HEIGHT + 2 * MARGIN, WIDTH + 2 * MARGIN, 3), np.uint8)
     wall = rng.integers(140, 215, 3)
@@ -66,9 +71,9 @@ def make_scene(rng: np.random.Generator, slot: str) -> Scene:
                 focus=float(rng.uniform(0.5, 0.85)),
                 gesture_rate=float(rng.uniform(0.05, 0.35)),
                 body_gain=float(rng.uniform(0.15, 0.45)),
-                skin=tuple(int(v) for v in rng.integers([90, 110, 150], [170, 190, 235])),
-                hair=tuple(int(v) for v in rng.integers(10, 90, 3)),
-                shirt=tuple(int(v) for v in rng.integers(20, 230, 3)),
+                skin=_rgb(rng.integers([90, 110, 150], [170, 190, 235])),
+                hair=_rgb(rng.integers(10, 90, 3)),
+                shirt=_rgb(rng.integers(20, 230, 3)),
             )
         )
     return Scene(bg, paintings, float(rng.uniform(0.75, 1.2)), speakers)
