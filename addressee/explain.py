@@ -12,7 +12,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
+import addressee.config  # registers the ${outputs_dir:} resolver; check_overrides
 from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.evaluation.explanations import explain_network
@@ -20,10 +20,12 @@ from addressee.models.loading import TrainedRun
 from addressee.models.network import AddresseeNet
 from addressee.models.registry import logged_model
 from addressee.paths import CONF_DIR
+from addressee.schemas import check
 from addressee.training.journal import read_run_record
 
 
 def explain(cfg: DictConfig) -> dict:
+    check("explain", cfg)
     net = AddresseeNet.from_run(cfg.run, cfg.tracking_uri)
     out = Path(cfg.out) if cfg.out else net.run.folder / "explain"
     return explain_network(net, net.run.cfg, cfg, out, net.title, mlflow_target(cfg, net.run))
@@ -32,13 +34,11 @@ def explain(cfg: DictConfig) -> dict:
 def mlflow_target(cfg: DictConfig, run: TrainedRun) -> tuple[str, str] | None:
     """(tracking URI, run id) to log to, or None. `log`: auto logs where the run is known to MLflow (a
     runs:/ or models:/ source, or a run folder whose run.json names its run); true insists; false never."""
-    option = cfg.get("log", "auto")
-    if option not in ("auto", True, False):
-        raise AddresseeError("log", f"must be auto, true or false, not {option!r}")
+    option = cfg.log
     if option is False:
         return None
     uri = cfg.tracking_uri or tracking.resolve_uri()
-    source = str(cfg.run) if cfg.get("run") else ""
+    source = str(cfg.run)
     record = read_run_record(run.folder)
     run_id = None
     if source.startswith("runs:/"):
@@ -61,4 +61,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    exit_on_error(addressee.config.check_overrides)("explain")
     main()

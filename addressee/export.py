@@ -7,17 +7,20 @@ from __future__ import annotations
 import hydra
 from omegaconf import DictConfig
 
-import addressee.config  # noqa: F401  (registers the ${outputs_dir:} resolver)
+import addressee.config  # registers the ${outputs_dir:} resolver; check_overrides
 from addressee.errors import exit_on_error
 from addressee.paths import CONF_DIR
+from addressee.schemas import check
 from addressee.serving.export import export, print_manifest
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="export")
 @exit_on_error
 def main(cfg: DictConfig) -> None:
+    check("export", cfg)
     print_manifest(export(cfg.run, cfg.out, cfg.format, cfg.quantize), cfg.out)
 
 
 if __name__ == "__main__":
+    exit_on_error(addressee.config.check_overrides)("export")
     main()

@@ -68,6 +68,33 @@ def _per_group(attribution: torch.Tensor, axis: int) -> torch.Tensor:
     return attribution[tuple(index)]
 
 
+def _modality_shares(
+    forward: Callable[..., torch.Tensor], inputs: tuple[torch.Tensor, ...], baselines: tuple, target: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The face's and the pose's share of each decision: exact two-player Shapley values, one feature group
+    per modality (a sequence with no attribution at all gives both 0)."""
+    face_in, pose_in = inputs
+    modality = ShapleyValues(forward).attribute(
+        inputs, baselines=baselines, target=target,
+        feature_mask=(torch.zeros(1, *face_in.shape[1:], dtype=torch.long),
+                      torch.ones(1, *pose_in.shape[1:], dtype=torch.long)),
+    )  # fmt: skip
+    phi = torch.stack([m.flatten(1)[:, 0] for m in modality], 1).abs()  # [B, 2]
+    face_share = _share(phi[:, 0], phi.sum(1))
+    return face_share, torch.where(phi.sum(1) > 0, 1 - face_share, 0.0)
+
+
+def _joint_shares(forward: Callable[..., torch.Tensor], inputs: tuple[torch.Tensor, ...], target: torch.Tensor):
+    """Each of the 18 joints' share, by occluding it in all 10 frames (the pose is the last input)."""
+    pose_in = inputs[-1]
+    pose_only: Callable[[torch.Tensor], torch.Tensor] = lambda p: forward(*inputs[:-1], p)  # noqa: E731
+    joint_ablation = FeatureAblation(pose_only).attribute(
+        pose_in, baselines=0.0, target=target, feature_mask=_group_mask(pose_in, 3, pose_in.shape[3])
+    )
+    joints = _per_group(joint_ablation, 3).abs()  # [B, 18]
+    return _share(joints, joints.sum(1, keepdim=True)).numpy()
+
+
 def attribute(
     net: AddresseeNet, faces: torch.Tensor, poses: torch.Tensor, steps: int = 32, internal_batch_size: int | None = None
 ) -> Attributions:
@@ -91,32 +118,17 @@ def attribute(
         target = output.argmax(dim=1)
         difference = (output - forward(*baselines)).gather(1, target[:, None])[:, 0]
     b, t = faces.shape[:2]
-
     if all(uses):
-        modality = ShapleyValues(forward).attribute(
-            inputs, baselines=baselines, target=target,
-            feature_mask=(torch.zeros(1, *face_in.shape[1:], dtype=torch.long),
-                          torch.ones(1, *pose_in.shape[1:], dtype=torch.long)),
-        )  # fmt: skip
-        phi = torch.stack([m.flatten(1)[:, 0] for m in modality], 1).abs()  # [B, 2]
-        face_share = _share(phi[:, 0], phi.sum(1))
+        face_share, pose_share = _modality_shares(forward, inputs, baselines, target)
     else:
         face_share = torch.full((b,), 1.0 if uses[0] else 0.0)
-    pose_share = torch.where(phi.sum(1) > 0, 1 - face_share, 0.0) if all(uses) else 1 - face_share
+        pose_share = 1 - face_share
 
     frame_ablation = FeatureAblation(forward).attribute(
         inputs, baselines=baselines, target=target, feature_mask=tuple(_group_mask(x, 1, t) for x in inputs)
     )
     frames = _per_group(frame_ablation[0], 1).abs()  # [B, T]
-
-    keypoints = None
-    if uses[1]:
-        pose_only: Callable[[torch.Tensor], torch.Tensor] = lambda p: forward(*inputs[:-1], p)  # noqa: E731
-        joint_ablation = FeatureAblation(pose_only).attribute(
-            pose_in, baselines=0.0, target=target, feature_mask=_group_mask(pose_in, 3, pose_in.shape[3])
-        )
-        joints = _per_group(joint_ablation, 3).abs()  # [B, 18]
-        keypoints = _share(joints, joints.sum(1, keepdim=True)).numpy()
+    keypoints = _joint_shares(forward, inputs, target) if uses[1] else None
 
     ig = IntegratedGradients(forward)
     gradients, delta = ig.attribute(

@@ -107,22 +107,27 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
     writer.finish(names, meta)
     summary = {
         "slots": {name: reports[name] for name in names},
-        "total": {
-            "utterances": sum(r["utterances"] for r in reports.values()),
-            "frames_read": sum(r["frames_read"] for r in reports.values()),
-            "frames_decoded": sum(r.get("frames_decoded", 0) for r in reports.values()),
-            "pose_frames": sum(r.get("pose_frames", 0) for r in reports.values()),
-            "pose_passes": sum(r.get("pose_passes", 0) for r in reports.values()),
-            "pose_seconds": round(sum(r.get("pose_seconds", 0.0) for r in reports.values()), 3),
-            "seeks": sum(r.get("seeks", 0) for r in reports.values()),
-            "sequences": {a: sum(r["sequences"][a] for r in reports.values()) for a in ADDRESSEES},
-            "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
-        },
+        "total": _totals(reports),
         "seconds": round(time.perf_counter() - start, 2),
         "processed": todo,  # the slots made by this run; the others were kept from an earlier one
     }
     atomic_write_bytes(Path(cfg.output) / "preprocess_summary.json", json.dumps(summary, indent=2).encode())
     return summary
+
+
+def _totals(reports: dict[str, dict]) -> dict:
+    """The slots' counts summed: utterances, frames, pose work, sequences per addressee, drops per reason."""
+    return {
+        "utterances": sum(r["utterances"] for r in reports.values()),
+        "frames_read": sum(r["frames_read"] for r in reports.values()),
+        "frames_decoded": sum(r.get("frames_decoded", 0) for r in reports.values()),
+        "pose_frames": sum(r.get("pose_frames", 0) for r in reports.values()),
+        "pose_passes": sum(r.get("pose_passes", 0) for r in reports.values()),
+        "pose_seconds": round(sum(r.get("pose_seconds", 0.0) for r in reports.values()), 3),
+        "seeks": sum(r.get("seeks", 0) for r in reports.values()),
+        "sequences": {a: sum(r["sequences"][a] for r in reports.values()) for a in ADDRESSEES},
+        "dropped": {d: sum(r["dropped"][d] for r in reports.values()) for d in DROP_REASONS},
+    }
 
 
 def print_summary(summary: dict, output: str) -> None:

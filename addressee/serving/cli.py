@@ -105,6 +105,22 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
                                  (video.width, video.height))  # fmt: skip
         if not writer.isOpened():
             raise AddresseeError(tmp / "annotated.mp4", "cannot be written: OpenCV has no MPEG-4 encoder here")
+    try:
+        estimates, turn_of, frames, seconds = _replay(cfg, estimator, video, poses, turns, writer)
+    finally:
+        if writer is not None:
+            writer.release()
+    table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
+    table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
+    summary = _summary(cfg, estimator, video, (turns, drops, turn_of, ended), estimates, frames, seconds)
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    return summary
+
+
+def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, writer) -> tuple:
+    """The recording played into the estimator frame by frame, with who speaks when; returns the
+    estimates, the turn each utterance replays, the frames played and the seconds it took."""
+    classes = estimator.classes
     events, e = speech_events(turns), 0
     turn_of: dict[int, int] = {}  # the estimator's utterance id → the turn it replays
     current: int | None = None  # the turn now speaking
@@ -144,11 +160,14 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
             estimates += estimator.speech(None, when)
             current = None
     estimates += estimator.close()
-    seconds = time.perf_counter() - start
-    if writer is not None:
-        writer.release()
-    table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
-    table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
+    return estimates, turn_of, frames, time.perf_counter() - start
+
+
+def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tuple, estimates, frames, seconds) -> dict:
+    """summary.json: what was played, how fast, what the stream counted, and the scores where the
+    utterance CSV carries addressees (also as offline: only utterances with no lost frame)."""
+    turns, drops, turn_of, ended = given
+    classes = estimator.classes
     video_seconds = frames / video.fps
     scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.head_name)
     summary = {
@@ -176,7 +195,6 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
         offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.head_name, whole)
         summary["scores_as_offline"] = {k: float(v) for k, v in offline[0].items()} if offline else None
         summary["utterances"]["with_lost_frames"] = sum(u.lost_frames > 0 for u in ended)
-    (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
 
 

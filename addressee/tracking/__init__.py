@@ -63,8 +63,8 @@ def opening_store(uri: str) -> Iterator[None]:
         raise
     except Exception as err:  # SQLAlchemy, MLflow and Hydra's instantiate wrap one another
         cause: BaseException = err
-        while cause.__cause__ is not None or cause.__context__ is not None:
-            cause = cause.__cause__ or cause.__context__
+        while (parent := cause.__cause__ or cause.__context__) is not None:
+            cause = parent
         text = first_line(cause)
         raise AddresseeError(display_uri(uri), f"the MLflow store cannot be opened or written ({text})") from None
 
@@ -133,7 +133,7 @@ def git_commit() -> str:
         return "unknown"
 
 
-def check_server(uri: str) -> None:
+def check_server(uri: str, advice: str = "start it, or point MLFLOW_TRACKING_URI elsewhere") -> None:
     """An http(s) MLflow server answers its health check within seconds, or the command stops here (MLflow's
     own client would retry for minutes). Other stores (SQLite, a folder) are local: nothing to check."""
     if not uri.startswith(("http://", "https://")):
@@ -149,8 +149,7 @@ def check_server(uri: str) -> None:
         reason = getattr(err, "reason", err)
         raise AddresseeError(
             uri,
-            f"the MLflow tracking server is not reachable ({reason}); start it, point MLFLOW_TRACKING_URI "
-            "elsewhere, or train with logger=none",
+            f"the MLflow tracking server is not reachable ({reason}); {advice}",
         ) from None
 
 

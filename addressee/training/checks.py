@@ -6,8 +6,6 @@ the rest is here. The list of faults tried, with what the user sees: docs/reliab
 from __future__ import annotations
 
 import tempfile
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 import torch
@@ -17,9 +15,7 @@ from addressee.errors import AddresseeError, writing
 from addressee.models.network import FUSIONS, MIN_IMAGE_SIZE
 from addressee.paths import outputs_dir
 from addressee.schemas import check
-
-#: Seconds an MLflow server has to answer its health check before a run refuses to start.
-SERVER_TIMEOUT_S = 5.0
+from addressee.training.multirun import multirun_launcher
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -40,16 +36,6 @@ def check_config(cfg: DictConfig) -> None:
     resume = cfg.checkpoint.resume_from
     if resume and not Path(resume).is_file():
         raise AddresseeError(resume, "checkpoint.resume_from: no such file")
-
-
-def multirun_launcher() -> str | None:
-    """The Hydra launcher of the multirun this job is part of ("basic", "joblib", "submitit_slurm", …), or None."""
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-
-    if not (HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN):
-        return None
-    return str(HydraConfig.get().runtime.choices.get("hydra/launcher", "basic"))
 
 
 def check_resume(path: str | Path, module: torch.nn.Module, name: str) -> None:
@@ -85,23 +71,3 @@ def check_outputs_dir() -> None:
     with writing(root):
         root.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=root).close()
-
-
-def check_tracking_server(uri: str) -> None:
-    """An http(s) MLflow server answers its health check within seconds, or the run does not start."""
-    if not uri.startswith(("http://", "https://")):
-        return
-    try:
-        with urllib.request.urlopen(f"{uri.rstrip('/')}/health", timeout=SERVER_TIMEOUT_S) as answer:
-            answer.read()
-    except urllib.error.HTTPError as err:
-        if err.code in (401, 403):  # an authenticating proxy: reachable; MLflow's own client will log in
-            return
-        raise AddresseeError(uri, f"the MLflow tracking server answered HTTP {err.code} to its health check") from None
-    except (TimeoutError, urllib.error.URLError, ConnectionError, OSError) as err:
-        reason = getattr(err, "reason", err)
-        raise AddresseeError(
-            uri,
-            f"the MLflow tracking server is not reachable ({reason}); start it, point MLFLOW_TRACKING_URI "
-            "elsewhere, or train with logger=none",
-        ) from None

@@ -4,6 +4,7 @@ resolved config key), its artifacts and timing logged at the end, and the result
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, cast
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -12,7 +13,7 @@ from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level
 
 def describe(cfg: DictConfig) -> str:
     """The run's description in the MLflow UI."""
-    sweep = f", sweep {cfg.sweep.name}" if cfg.get("sweep", {}).get("name") else ""
+    sweep = f", sweep {cfg.sweep.name}" if cfg.sweep.name else ""
     return (
         f"{cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold} (slot {cfg.fold} held out), "
         f"data {cfg.data.name}, seed {cfg.seed}{sweep}. Scores: test/sequence|utterance|first/f1_weighted."
@@ -41,7 +42,7 @@ def run_params(cfg: DictConfig, n_params: int, commit: str) -> dict[str, object]
         "n_params": n_params,
         "git_commit": commit,
     }
-    resolved = flatten(OmegaConf.to_container(cfg, resolve=True))
+    resolved = flatten(cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True)))
     params.update({k: v for k, v in resolved.items() if k not in params})
     return params
 

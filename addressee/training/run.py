@@ -38,7 +38,7 @@ from addressee.training.sweeps import sweep_membership
 
 
 def output_dir(cfg: DictConfig) -> Path:
-    if cfg.get("output_dir"):
+    if cfg.output_dir:
         return Path(cfg.output_dir)
     from hydra.core.hydra_config import HydraConfig
 
@@ -59,8 +59,8 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
     """`train` with its MLflow run: created first, marked FAILED or KILLED if the run does not finish."""
     if not is_primary():  # a DDP worker trains and tests its share; rank 0 logs, writes and prints
         return _train(cfg, False, "", primary=False)
-    uri = resolve_uri(cfg.logger.get("tracking_uri")) if is_mlflow(cfg) else ""
-    check_server(uri)
+    uri = resolve_uri(cfg.logger.tracking_uri) if is_mlflow(cfg) else ""
+    check_server(uri, "start it, point MLFLOW_TRACKING_URI elsewhere, or train with logger=none")
     with opening_store(uri):
         sweep_tags, done = sweep_membership(cfg)
         if done is not None:
@@ -71,7 +71,7 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
         commit = git_commit()
         tags = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name}
         if uri:
-            tracking.prepare_store(uri, cfg.logger.experiment_name, cfg.logger.get("artifact_location"))
+            tracking.prepare_store(uri, cfg.logger.experiment_name, cfg.logger.artifact_location)
         logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags, tracking.NOTE_TAG: describe(cfg)})
         run_id = logger.run_id if logger else None  # creates the run now: a failure below is recorded against it
     with stopped_by_signals() as stopped:
@@ -120,7 +120,7 @@ def _train(cfg: DictConfig, logger, commit: str, primary: bool = True) -> dict[s
             logger.attempt("the model", lambda: logged.append(log_model(logger.experiment, run_id, out, net)))
             model = logged[0] if logged else None
     scores = {**evaluation.scores, VAL_LOSS: val_loss, "epochs": float(trainer.current_epoch)}
-    if cfg.get("evaluation", {}).get("explain") and primary:
+    if cfg.evaluation.explain and primary:
         explain_tested(cfg, module.net, out, logger)
     scores["seconds"] = time.perf_counter() - start
     if logger:
@@ -139,11 +139,9 @@ def _train(cfg: DictConfig, logger, commit: str, primary: bool = True) -> dict[s
 def explain_tested(cfg: DictConfig, net, out: Path, logger) -> None:
     """`evaluation.explain=true`: the explanations of `python -m addressee.explain` for the tested weights,
     into <run>/explain and logged to this run (docs/explain.md); `evaluation.explain_args` are its options."""
-    from addressee.evaluation.explanations import default_options, explain_network, log_to_mlflow
+    from addressee.evaluation.explanations import explain_network, log_to_mlflow
 
-    options = default_options(cfg.evaluation.get("explain_args"))
-    name = f"{cfg.fusion.name} fusion, {cfg.head.name} head"
-    metrics = explain_network(net.eval(), cfg, options, out / "explain", name)["metrics"]
+    metrics = explain_network(net.eval(), cfg, cfg.evaluation.explain_args, out / "explain", net.title)["metrics"]
     if logger:
         uri = logger.experiment.tracking_uri
         logger.attempt("the explanations", lambda: log_to_mlflow(uri, logger.run_id, out / "explain", metrics))
@@ -153,7 +151,7 @@ def log_model_wanted(cfg: DictConfig) -> bool:
     """`checkpoint.log_model`: true, false, or auto — on for a single run, off in a multirun or a named
     sweep, where every run would store its weights (≈ 350 MB with a face encoder) a second time. Only
     with `checkpoint.save` and the MLflow logger."""
-    option = cfg.checkpoint.get("log_model", "auto")
+    option = cfg.checkpoint.log_model
     if option not in ("auto", True, False):
         raise AddresseeError("checkpoint.log_model", f"must be auto, true or false, not {option!r}")
     if not (cfg.checkpoint.save and is_mlflow(cfg)):
@@ -163,4 +161,4 @@ def log_model_wanted(cfg: DictConfig) -> bool:
 
 def in_sweep(cfg: DictConfig) -> bool:
     """Whether this run is one of many: a named sweep, or a job of a Hydra multirun (`-m`)."""
-    return bool(cfg.get("sweep", {}).get("name")) or in_multirun()
+    return bool(cfg.sweep.name) or in_multirun()

@@ -15,6 +15,7 @@ import json
 import sys
 import time
 from itertools import product
+from typing import Any, cast
 
 from hydra.experimental.callback import Callback
 from mlflow import MlflowClient
@@ -66,12 +67,12 @@ def expand_sweep(params: dict[str, str] | None, command_line: list[str]) -> list
 def client_for(cfg: DictConfig) -> tuple[MlflowClient, str]:
     """The MLflow client and experiment id of the run's logger config."""
     log = cfg.logger
-    return tracking.client_for(log.get("tracking_uri"), log.experiment_name, log.get("artifact_location"))
+    return tracking.client_for(log.tracking_uri, log.experiment_name, log.artifact_location)
 
 
 def is_named_mlflow_sweep(cfg: DictConfig) -> bool:
     """A named sweep logged to MLflow: the only kind with a parent run."""
-    return bool(cfg.get("sweep", {}).get("name")) and is_mlflow(cfg)
+    return bool(cfg.sweep.name) and is_mlflow(cfg)
 
 
 def sweep_membership(cfg: DictConfig) -> tuple[dict[str, str], dict[str, float] | None]:
@@ -105,7 +106,11 @@ class SweepCallback(Callback):
         self.started = time.time()
         client, exp_id = client_for(config)
         sweeper = config.hydra.sweeper
-        params = OmegaConf.to_container(sweeper.params, resolve=False) if sweeper.get("params") else None
+        params = (
+            cast(dict[str, Any], OmegaConf.to_container(sweeper.params, resolve=False))
+            if sweeper.get("params")
+            else None
+        )
         basic = "BasicSweeper" in str(sweeper.get("_target_", ""))
         task = list(config.hydra.overrides.task)
         expected = expand_sweep(params, task) if basic else None  # Optuna chooses its own trials
@@ -117,6 +122,7 @@ class SweepCallback(Callback):
             return
         client, exp_id = client_for(config)
         parent = sweep_runs.find_parent(client, exp_id, config.sweep.name)
+        assert parent is not None  # on_multirun_start created it
         runs = sweep_runs.children(client, exp_id, parent.info.run_id)
         now = [r for r in runs if r.info.start_time >= 1000 * self.started]
         failed = [r for r in now if r.info.status == "FAILED"]

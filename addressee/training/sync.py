@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, Run
@@ -58,9 +59,8 @@ def _run_of(client: MlflowClient, uri: str, folder: Path, record: dict) -> tuple
     exp_id = prepare_store(uri, "addressee")
     run = client.create_run(exp_id, tags=record.get("tags") or {})
     record = {**record, "run_id": run.info.run_id, "tracking_uri": uri, "experiment_id": exp_id}
-    write_run_record(
-        folder, **{k: record.get(k) for k in ("run_id", "tracking_uri", "experiment_id", "tags", "params")}
-    )
+    fields: dict[str, Any] = {k: record.get(k) for k in ("run_id", "tracking_uri", "experiment_id", "tags", "params")}
+    write_run_record(folder, **fields)
     return run, record, True
 
 
@@ -83,7 +83,9 @@ def _log_missing_artifacts(client: MlflowClient, run_id: str, folder: Path) -> i
     """Log the folder's results and explain/ files the run does not have; how many."""
     logged = {a.path for a in client.list_artifacts(run_id)}
     logged |= {a.path for a in client.list_artifacts(run_id, "explain")} if "explain" in logged else set()
-    files = [(folder / name, None) for name in SYNCED_ARTIFACTS if (folder / name).is_file() and name not in logged]
+    files: list[tuple[Path, str | None]] = [
+        (folder / name, None) for name in SYNCED_ARTIFACTS if (folder / name).is_file() and name not in logged
+    ]
     explain = folder / "explain"
     if explain.is_dir():
         fresh = [p for p in sorted(explain.iterdir()) if p.is_file() and f"explain/{p.name}" not in logged]
