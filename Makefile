@@ -5,10 +5,10 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 MP_STAMP := $(VENV)/.mediapipe
 
-.PHONY: help install mediapipe test train ui lint bench summary figure baseline clean
+.PHONY: help install mediapipe test test-fast train ui lint bench summary figure baseline clean
 
 help:  ## list the targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -36,6 +36,9 @@ mediapipe: $(MP_STAMP)  ## optional: MediaPipe Pose for pose.source=mediapipe (o
 
 test: lint $(MP_STAMP)  ## the layer contract and style (make lint), then every test, MediaPipe's too (what CI runs)
 	$(BIN)/python -m pytest
+
+test-fast: $(STAMP)  ## the tests not marked slow: no process launched, none over ~3 s (docs/testing.md)
+	$(BIN)/python -m pytest -m "not slow"
 
 train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)
 	$(BIN)/python train.py experiment=quickstart fold=0

@@ -1,3 +1,7 @@
+"""Fixtures every test file may use: the tiny synthetic corpus and the overrides that point at it. The
+importable helpers (the short-run overrides, `python train.py`, `wait_for`) are in helpers.py; the two
+tiers (`make test`, `make test-fast`) and the `slow` marker are described in docs/testing.md."""
+
 from __future__ import annotations
 
 from pathlib import Path

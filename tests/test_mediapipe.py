@@ -65,7 +65,8 @@ def test_mapping_names_match_blazeposes_landmarks():
 
 
 def test_mapping_matches_mediapipes_own_enum():
-    solutions = pytest.importorskip("mediapipe.python.solutions.pose")
+    from mediapipe.python.solutions import pose as solutions  # installed by `make test`: missing is a failure
+
     for coco, (a, _) in zip(COCO18, MEDIAPIPE_TO_COCO18, strict=True):
         if coco != "neck":
             assert solutions.PoseLandmark(int(a)).name == coco.upper()
@@ -354,7 +355,7 @@ def test_real_mediapipe_finds_two_photographed_people_and_keeps_the_contract(raw
     one per half, each with a nose (the face rule, on by default, keeps a face turned to the camera). The
     synthetic corpus's drawn people are checked for the contract only: MediaPipe finds nobody in most of
     its frames (README)."""
-    pytest.importorskip("mediapipe")
+    import mediapipe  # noqa: F401  installed by `make test`: missing is a failure
     from matplotlib import cbook
 
     portrait = cv2.imread(str(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)))

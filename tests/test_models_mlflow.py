@@ -22,13 +22,13 @@ from mlflow import MlflowClient
 from omegaconf import OmegaConf, open_dict
 
 from addressee import tracking
-from addressee.models import registry
-from addressee.tracking import __main__ as tracking_cli
-from addressee.training import sweep_runs
 from addressee.config import compose
 from addressee.errors import AddresseeError
+from addressee.models import registry
 from addressee.paths import CONF_DIR
 from addressee.serving import StreamingEstimator
+from addressee.tracking import __main__ as tracking_cli
+from addressee.training import sweep_runs
 from addressee.training.build import build_datamodule, build_module
 from addressee.training.run import log_model_wanted
 

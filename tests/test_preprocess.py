@@ -65,18 +65,30 @@ def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
     before = preprocess(config(root, tmp_path / "before", "annotations.format=csv"), quiet=True)["total"]["dropped"]
     table = pd.read_csv(slot / "utterances.csv")
     long = table[(table["end_ms"] - table["start_ms"]) >= 800].index
-    a, b, c = long[:3]
+    a, b = long[:2]
     table.loc[a, "addressee"] = "PAINTING"  # unknown label
     # missing pose: the JSON of one frame of utterance b is gone
     (slot / "openpose" / f"naovideo_{table.loc[b, 'start_ms'] // 80 + 2:012d}_keypoints.json").unlink()
-    # missing face: the speaker's nose is undetected in one frame of utterance c
-    path = slot / "openpose" / f"naovideo_{table.loc[c, 'start_ms'] // 80 + 1:012d}_keypoints.json"
+
+    # missing face: the speaker's nose is undetected in one frame of utterance c: the first later long
+    # utterance whose frame holds exactly the two people (a ghost detection makes the speaker ambiguous)
+    # with the speaker's nose detected
+    def frame_of(utterance: int):
+        return slot / "openpose" / f"naovideo_{table.loc[utterance, 'start_ms'] // 80 + 1:012d}_keypoints.json"
+
+    def speaker_with_a_nose(utterance: int) -> int | None:
+        people = json.loads(frame_of(utterance).read_text())["people"] if frame_of(utterance).is_file() else []
+        if len(people) != 2:
+            return None
+        side = 0 if table.loc[utterance, "speaker"] == "person1" else 1
+        xs = [p["pose_keypoints_2d"][3] for p in people]  # neck x (index 1) orders them
+        speaker = int(np.argsort(xs)[side])
+        return speaker if people[speaker]["pose_keypoints_2d"][2] > 0 else None
+
+    c = next((u for u in long[2:] if speaker_with_a_nose(u) is not None), None)
+    assert c is not None, "no later long utterance of slot00 has a frame of two people, the speaker's nose seen"
+    path, speaker = frame_of(c), speaker_with_a_nose(c)
     people = json.loads(path.read_text())
-    side = 0 if table.loc[c, "speaker"] == "person1" else 1
-    xs = [p["pose_keypoints_2d"][3] for p in people["people"][:2]]  # neck x (index 1) orders them
-    speaker = int(np.argsort(xs)[side]) if len(people["people"]) == 2 else None
-    if speaker is None:
-        pytest.skip("a ghost detection in this frame")
     people["people"][speaker]["pose_keypoints_2d"][2] = 0.0
     path.write_text(json.dumps(people))
     end = int(table["end_ms"].max())

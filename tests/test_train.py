@@ -1,18 +1,15 @@
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
 import torch
+from helpers import FAST, run_train, train_command
 from mlflow import MlflowClient
 
 from addressee.config import compose
 from addressee.evaluation.metrics import f1_weighted
-from addressee.paths import PROJECT_DIR
 from addressee.training.build import build_datamodule, build_module
 from addressee.training.callbacks import PaperEarlyStopping
 from addressee.training.run import train
@@ -30,26 +27,18 @@ STABLE_METRICS = [
     "val/loss",
     "val/acc",
 ]
-FAST = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1", "checkpoint.save=false"]
 
 
 @pytest.fixture(scope="module")
 def hydra_run(tiny_data_overrides, tmp_path_factory):
     """Two optimisation steps of the paper's model through the real `python train.py`."""
     out = tmp_path_factory.mktemp("run")
-    env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{out}/mlflow.db", "ADDRESSEE_OUTPUTS": str(out)}
-    result = subprocess.run(
-        [
-            sys.executable,
-            str(PROJECT_DIR / "train.py"),
-            *tiny_data_overrides,
-            *FAST,
-            "fold=2",  # slot 2 has utterances of 3+ sequences: every time bucket is scored
-            f"logger.artifact_location={out}/artifacts",
-        ],
-        capture_output=True,
-        text=True,
-        env=env,
+    result = run_train(
+        *tiny_data_overrides,
+        *FAST,
+        "fold=2",  # slot 2 has utterances of 3+ sequences: every time bucket is scored
+        f"logger.artifact_location={out}/artifacts",
+        env={"MLFLOW_TRACKING_URI": f"sqlite:///{out}/mlflow.db", "ADDRESSEE_OUTPUTS": str(out)},
         cwd=out,
     )
     assert result.returncode == 0, result.stderr[-3000:]
@@ -187,9 +176,7 @@ def test_gpu_trainer_composes():
 
 
 def test_help_lists_the_groups():
-    result = subprocess.run(
-        [sys.executable, str(Path(PROJECT_DIR) / "train.py"), "--help"], capture_output=True, text=True
-    )
+    result = subprocess.run(train_command("--help"), capture_output=True, text=True)
     assert result.returncode == 0
     for group in ("data:", "fusion:", "head:", "trainer:", "logger:", "experiment:"):
         assert group in result.stdout

@@ -1,0 +1,74 @@
+"""What the tests share (docs/testing.md): the overrides of a short training run, the `python train.py`
+command, and waiting on a condition with a deadline that fails the test. Fixtures live in conftest.py."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import TypeVar
+
+import pytest
+
+from addressee.paths import PROJECT_DIR
+
+#: One short epoch: two training batches and one validation batch (seconds on the tiny corpus).
+ONE_SHORT_EPOCH = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1"]
+#: A short run of the paper's model that writes no weights.
+FAST = [*ONE_SHORT_EPOCH, "checkpoint.save=false"]
+#: A short run of the pose-only network, the smallest, with its weights kept (weights.pt, an MLflow model).
+FAST_POSE = ["fusion=pose", *ONE_SHORT_EPOCH]
+
+T = TypeVar("T")
+
+
+def train_command(*overrides: str, multirun: bool = False) -> list[str]:
+    """`python train.py [-m] OVERRIDES…` with this interpreter: the command every end-to-end test runs."""
+    return [sys.executable, str(PROJECT_DIR / "train.py"), *(["-m"] if multirun else []), *overrides]
+
+
+def run_train(
+    *overrides: str,
+    env: dict[str, str] | None = None,
+    cwd: os.PathLike | str | None = None,
+    timeout: float = 600,
+    multirun: bool = False,
+) -> subprocess.CompletedProcess:
+    """Runs `python train.py OVERRIDES…` to its end with its output captured; `env` is set on top of this
+    process's environment."""
+    return subprocess.run(
+        train_command(*overrides, multirun=multirun),
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+        cwd=cwd,
+        timeout=timeout,
+    )
+
+
+def wait_for(
+    condition: Callable[[], T],
+    timeout: float,
+    what: str,
+    *,
+    process: subprocess.Popen | None = None,
+    every: float = 0.2,
+) -> T:
+    """Polls `condition` every `every` seconds until it returns something true, and returns that. At the
+    deadline the test fails, naming `what`; with `process`, it fails as soon as that process has ended
+    without the condition holding (with the end of its stderr, when it was piped). No wait goes on
+    silently past its deadline."""
+    deadline = time.monotonic() + timeout
+    while True:
+        ended = process is not None and process.poll() is not None
+        value = condition()  # after the poll: what a process did before it ended still counts
+        if value:
+            return value
+        if ended:
+            stderr = process.stderr.read()[-3000:] if process.stderr and not process.stderr.closed else ""
+            pytest.fail(f"the process ended (exit {process.returncode}) while waiting for {what}\n{stderr}")
+        if time.monotonic() >= deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(every)
