@@ -16,7 +16,7 @@ from addressee.report.tables import METRICS
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-COLOURS = plt.get_cmap("tab10").colors
+COLOURS = matplotlib.color_sequences["tab10"]  # the tab10 colormap's colours
 
 
 def _save(fig, path: Path) -> Path:
@@ -69,7 +69,7 @@ def spider(data: pd.DataFrame, fusions: dict[str, str], path: Path, title: str) 
         rows = data[data["model"] == model].set_index(["class", "metric"])["mean"]
         values = [rows.get((c, m), np.nan) for c in classes for m in METRICS]
         axs[0].plot(angles + angles[:1], values + values[:1], color=COLOURS[i], label=model)
-        theirs = paper.TABLE3.get(fusions.get(model))
+        theirs = paper.TABLE3.get(fusions.get(model, ""))
         if theirs:
             ref = [theirs[c][METRICS.index(m)] for c in classes for m in METRICS]
             axs[1].plot(angles + angles[:1], ref + ref[:1], color=COLOURS[i], linestyle="--", label=model)
@@ -92,7 +92,7 @@ def incremental_curve(data: pd.DataFrame, fusions: dict[str, str], path: Path, t
     for i, model in enumerate(models):
         rows = data[data["model"] == model].set_index("bucket").reindex(BUCKET_NAMES)
         ax.errorbar(x, rows["mean"], yerr=rows["std"], color=COLOURS[i], marker="o", capsize=3, label=model)
-        theirs = paper.INCREMENTAL.get(fusions.get(model))
+        theirs = paper.INCREMENTAL.get(fusions.get(model, ""))
         if theirs:
             ax.plot(x, theirs, color=COLOURS[i], linestyle="--", marker="x", alpha=0.7)
     ax.set_xticks(x, ["0.8 s", "1.6 s", "2.4 s", "> 2.4 s"])

@@ -82,7 +82,7 @@ def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFra
         rows = _model_rows(sweep, model)
         stats = summarise(rows, {level: level_key(level) for level in LEVELS})
         ours = [cell(v, len(rows)) for v in stats.values()]
-        theirs = paper.TABLE2.get(fusion, {}) if head == "three_class" else {}
+        theirs = paper.TABLE2.get(fusion, {}) if head == "three_class" and fusion is not None else {}
         lines.append(
             f"| {model} | {folds_cell(sweep, model)} | "
             + " | ".join(ours)
@@ -110,7 +110,7 @@ def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
         for name in CLASSES["three_class"]:
             stats = summarise(rows, {m: class_key(name, m) for m in METRICS})
             cells = [cell(v, len(rows)) for v in stats.values()]
-            theirs = paper.TABLE3.get(fusion, {}).get(name)
+            theirs = paper.TABLE3.get(fusion, {}).get(name) if fusion is not None else None
             lines.append(
                 f"| {model} | {name} | "
                 + " | ".join(cells)
@@ -134,7 +134,7 @@ def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
         rows = _model_rows(sweep, model)
         stats = summarise(rows, {b: bucket_key(b) for b in BUCKET_NAMES})
         cells = [cell(v, len(rows)) for v in stats.values()]
-        theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" else None
+        theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" and fusion is not None else None
         lines.append(
             f"| {model} | " + " | ".join(cells) + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
         )

@@ -21,6 +21,7 @@ import json
 import time
 import warnings
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import torch
@@ -30,7 +31,7 @@ from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
 from addressee.files import atomic_dir, atomic_file
 from addressee.models.network import AddresseeNet
-from addressee.models.parts import SequenceModel, split_network
+from addressee.models.parts import FrameEncoder, SequenceModel, split_network
 from addressee.perception.face import FACE_SIZE
 from addressee.perception.keypoints import N_KEYPOINTS
 from addressee.serving.runtime import GRAPH_IO, MANIFEST, Graph
@@ -114,7 +115,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
         raise AddresseeError(out, "exists and is not an earlier export; choose another out=")
     net = AddresseeNet.from_run(source)
     modules = _modules(net)
-    inputs = example_inputs(modules["frame_encoder"].out_features)
+    inputs = example_inputs(cast(FrameEncoder, modules["frame_encoder"]).out_features)
     with atomic_dir(out) as tmp:
         start = time.perf_counter()
         graphs = {}
@@ -127,6 +128,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
         parity, graph_inputs = check_parity(modules, graphs, inputs)
         if not quantize and max(parity.values()) > FP32_TOLERANCE:
             raise AddresseeError(out, f"an exported graph differs from PyTorch by {max(parity.values()):.2g} (> 1e-4)")
+        assert net.run is not None  # from_run sets it
         OmegaConf.save(net.run.cfg, tmp / "config.yaml", resolve=True)
         manifest = {
             "source": str(source),

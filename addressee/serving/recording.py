@@ -8,6 +8,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -16,7 +17,7 @@ import pandas as pd
 from addressee.data.annotations import DEFAULT_MAPPING, Utterance, read_utterance_csv
 from addressee.errors import AddresseeError
 from addressee.evaluation.metrics import score
-from addressee.labels import encode
+from addressee.labels import Labeling, encode
 from addressee.perception.frame import SIDES
 from addressee.perception.openpose import index_openpose, read_openpose_json
 from addressee.serving.utterance import Estimate
@@ -40,8 +41,8 @@ class FrameSource:
     def __init__(self, video: str | int, max_seconds: float | None = None):
         self.camera = isinstance(video, int) or (isinstance(video, str) and video.isdigit())
         self.name = str(video)
-        if not self.camera and not Path(video).is_file():
-            raise AddresseeError(video, "video file is missing")
+        if not self.camera and not Path(str(video)).is_file():
+            raise AddresseeError(str(video), "video file is missing")
         self.capture = cv2.VideoCapture(int(video) if self.camera else str(video))
         opened = self.capture.isOpened()
         self.fps = float(self.capture.get(cv2.CAP_PROP_FPS)) if opened else 0.0
@@ -51,7 +52,7 @@ class FrameSource:
         if self.camera and not opened:
             raise AddresseeError(f"camera {video}", "cannot be opened (no such device, or it is in use)")
         if not self.camera and (not opened or self.fps <= 0 or self.frame_count <= 0):
-            raise AddresseeError(video, "is not a readable video (corrupt, empty or an unknown codec)")
+            raise AddresseeError(str(video), "is not a readable video (corrupt, empty or an unknown codec)")
         if self.camera and self.fps <= 0:
             self.fps = 30.0
         self.max_seconds = max_seconds
@@ -105,6 +106,7 @@ def read_turns(
             labelled = "addressee" in pd.read_csv(path, nrows=0).columns
         except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
             raise AddresseeError(path, f"is not a readable CSV file ({err})") from None
+    drops: dict[str, int]
     if labelled:
         utterances, drops = read_utterance_csv(path, {**DEFAULT_MAPPING, **(mapping or {})})
     else:  # no labels: every row is an utterance of unknown addressee
@@ -150,7 +152,7 @@ def score_estimates(
         turn = turns[turn_of[e.utterance]] if e.utterance in turn_of else None
         if e.reason or turn is None or turn.addressee is None:
             continue
-        labels, kept = encode(np.array([turn.addressee]), labeling)
+        labels, kept = encode(np.array([turn.addressee]), cast(Labeling, labeling))  # the network's head name
         if not kept[0]:
             continue
         row = {

@@ -6,12 +6,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf
 
 from addressee.errors import AddresseeError
+
+if TYPE_CHECKING:
+    import onnxruntime as ort
 
 MANIFEST = "export.json"
 
@@ -28,7 +32,8 @@ class Graph:
 
     def __init__(self, path: Path, threads: int | None = None):
         self.name = path.stem
-        self.session = self.module = None
+        self.session: ort.InferenceSession | None = None
+        self.module: torch.jit.ScriptModule | None = None
         if path.suffix == ".pt":
             self.module = torch.jit.load(str(path))
             self.inputs = list(GRAPH_IO[self.name][0])  # TorchScript keeps an unused input, ignored
@@ -38,6 +43,7 @@ class Graph:
 
     def __call__(self, arrays: dict[str, np.ndarray]) -> np.ndarray:
         if self.session is None:
+            assert self.module is not None  # a .pt graph: loaded as TorchScript instead of a session
             with torch.no_grad():
                 return self.module(*(torch.from_numpy(arrays[n]) for n in self.inputs)).numpy()
         return self.session.run(None, {n: arrays[n] for n in self.inputs})[0]
@@ -92,6 +98,6 @@ class ExportedModel:
         kind = ", int8" if self.manifest.get("quantize") else ""
         self.title = f"{self.manifest['fusion']} fusion, {self.head_name} head (ONNX Runtime{kind})"
 
-    def parts(self):
+    def parts(self) -> tuple[OnnxPart, ...]:
         graphs = self.manifest["graphs"]
         return tuple(OnnxPart(self.folder / graphs[g], self.threads) for g in ("frame_encoder", "temporal"))

@@ -79,6 +79,9 @@ class StreamingEstimator:
         if not 0 <= int(bridge) < FRAMES_PER_SEQUENCE:
             raise AddresseeError("bridge", f"is {bridge}; expected 0 to {FRAMES_PER_SEQUENCE - 1} frames")
         self.model, self.classes = model, model.classes
+        # the network's parts (serving: PyTorch), or an export's graphs (ONNX Runtime): both called alike
+        self.encoder: Callable[..., torch.Tensor]
+        self.temporal: Callable[..., torch.Tensor]
         self.encoder, self.temporal = split_network(model) if isinstance(model, AddresseeNet) else model.parts()
         self.hop, self.bridge = hop, int(bridge)
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
@@ -175,6 +178,7 @@ class StreamingEstimator:
             self._end(self.speaking, end)
         stream_end = self._stream_end()
         for utterance in self.utterances:  # grid times past the last frame's display were never filmed
+            assert utterance.end_ms is not None  # only the speaking one was open, and it has just ended
             utterance.end_ms = min(
                 utterance.end_ms, utterance.start_ms + FRAME_MS * grid.samples_before(utterance.start_ms, stream_end)
             )
@@ -246,6 +250,7 @@ class StreamingEstimator:
             if cut.reason is not None:
                 frame.encoded[side] = (None, cut.reason)
             else:
+                assert cut.face is not None and cut.pose is not None  # no reason: speaker_frame found both
                 start = time.perf_counter()
                 with torch.inference_mode():
                     embedding = self.encoder(torch.from_numpy(cut.face[None]), torch.from_numpy(cut.pose[None]))[0]
@@ -291,14 +296,14 @@ class StreamingEstimator:
         utterance.taken += 1
         self.stats["samples"] += 1
 
-    def _regular_window(self, utterance: OpenUtterance, now: float) -> list[Estimate]:
+    def _regular_window(self, utterance: OpenUtterance, now: float | None) -> list[Estimate]:
         n = utterance.taken
         if n < FRAMES_PER_SEQUENCE or (n - FRAMES_PER_SEQUENCE) % self.hop:
             return []
         utterance.last_end = n
         return [self._window(utterance, list(utterance.samples), now)]
 
-    def _final_window(self, utterance: OpenUtterance, now: float) -> list[Estimate]:
+    def _final_window(self, utterance: OpenUtterance, now: float | None) -> list[Estimate]:
         """method §3.7's last sequence: the final 10 frames when ≥ 5 are new, or a short utterance padded."""
         n = utterance.taken
         if n < MIN_FRAMES:
@@ -311,7 +316,9 @@ class StreamingEstimator:
             return [self._window(utterance, list(utterance.samples), now)]
         return []
 
-    def _window(self, utterance: OpenUtterance, samples: list[tuple], now: float) -> Estimate:
+    def _window(self, utterance: OpenUtterance, samples: list[tuple], now: float | None) -> Estimate:
+        # None only before any frame, when close() has cut every utterance to no grid sample: no window
+        assert now is not None
         lost = [reason for _, embedding, reason in samples if embedding is None]
         probs = dict.fromkeys(self.classes, float("nan"))
         prediction = reason = ""
@@ -327,6 +334,7 @@ class StreamingEstimator:
             self.counts["decide"] += 1
             probs = {c: float(v) for c, v in zip(self.classes, p, strict=True)}
             prediction = self.classes[int(p.argmax())]
+            assert utterance.vote is not None  # speech() gives every utterance its vote
             utterance.vote.add(p)
             self.stats["estimates"] += 1
         self.stats["windows"] += 1

@@ -11,6 +11,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 from lightning.pytorch.loggers import MLFlowLogger
 from lightning.pytorch.utilities import rank_zero_only
@@ -24,7 +25,7 @@ JOURNAL = "metrics.jsonl"  # one line per logging call: {"step", "timestamp", "m
 class JournaledMLFlowLogger(MLFlowLogger):
     """Lightning's MLFlowLogger, kept going when the tracking server goes away (module docstring)."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.journal: Path | None = None
         self.lost: list[str] = []  # what could not be logged, in order

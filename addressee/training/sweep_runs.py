@@ -83,7 +83,7 @@ def child_tags(parent_id: str, sweep: str, digest: str) -> dict[str, str]:
 def sweep_names(client: MlflowClient, exp_id: str) -> list[str]:
     """Every sweep with a parent run in the experiment."""
     runs = client.search_runs([exp_id], f"tags.`{ROLE_TAG}` = 'sweep'")
-    return sorted({r.data.tags.get(SWEEP_TAG) for r in runs})
+    return sorted({r.data.tags[SWEEP_TAG] for r in runs})  # create_parent tags a parent with both
 
 
 def best_child(client: MlflowClient, experiment: str, sweep: str, metric: str) -> tuple[Run, LoggedModel]:
@@ -92,6 +92,7 @@ def best_child(client: MlflowClient, experiment: str, sweep: str, metric: str) -
     parent = find_parent(client, found.experiment_id, sweep) if found else None
     if parent is None:
         raise AddresseeError(f"sweep {sweep}", f"no such sweep in experiment {experiment}")
+    assert found is not None  # no parent without the experiment
     exp_id = found.experiment_id
     models = {m.source_run_id: m for m in sorted(logged_models(client, exp_id), key=lambda m: m.creation_timestamp)}
     done = [r for r in children(client, exp_id, parent.info.run_id) if r.info.status == "FINISHED"]
