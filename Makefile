@@ -37,7 +37,8 @@ mediapipe: $(MP_STAMP)  ## optional: MediaPipe Pose for pose.source=mediapipe (o
 test: lint $(MP_STAMP)  ## the layer contract and style (make lint), then every test, MediaPipe's too (what CI runs)
 	$(BIN)/python -m pytest
 
-test-fast: $(STAMP)  ## the tests not marked slow: no process launched, none over ~3 s (docs/testing.md)
+# MediaPipe's stamp: a fast test checks the COCO-18 mapping against MediaPipe's own landmark enum.
+test-fast: $(MP_STAMP)  ## the tests not marked slow (no process launched, none over ~3 s): about a minute
 	$(BIN)/python -m pytest -m "not slow"
 
 train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)
@@ -46,10 +47,11 @@ train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, f
 ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command uses: python -m addressee.tracking uri)
 	$(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
 
-lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter, pyproject.toml)
+lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy)
 	$(BIN)/ruff check addressee tests benchmarks docs train.py
 	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
 	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 bench: $(STAMP)  ## data, training, preprocessing, serving, export and explanation figures (RUN=, VIDEO= optional)
 	$(BIN)/python benchmarks/bench_data.py

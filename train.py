@@ -12,13 +12,13 @@ import traceback
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from omegaconf import DictConfig, open_dict
 
 from addressee.config import check_overrides, normalise_overrides  # also registers the ${outputs_dir:} resolver
 from addressee.errors import exit_on_error
 from addressee.models.module import VAL_LOSS
 from addressee.training.checks import check_outputs_dir
+from addressee.training.multirun import in_multirun
 from addressee.training.run import output_dir, train
 
 
@@ -40,7 +40,7 @@ def train_folds(cfg: DictConfig) -> float:
 @exit_on_error
 def main(cfg: DictConfig) -> float:
     run = (lambda: train_folds(cfg)) if cfg.sweep.folds else (lambda: train(cfg)[VAL_LOSS])
-    if HydraConfig.get().mode != RunMode.MULTIRUN:
+    if not in_multirun():
         return run()  # what a sweeper (Optuna) minimises
     try:  # in a sweep, one failed run must not stop the others: it is marked FAILED and counted at the end
         return run()

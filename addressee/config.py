@@ -106,7 +106,8 @@ def _unknown_override(config_name: str, overrides: list[str]) -> str | None:
         if deleted:
             return deleted.group(1)
         if message.startswith("Could not override"):
-            return getattr(err.__cause__, "full_key", None) or re.search(r"'([^']+)'", message).group(1)
+            quoted = re.search(r"'([^']+)'", message)
+            return getattr(err.__cause__, "full_key", None) or (quoted.group(1) if quoted else None)
     except Exception:  # noqa: BLE001  any other fault is Hydra's to report, when it composes for real
         return None
     return None
@@ -126,4 +127,4 @@ def _keys_beside(key: str, config_name: str, overrides: list[str]) -> list[str]:
     node = OmegaConf.select(cfg, parent) if parent else cfg
     if not isinstance(node, DictConfig):
         return []
-    return [f"{parent}.{k}" if parent else str(k) for k in node.keys()]
+    return [f"{parent}.{k}" if parent else str(k) for k in map(str, node.keys())]

@@ -9,6 +9,10 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from functools import wraps
 from pathlib import Path
+from typing import ParamSpec, TypeVar
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 class AddresseeError(ValueError):
@@ -26,7 +30,7 @@ class AddresseeError(ValueError):
 def unknown_key(key: str, command: str, known: list[str]) -> AddresseeError:
     """A config key `command` does not have, with the known key (`known`: dotted keys, its siblings first)
     whose last part is nearest its own: `trainer.precison` → `trainer.precision`."""
-    last = {}
+    last: dict[str, str] = {}
     for full in known:
         last.setdefault(full.rpartition(".")[2], full)
     nearest = difflib.get_close_matches(key.rpartition(".")[2], list(last), n=1, cutoff=0.6)
@@ -34,11 +38,11 @@ def unknown_key(key: str, command: str, known: list[str]) -> AddresseeError:
     return AddresseeError(key, f"is not a key of {command}{hint}")
 
 
-def exit_on_error(main: Callable[..., int | None]) -> Callable[..., int | None]:
+def exit_on_error(main: Callable[P, R]) -> Callable[P, R]:
     """Wrap a command-line entry point: bad input prints one line and exits 2; bugs keep their traceback."""
 
     @wraps(main)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
             return main(*args, **kwargs)
         except AddresseeError as err:

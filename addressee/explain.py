@@ -27,6 +27,7 @@ from addressee.training.journal import read_run_record
 def explain(cfg: DictConfig) -> dict:
     check("explain", cfg)
     net = AddresseeNet.from_run(cfg.run, cfg.tracking_uri)
+    assert net.run is not None  # from_run always says where the network came from
     out = Path(cfg.out) if cfg.out else net.run.folder / "explain"
     return explain_network(net, net.run.cfg, cfg, out, net.title, mlflow_target(cfg, net.run))
 

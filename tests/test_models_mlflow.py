@@ -73,6 +73,7 @@ def assert_same_weights(folder, run_folder):
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
+@pytest.mark.slow
 def test_single_run_logs_its_model_and_stays_finished(trained):
     out, uri, run, stdout = trained
     client = MlflowClient(uri)
@@ -85,6 +86,7 @@ def test_single_run_logs_its_model_and_stays_finished(trained):
     assert {a.path for a in client.list_artifacts(run.info.run_id)} >= {"predictions.csv", "config.yaml"}
 
 
+@pytest.mark.slow
 def test_runs_uri_gives_the_run_folders_weights(store):
     out, _, run = store
     folder = registry.model_folder(f"runs:/{run.info.run_id}")
@@ -97,6 +99,7 @@ def test_runs_uri_gives_the_run_folders_weights(store):
     assert (folder / "weights.pt").read_bytes() == b"cached"
 
 
+@pytest.mark.slow
 def test_register_then_models_uri_gives_the_same(store, capsys):
     out, uri, run = store
     tracking_cli.main(["register", "--run", run.info.run_id, "--name", "tiny-pose"])
@@ -110,6 +113,7 @@ def test_register_then_models_uri_gives_the_same(store, capsys):
     assert capsys.readouterr().out.startswith("registered models:/tiny-pose/2 ")
 
 
+@pytest.mark.slow
 def test_streaming_estimator_from_runs_and_models_uris(store):
     """`StreamingEstimator.from_run` on all three forms of a run: the same network, the same answers."""
     out, _, run = store
@@ -123,10 +127,11 @@ def test_streaming_estimator_from_runs_and_models_uris(store):
         estimates = [e for k in range(12) for e in estimator.push(image, 80.0 * k, people)]
         answers.append([e.probs for e in estimates])
         reference = torch.load(out / "run" / "weights.pt")
-        assert all(torch.equal(v, reference[k]) for k, v in estimator.model.net.state_dict().items())
+        assert all(torch.equal(v, reference[k]) for k, v in estimator.model.state_dict().items())
     assert len(answers[0]) == 1 and answers[0] == answers[1] == answers[2]
 
 
+@pytest.mark.slow
 def test_pyfunc_predicts_what_the_tested_module_predicts(store, tiny_data_overrides):
     """The MLflow model, loaded by MLflow alone, against the LightningModule's evaluation path on real
     test sequences of the run's fold."""
@@ -151,6 +156,7 @@ def test_pyfunc_predicts_what_the_tested_module_predicts(store, tiny_data_overri
     assert pyfunc.metadata.get_input_schema().input_names() == ["faces", "poses"]
 
 
+@pytest.mark.slow
 def test_register_best_run_of_a_sweep(store, capsys):
     """The FINISHED child with the highest metric among those with a model; a better one without a model,
     and a failed one, are passed over."""
@@ -181,6 +187,7 @@ def test_register_best_run_of_a_sweep(store, capsys):
         assert capsys.readouterr().err.startswith(f"error: {message}")
 
 
+@pytest.mark.slow
 def test_errors_name_the_uri_and_the_problem(store):
     _, uri, run = store
     client = MlflowClient(uri)
@@ -201,11 +208,12 @@ def test_unreachable_server_fails_fast(monkeypatch):
     with socket.socket() as sock:  # a port nobody listens on
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"http://127.0.0.1:{port}")
-    monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
-    monkeypatch.setenv("MLFLOW_HTTP_REQUEST_TIMEOUT", "5")
-    with pytest.raises(AddresseeError, match=f"cannot reach the MLflow tracking server http://127.0.0.1:{port}"):
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"http://127.0.0.1:{port}")  # MLflow's own retries left as they are:
+    with pytest.raises(AddresseeError) as err:  # the health check refuses before the client's minutes of retries
         registry.model_folder("runs:/0123456789abcdef")
+    assert err.value.where == f"http://127.0.0.1:{port}"
+    assert err.value.problem.startswith("the MLflow tracking server is not reachable")
+    assert "logger=none" not in err.value.problem  # training's advice, not this command's
 
 
 def test_log_model_auto_is_off_in_a_sweep_or_multirun():

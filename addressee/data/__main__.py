@@ -4,7 +4,6 @@ and `python -m addressee.data export-reference STORE DEST`."""
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 
 import numpy as np
@@ -125,4 +124,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

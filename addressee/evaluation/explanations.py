@@ -41,7 +41,9 @@ def default_options(overrides: dict | None = None) -> DictConfig:
     """How decisions are attributed (conf/explain_options/default.yaml: `python -m addressee.explain`'s
     options and training's `evaluation.explain_args`), `overrides` merged over them: for callers that
     compose neither config (benchmarks)."""
-    return OmegaConf.merge(OmegaConf.load(CONF_DIR / "explain_options" / "default.yaml"), overrides or {})
+    merged = OmegaConf.merge(OmegaConf.load(CONF_DIR / "explain_options" / "default.yaml"), overrides or {})
+    assert isinstance(merged, DictConfig)  # a mapping merged over a mapping
+    return merged
 
 
 def explain_network(
@@ -80,8 +82,8 @@ def explain_network(
         table.to_csv(tmp / "explain.csv", index=False, float_format="%.6f")
         (tmp / "explain_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         plot(table, classes, tmp, name)
-        saliency = [p.saliency for p in parts]
-        if saliency[0] is not None:
+        saliency = [p.saliency for p in parts if p.saliency is not None]  # all or none: the model has a face or not
+        if saliency:
             plot_saliency(
                 np.concatenate(saliency), test.faces[:n].numpy(), table, classes, int(options.saliency_per_class), tmp
             )

@@ -11,6 +11,7 @@ import json
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any, cast
 
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
@@ -23,10 +24,10 @@ from addressee.preprocess.slot import DROP_REASONS, process_slot
 from addressee.schemas import check
 
 
-def _process_and_write(slot_dir: str, cfg_container: dict, quiet: bool, position: int) -> tuple[str, dict]:
+def _process_and_write(slot_folder: str, cfg_container: dict, quiet: bool, position: int) -> tuple[str, dict]:
     """One slot, processed and written atomically (in a worker process when `jobs` > 1)."""
     cfg = OmegaConf.create(cfg_container)
-    slot_dir = Path(slot_dir)
+    slot_dir = Path(slot_folder)
     with tqdm(desc=slot_dir.name, unit="frame", disable=quiet, position=position, leave=True) as bar:
         slot, report = process_slot(slot_dir, cfg, bar)
     report["fingerprint"] = slot_fingerprint(slot_dir, cfg_container)
@@ -75,7 +76,7 @@ def preprocess(cfg: DictConfig, quiet: bool = False) -> dict:
     check_store_output(cfg.output)
     with writing(cfg.output):
         writer = StoreWriter(cfg.output)
-    container = OmegaConf.to_container(cfg, resolve=True)
+    container = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
     reports: dict[str, dict] = {}
     start = time.perf_counter()
     todo = []
@@ -152,7 +153,7 @@ def print_summary(summary: dict, output: str) -> None:
         )
     print("  sequences (after flipping): " + ", ".join(f"{a} {n}" for a, n in total["sequences"].items()))
     print("  dropped utterances: " + ", ".join(f"{r} {n}" for r, n in total["dropped"].items()))
-    unknown = Counter()
+    unknown: Counter[str] = Counter()
     for report in summary["slots"].values():
         unknown.update(report.get("unknown_labels", {}))
     if unknown:

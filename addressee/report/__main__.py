@@ -95,8 +95,8 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
         data.to_csv(out / f"{prefix}exp2.csv", index=False)
         levels = data[data["score"].str.startswith("weighted F1, ")].copy()
         levels["level"] = levels["score"].map({f"weighted F1, {v}": k for k, v in tables.LEVELS.items()})
-        references = {m: {k: paper.EXP2[k] for k in tables.LEVELS} for m, f in fusions.items() if f == "intermediate"}
-        binary = figures.bars(levels, references, out / f"{prefix}exp2.png", f"{sweep.name}: binary head, weighted F1")
+        paper_means = {m: {k: paper.EXP2[k] for k in tables.LEVELS} for m, f in fusions.items() if f == "intermediate"}
+        binary = figures.bars(levels, paper_means, out / f"{prefix}exp2.png", f"{sweep.name}: binary head, weighted F1")
         lines += ["### Exp. 2: binary head (ADDRESSED is the positive class), %", "", text, ""]
         lines += [f"![Exp. 2]({binary.name})", ""]
     explained = tables.explanations(sweep)

@@ -3,6 +3,7 @@ the incremental curve — ours solid, the paper's (method §9) hollow or dashed 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import matplotlib
@@ -26,7 +27,7 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def bars(data: pd.DataFrame, references: dict[str, dict], path: Path, title: str) -> Path:
+def bars(data: pd.DataFrame, references: Mapping[str, Mapping], path: Path, title: str) -> Path:
     """Weighted F1 per model and level, mean ± std over folds; the paper's (`references`: model →
     level → (mean, std) or mean) as black diamonds."""
     models = list(dict.fromkeys(data["model"]))

@@ -8,7 +8,7 @@ and ranges only: every default is stated once, in conf/ (a key missing there is 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -43,7 +43,7 @@ def check(command: str, cfg: DictConfig | dict) -> None:
     try:
         COMMANDS[command].model_validate(data)
     except ValidationError as err:
-        raise refusal(command, err.errors()[0], data) from None
+        raise refusal(command, dict(err.errors()[0]), data) from None
 
 
 def as_data(cfg: DictConfig | dict) -> dict:
@@ -51,7 +51,7 @@ def as_data(cfg: DictConfig | dict) -> dict:
     if not isinstance(cfg, DictConfig | ListConfig):
         return dict(cfg)
     try:
-        data = OmegaConf.to_container(cfg, resolve=True)
+        data = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
     except OmegaConfBaseException as err:
         raise AddresseeError(getattr(err, "full_key", None) or "config", first_line(err)) from None
     data.pop("hydra", None)

@@ -226,7 +226,9 @@ def required(model: type[BaseModel]) -> list[str]:
     return [info.alias or name for name, info in model.model_fields.items() if info.is_required()]
 
 
-def leaves(model: type[BaseModel], data: dict, prefix: str = "") -> Iterator[tuple[str, Check | Variants, bool]]:
+def leaves(
+    model: type[BaseModel], data: dict, prefix: str = ""
+) -> Iterator[tuple[str, Check | Variants | type[BaseModel], bool]]:
     """Every leaf key of `data` (dotted), what checks it and whether it is required, following `data` into
     blocks, variants and mappings: the tests try bad values on each, so a new key is tried once it exists."""
     for key, value in data.items():

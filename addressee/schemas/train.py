@@ -97,8 +97,9 @@ def fusion(name: str, params: type[Schema]) -> type[Schema]:
     return type(f"{name.title()}Fusion", (Schema,), fields)
 
 
-FUSION_PARAMS = {"intermediate": IntermediateParams, "late": LateParams, "face": OneModalityParams,
-                 "pose": OneModalityParams}  # fmt: skip
+FUSION_PARAMS: dict[str, type[Schema]] = {
+    "intermediate": IntermediateParams, "late": LateParams, "face": OneModalityParams, "pose": OneModalityParams
+}  # fmt: skip
 Fusion = Variants("name", {n: fusion(n, p) for n, p in FUSION_PARAMS.items()}, lambda block: block.get("name"))
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -44,7 +45,7 @@ def turns_from(cfg: DictConfig, duration_ms: float | None) -> tuple[list[Turn], 
     if cfg.speaker is not None:
         return [Turn(cfg.speaker, 0.0, duration_ms if duration_ms is not None else float("inf"))], {}
     speakers = {str(k): str(v) for k, v in cfg.speakers.items()}
-    mapping = OmegaConf.to_container(cfg.addressee_map, resolve=True)
+    mapping = cast(dict[str, str], OmegaConf.to_container(cfg.addressee_map, resolve=True))
     turns, drops = read_turns(cfg.utterances, speakers, mapping)
     if not turns:
         raise AddresseeError(cfg.utterances, "holds no utterance")
@@ -101,8 +102,8 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
     classes = estimator.classes
     writer = None
     if cfg.annotate:
-        writer = cv2.VideoWriter(str(tmp / "annotated.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), video.fps,
-                                 (video.width, video.height))  # fmt: skip
+        fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # missing from OpenCV's stubs
+        writer = cv2.VideoWriter(str(tmp / "annotated.mp4"), fourcc, video.fps, (video.width, video.height))
         if not writer.isOpened():
             raise AddresseeError(tmp / "annotated.mp4", "cannot be written: OpenCV has no MPEG-4 encoder here")
     try:
@@ -137,6 +138,7 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
                 when, i, is_start = events[e]
                 if is_start:
                     estimates += estimator.speech(turns[i].speaker, when, split=True)
+                    assert estimator.speaking is not None  # speech(speaker) has just opened the utterance
                     turn_of[estimator.speaking.id], current = i, i
                 elif current == i:  # the turn still speaking ends (not one another speaker cut short)
                     estimates += estimator.speech(None, when)

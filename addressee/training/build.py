@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any, cast
 
 import lightning as L
 from hydra.utils import get_class, instantiate
@@ -105,7 +106,7 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     """conf/trainer → the Trainer. Only the checkpoints asked for: Lightning's default one would store
     88 M parameters plus optimiser state (≈ 700 MB) every run."""
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
-    arguments = OmegaConf.to_container(cfg.trainer, resolve=True)
+    arguments = cast(dict[str, Any], OmegaConf.to_container(cfg.trainer, resolve=True))
     arguments.pop("channels_last", None)  # the face CNN's memory format (build_module), not a Trainer argument
     return L.Trainer(
         **arguments,
