@@ -26,6 +26,7 @@ def model(fusion: str, seed: int = 0):
     return build_model(fusion, "three_class", image_size=48).eval()
 
 
+@pytest.mark.slow
 def test_attributions_sum_to_the_output_difference(batch):
     """Completeness: Σ attributions = f(x) − f(baseline), up to the integration error Captum reports;
     more steps, smaller error."""
@@ -36,6 +37,7 @@ def test_attributions_sum_to_the_output_difference(batch):
     assert np.abs(coarse.delta).mean() >= gap.mean()
 
 
+@pytest.mark.slow
 def test_summaries_are_shares_and_deterministic(batch):
     a = attribute(model("late"), *batch, steps=8)
     b = attribute(model("late"), *batch, steps=8)
@@ -47,6 +49,7 @@ def test_summaries_are_shares_and_deterministic(batch):
     assert a.saliency.shape == (4, 10, 48, 48) and (a.saliency >= 0).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("fusion", "face", "pose"), [("face", 1.0, 0.0), ("pose", 0.0, 1.0)])
 def test_a_single_modality_model_has_all_the_share(batch, fusion, face, pose):
     result = attribute(model(fusion), *batch, steps=8)
@@ -54,6 +57,7 @@ def test_a_single_modality_model_has_all_the_share(batch, fusion, face, pose):
     assert (result.saliency is None) == (fusion == "pose") and (result.keypoints is None) == (fusion == "face")
 
 
+@pytest.mark.slow
 def test_explain_cli_end_to_end(tmp_path, tiny_store):
     """`python -m addressee.explain` on a run: one row per test sequence, shares that sum to one, the
     summary's keys, the figures; a second run with the same seed writes the same table."""
@@ -117,6 +121,7 @@ def _explain(run, store, out):
     return pd.read_csv(out / "explain.csv")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("informative", ["pose", "face"])
 def test_planted_cue_moves_the_modality_share(planted_runs, informative, tmp_path):
     """Faces shuffled across classes (the pose informative): the pose's share is clearly the larger one;
@@ -142,6 +147,7 @@ def _attributions(run, store, seed=None):
     return attribute(net, faces, poses, steps=8), poses
 
 
+@pytest.mark.slow
 def test_randomised_weights_change_the_explanations(planted_runs):
     """Model randomisation (Adebayo et al., 2018): face saliency (face-informative model) and keypoint
     importance (pose-informative model) of the trained network rank their inputs differently from the same
@@ -170,6 +176,7 @@ def test_randomised_weights_change_the_explanations(planted_runs):
     assert wrists > 2 * fresh_wrists, (wrists, fresh_wrists)
 
 
+@pytest.mark.slow
 def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
     """`evaluation.explain=true`: the run folder gets explain/, and its MLflow run the explain/ artifacts and
     metrics; `python -m addressee.explain run=<that folder>` finds the same run through run.json."""
@@ -217,6 +224,7 @@ def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
     assert f"logged to MLflow run {record['run_id']}" in done.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("fusion", "head"), [("late", "binary"), ("face", "binary"), ("pose", "three_class")])
 def test_every_fusion_and_head_explains(tiny_store, tmp_path, fusion, head):
     """The command runs for every fusion × head (intermediate three-class is the end-to-end test above)."""

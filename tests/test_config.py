@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from addressee import tracking
 from addressee.config import compose
 from addressee.paths import PROJECT_DIR
@@ -48,6 +50,7 @@ def test_groups_build_from_targets():
     assert "_target_" not in compose(["logger=none"]).logger
 
 
+@pytest.mark.slow
 def test_tracking_uri_env_wins_over_config(monkeypatch, tmp_path):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     monkeypatch.setenv("ADDRESSEE_OUTPUTS", str(tmp_path))

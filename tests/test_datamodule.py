@@ -61,6 +61,7 @@ def test_same_seed_same_order(tiny_data_overrides):
     assert not torch.equal(first_labels(0), first_labels(1))
 
 
+@pytest.mark.slow
 def test_summary_last_line(tiny_store):
     result = subprocess.run(
         [sys.executable, "-m", "addressee.data", "summary", "data=store", f"data.path={tiny_store}"],

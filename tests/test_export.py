@@ -36,6 +36,7 @@ def real_inputs(store_path, n: int = 6) -> dict[str, np.ndarray]:
     return {"faces": faces, "poses": poses, "face": faces[:, 3].copy(), "pose": poses[:, 3].copy()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("head", ["three_class", "binary"])
 @pytest.mark.parametrize("fusion", ["intermediate", "late", "face", "pose"])
 def test_onnx_graphs_equal_pytorch(tmp_path, tiny_store, fusion, head):
@@ -72,6 +73,7 @@ def test_onnx_graphs_equal_pytorch(tmp_path, tiny_store, fusion, head):
     assert names["sequence"] == expected[fusion]
 
 
+@pytest.mark.slow
 def test_torchscript_and_int8(tmp_path, tiny_store):
     run, net = make_run(tmp_path / "run", "intermediate")
     inputs = real_inputs(tiny_store, n=8)
@@ -87,6 +89,7 @@ def test_torchscript_and_int8(tmp_path, tiny_store):
     assert np.abs(quantised - expected.numpy()).max() < 0.05  # close, not equal: that is the trade
 
 
+@pytest.mark.slow
 def test_the_estimator_on_onnx_runtime_answers_as_on_pytorch(tmp_path):
     run, _ = make_run(tmp_path / "run", "late")
     export(run, tmp_path / "export")
@@ -119,6 +122,10 @@ def test_bad_input(tmp_path):
         export(run, tmp_path / "mine")
     with pytest.raises(AddresseeError, match="is not an export folder"):
         StreamingEstimator.from_run(run, backend="onnxruntime")
+
+
+@pytest.mark.slow
+def test_the_export_command_refuses_what_is_not_a_run(tmp_path):
     done = subprocess.run(
         [sys.executable, "-m", "addressee.export", f"run={tmp_path / 'nowhere'}", f"out={tmp_path / 'out'}"],
         capture_output=True,

@@ -306,6 +306,7 @@ class JsonEstimator:
         self.closed = True
 
 
+@pytest.mark.slow
 def test_mediapipe_source_gives_the_openpose_store_for_the_same_poses(raw_slot, tmp_path, monkeypatch, capsys):
     fake = JsonEstimator(raw_slot / "slot00")
     made = []

@@ -28,6 +28,7 @@ def config(root, output, *overrides):
     return compose([f"corpus.root={root}", f"output={output}", *overrides], config_name="preprocess")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["vernissage_xml", "csv", "elan"])
 def test_same_sequences_as_the_direct_path(raw_corpus, tmp_path, fmt):
     summary = preprocess(config(raw_corpus, tmp_path / "store", f"annotations.format={fmt}"), quiet=True)
@@ -60,6 +61,7 @@ def one_slot(raw_corpus, tmp_path):
     return root, root / "slot00"
 
 
+@pytest.mark.slow
 def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
     root, slot = one_slot(raw_corpus, tmp_path)
     before = preprocess(config(root, tmp_path / "before", "annotations.format=csv"), quiet=True)["total"]["dropped"]
@@ -111,6 +113,7 @@ def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
     assert summary["slots"]["slot00"]["unknown_labels"] == {"'PAINTING'": 1}
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_slots_and_redoes_interrupted(raw_corpus, tmp_path, capsys):
     cfg = config(raw_corpus, tmp_path / "store", "annotations.format=csv")
     preprocess(cfg, quiet=True)
@@ -165,6 +168,7 @@ def test_bad_input_is_one_line_naming_the_file(raw_corpus, tmp_path, damage, mes
     assert not (tmp_path / "store" / "store.json").exists()  # nothing that looks complete
 
 
+@pytest.mark.slow
 def test_cli_help_and_error_exit(raw_corpus, tmp_path):
     result = subprocess.run([sys.executable, "-m", "addressee.preprocess", "--help"], capture_output=True, text=True)
     assert result.returncode == 0 and "annotations" in result.stdout and "corpus" in result.stdout
@@ -183,6 +187,7 @@ def test_cli_help_and_error_exit(raw_corpus, tmp_path):
     assert result.stderr.strip().splitlines()[-1] == f"error: {tmp_path / 'nowhere'}: corpus folder is missing"
 
 
+@pytest.mark.slow
 def test_a_slot_made_from_other_inputs_is_redone(raw_corpus, tmp_path, capsys):
     """Preprocess, change a slot's utterances.csv, rerun into the same store: that slot is redone with the
     new labels, the other kept; a changed setting redoes every slot."""
@@ -222,6 +227,7 @@ def test_a_folder_that_is_not_a_store_is_refused(raw_corpus, tmp_path):
         preprocess(config(raw_corpus, tmp_path / "notes", "annotations.format=csv"), quiet=True)
 
 
+@pytest.mark.slow
 def test_parallel_jobs_report_the_same_error_as_one_job(raw_corpus, tmp_path):
     """A 0-byte video in one slot: `jobs=2` names the file in one line, as `jobs=1` does."""
     root = tmp_path / "corpus"

@@ -108,6 +108,7 @@ def test_unknown_addressee_names_the_file(tmp_path):
     assert not (tmp_path / "store").exists()  # nothing half written
 
 
+@pytest.mark.slow
 def test_missing_face_file_is_one_line_through_the_cli(tmp_path):
     write_layout(tmp_path / "dataset_slots")
     victim = sorted((tmp_path / "dataset_slots" / "09" / "face_s").iterdir())[3]

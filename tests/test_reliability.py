@@ -25,7 +25,7 @@ from addressee.training.run import train
         ("data.batch_size=0", "data.batch_size: must be a number of sequences ≥ 1, not 0"),
         ("data.num_workers=abc", "data.num_workers: must be a number of processes ≥ 0, not 'abc'"),
         ("fold=-1", "fold: must be a slot index ≥ 0, not -1"),
-        ("fold=7", "fold 7 does not exist: the store has 3 slots"),
+        pytest.param("fold=7", "fold 7 does not exist: the store has 3 slots", marks=pytest.mark.slow),  # builds data
         ("trainer.max_epochs=0", "trainer.max_epochs: is 0: the run would test an untrained network"),
         ("checkpoint.resume_from=/nowhere/last.ckpt", "/nowhere/last.ckpt: checkpoint.resume_from: no such file"),
         ("evaluation.explain=maybe", "evaluation.explain: must be true or false, not 'maybe'"),
@@ -59,6 +59,7 @@ def test_a_single_slot_corpus_says_there_is_no_training_slot(tmp_path):
         train(cfg)
 
 
+@pytest.mark.slow
 def test_resuming_from_weights_or_another_network(tiny_data_overrides, tmp_path):
     """A weights.pt is not a full-state checkpoint; another fusion's checkpoint does not fit (one line, not
     48 lines of size mismatch)."""
@@ -96,6 +97,7 @@ def test_a_corrupt_mlflow_database(tiny_data_overrides, tmp_path):
         train(cfg)
 
 
+@pytest.mark.slow
 def test_a_full_disk_while_saving_weights_leaves_no_truncated_file(tiny_data_overrides, tmp_path, monkeypatch):
     import errno
 
@@ -118,6 +120,7 @@ def closed_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_an_unreachable_tracking_server_stops_the_run_at_once(tiny_data_overrides, tmp_path):
     """One line naming the URI within seconds, before any data is built (was: 255 s of retries)."""
     uri = f"http://127.0.0.1:{closed_port()}"
@@ -132,6 +135,7 @@ def test_an_unreachable_tracking_server_stops_the_run_at_once(tiny_data_override
     assert not list(tmp_path.glob("runs/*/config.yaml"))  # no run folder of ours: nothing was built
 
 
+@pytest.mark.slow
 def test_an_outputs_folder_that_cannot_be_made(tmp_path):
     (tmp_path / "file").write_text("x")
     done = run_train("logger=none", env={"ADDRESSEE_OUTPUTS": str(tmp_path / "file" / "out")}, timeout=300)
@@ -150,6 +154,7 @@ def test_errors_survive_pickling():
     assert isinstance(err, AddresseeError) and str(err) == "a/b.mp4: is not a readable video"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("signum", "code"), [(15, 143), (2, 130)])
 def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_overrides, tmp_path, signum, code):
     """SIGTERM (what SLURM and `kill` send) or Ctrl-C mid-training: exit 128 + signal, the MLflow run KILLED
@@ -174,6 +179,7 @@ def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_over
     assert not (tmp_path / "r" / "weights.pt").exists()
 
 
+@pytest.mark.slow
 def test_two_runs_starting_at_once_on_a_new_sqlite_store(tiny_data_overrides, tmp_path):
     """Both finish (was: `table latest_metrics already exists`, one run lost); the experiment opens in the
     MLflow UI's model-training view, and each run carries a description."""
@@ -227,6 +233,7 @@ class MlflowServer:
         self.process.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
     """The server is stopped mid-run: the run finishes (exit 0) with every result in its folder and one line
     saying what MLflow missed; `python -m addressee.tracking sync` logs it once the server is back, and a
@@ -271,6 +278,7 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
         server.stop()
 
 
+@pytest.mark.slow
 def test_two_processes_score_the_same_weights_exactly_as_one(tiny_data_overrides, tmp_path):
     """`trainer=ddp` (2 CPU processes, gloo) testing the weights one process trained gives exactly the same
     predictions.csv and scores (every rank's share gathered, the distributed sampler's repeats dropped);

@@ -132,6 +132,7 @@ def assert_offline_equality(run: Path, recording: Path, out: Path) -> None:
     assert list(final.loc[utterances]) == list(votes["prediction"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fusion", ["intermediate", "pose"])  # late fusion: the end-to-end test below
 def test_streaming_equals_the_offline_test(recording, tmp_path, fusion):
     run = make_run(tmp_path / "run", fusion)
@@ -139,6 +140,7 @@ def test_streaming_equals_the_offline_test(recording, tmp_path, fusion):
     assert_offline_equality(run, recording, tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_estimates_csv_mp4_and_summary(recording, tmp_path):
     """The command end to end: method §13's columns, one video frame per input frame, a summary with scores."""
     run = make_run(tmp_path / "run", "late")
@@ -168,6 +170,7 @@ def test_estimates_csv_mp4_and_summary(recording, tmp_path):
     assert not list(tmp_path.glob(".out.tmp-*"))
 
 
+@pytest.mark.slow
 def test_a_csv_without_addressees_is_estimated_but_not_scored(recording, tmp_path, pose_run):
     csv = tmp_path / "who.csv"
     pd.read_csv(recording / "utterances.csv").drop(columns="addressee").to_csv(csv, index=False)
@@ -206,6 +209,7 @@ def stream_recording(estimator: StreamingEstimator, recording: Path, fps_factor:
     return out + estimator.close()
 
 
+@pytest.mark.slow
 def test_the_same_windows_at_25_and_at_12_5_fps(recording, pose_run):
     slow = stream_recording(StreamingEstimator.from_run(pose_run), recording, 1)
     fast = stream_recording(StreamingEstimator.from_run(pose_run), recording, 2)
@@ -227,6 +231,7 @@ def feed(estimator, times, people_at, speech=None, image=None):
     return out
 
 
+@pytest.mark.slow
 def test_a_face_lost_mid_utterance_loses_only_its_window(pose_run):
     times = [80.0 * k for k in range(35)]
     lost = {80.0 * 14}  # in the second window (frames 10–19 of the utterance, which starts at 0)
@@ -243,6 +248,7 @@ def test_a_face_lost_mid_utterance_loses_only_its_window(pose_run):
     assert [e.reason for e in out] == ["", "", ""] and bridged.stats["bridged"] == 1
 
 
+@pytest.mark.slow
 def test_speaker_switch_pause_and_sliding_windows(pose_run):
     people = two_people()
     times = [80.0 * k for k in range(60)]
@@ -271,6 +277,7 @@ def test_speaker_switch_pause_and_sliding_windows(pose_run):
     assert [e.window_end_ms for e in sliding] == [800, 960, 1120, 1280, 1440]
 
 
+@pytest.mark.slow
 def test_a_two_hour_stream_keeps_memory_flat(pose_run):
     """A camera at 5 fps for two hours (36,000 frames, each shown at two or three 80 ms grid times),
     someone speaking a third of the time."""
@@ -296,6 +303,7 @@ def test_a_two_hour_stream_keeps_memory_flat(pose_run):
 # ----------------------------------------------------------------------------- the model and bad input
 
 
+@pytest.mark.slow
 def test_the_split_network_is_the_network():
     for fusion in ("intermediate", "late", "face", "pose"):
         torch.manual_seed(1)
@@ -365,6 +373,7 @@ def test_bad_input_is_one_line_and_leaves_no_output(recording, tmp_path, pose_ru
     assert left == (["out"] if damage == "someone else's folder" else [])
 
 
+@pytest.mark.slow
 def test_cli_help_and_exit_code(recording, tmp_path, pose_run):
     help_text = subprocess.run(
         [sys.executable, "-m", "addressee.estimate", "--help"], capture_output=True, text=True, check=True

@@ -127,6 +127,7 @@ def test_wrong_dtype_and_broken_sequence(store_dir):
     assert "changes inside a sequence" in _one_line_error(root)
 
 
+@pytest.mark.slow
 def test_cli_reports_one_line(store_dir):
     root, _ = store_dir
     (root / "slots" / "a" / "poses.npy").write_bytes(b"garbage")

@@ -77,6 +77,7 @@ def tiny_sweep(tmp_path_factory, tiny_data_overrides):
     return sweeper, result
 
 
+@pytest.mark.slow
 def test_sweep_has_one_parent_with_a_child_per_fusion_and_fold(tiny_sweep):
     sweeper, result = tiny_sweep
     client, parent, runs = sweeper.children("tiny")
@@ -95,6 +96,7 @@ def test_sweep_has_one_parent_with_a_child_per_fusion_and_fold(tiny_sweep):
     assert "4 runs this time (0 failed)" in result.stdout
 
 
+@pytest.mark.slow
 def test_report_numbers_are_the_child_runs_metrics(tiny_sweep, tmp_path):
     sweeper, _ = tiny_sweep
     result = sweeper.report("--sweep", "tiny", "--out", str(tmp_path / "report"))
@@ -135,6 +137,7 @@ def test_report_numbers_are_the_child_runs_metrics(tiny_sweep, tmp_path):
     assert "report/report.md" in logged and "report/table2.png" in logged
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_runs(tiny_sweep):
     sweeper, _ = tiny_sweep
     result = sweeper.run("sweep.name=tiny", "fusion=pose,late", "fold=0,1")
@@ -145,6 +148,7 @@ def test_rerun_skips_finished_runs(tiny_sweep):
     assert len(runs) == 4
 
 
+@pytest.mark.slow
 def test_a_failed_run_is_marked_the_others_finish_and_the_report_flags_it(tiny_sweep, tmp_path):
     sweeper, _ = tiny_sweep
     result = sweeper.run("sweep.name=broken", "fusion=pose", "fold=0,7,1")  # the tiny corpus has 3 slots
@@ -166,6 +170,7 @@ def test_a_failed_run_is_marked_the_others_finish_and_the_report_flags_it(tiny_s
     assert set(table2["folds"]) == {2}  # averaged over the two folds there are, and flagged above
 
 
+@pytest.mark.slow
 def test_a_sweep_killed_half_way_reruns_only_what_is_missing(tiny_sweep):
     sweeper, _ = tiny_sweep
     process = subprocess.Popen(
@@ -208,6 +213,7 @@ def check_every_run_and_metric(sweeper: Sweeper, name: str, combos: int) -> None
         assert len(client.get_metric_history(run.info.run_id, "val/loss")) == 1
 
 
+@pytest.mark.slow
 def test_two_parallel_joblib_jobs_lose_no_run_and_no_metric(tiny_sweep):
     """SQLite under concurrent writers: the parent (and the schema) is created before the workers start,
     and MLflow's SQLite store waits on its lock; this checks that nothing is lost."""
@@ -219,6 +225,7 @@ def test_two_parallel_joblib_jobs_lose_no_run_and_no_metric(tiny_sweep):
     check_every_run_and_metric(sweeper, "parallel", 4)
 
 
+@pytest.mark.slow
 def test_submitit_local_launcher(tiny_sweep):
     sweeper, _ = tiny_sweep
     result = sweeper.run("sweep.name=submitit", "fusion=pose", "fold=0,1", "hydra/launcher=submitit_local")
@@ -271,6 +278,7 @@ def test_each_sweep_file_composes_to_its_experiment(name, fusion, head, swept):
     assert dict(cfg.hydra.sweeper.params) == swept
 
 
+@pytest.mark.slow
 def test_optuna_sweep_minimises_the_mean_validation_loss_over_folds(tiny_sweep):
     sweeper, _ = tiny_sweep
     result = sweeper.run(
@@ -307,6 +315,7 @@ def test_report_says_which_settings_differ_between_models():
     ]
 
 
+@pytest.mark.slow
 def test_exp2_report_has_the_binary_scores_of_its_runs(tiny_sweep, tmp_path):
     sweeper, _ = tiny_sweep
     result = sweeper.run("+sweep=exp2", "sweep.name=tiny2", "fusion=pose", "fold=0,1")
@@ -335,6 +344,7 @@ def submitit_jobs(sweep: subprocess.Popen) -> list[psutil.Process]:
     return found
 
 
+@pytest.mark.slow
 def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(tiny_sweep):
     """submitit_local, two jobs at once: one gets SIGTERM then SIGKILL (what SLURM sends at a time limit or
     `scancel`). It is marked KILLED and so is the sweep's parent; the other finishes; a rerun redoes only

@@ -45,6 +45,7 @@ def hydra_run(tiny_data_overrides, tmp_path_factory):
     return out, result.stdout
 
 
+@pytest.mark.slow
 def test_hydra_run_prints_results(hydra_run):
     out, stdout = hydra_run
     assert "results — intermediate fusion, three_class head, fold 2" in stdout
@@ -52,6 +53,7 @@ def test_hydra_run_prints_results(hydra_run):
     assert not list(out.rglob("*.ckpt")) and not list(out.rglob("weights.pt"))  # checkpoint.save=false: no weights
 
 
+@pytest.mark.slow
 def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
     out, _ = hydra_run
     client = MlflowClient(f"sqlite:///{out}/mlflow.db")
@@ -95,6 +97,7 @@ def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
     }
 
 
+@pytest.mark.slow
 def test_same_seed_same_metrics(tiny_data_overrides, tmp_path):
     def run(name):
         cfg = compose(
@@ -115,6 +118,7 @@ def test_same_seed_same_metrics(tiny_data_overrides, tmp_path):
     assert a["val/loss"] == b["val/loss"]
 
 
+@pytest.mark.slow
 def test_best_weights_option_tests_a_checkpoint(tiny_data_overrides, tmp_path):
     cfg = compose(
         [
@@ -175,6 +179,7 @@ def test_gpu_trainer_composes():
     assert cfg.fusion.name == "late" and cfg.head.name == "binary" and cfg.data.labeling == "binary"
 
 
+@pytest.mark.slow
 def test_help_lists_the_groups():
     result = subprocess.run(train_command("--help"), capture_output=True, text=True)
     assert result.returncode == 0
@@ -182,6 +187,7 @@ def test_help_lists_the_groups():
         assert group in result.stdout
 
 
+@pytest.mark.slow
 def test_full_state_checkpoint_resumes(tiny_data_overrides, tmp_path):
     common = [*tiny_data_overrides, "fusion=pose", "logger=none", "trainer.enable_progress_bar=false"]
     train(compose([*common, "trainer.max_epochs=1", "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}"]))
@@ -199,6 +205,7 @@ def test_full_state_checkpoint_resumes(tiny_data_overrides, tmp_path):
     assert resumed["epochs"] == 1
 
 
+@pytest.mark.slow
 def test_reference_late_fusion_trains_only_the_cnns(tiny_data_overrides):
     """`optim=reference_late` (method §12): over a real training step the two CNNs move while the LSTMs, their
     projections, the merge layer and the head keep their initial weights, bit for bit."""
