@@ -79,10 +79,11 @@ class StreamingEstimator:
         if not 0 <= int(bridge) < FRAMES_PER_SEQUENCE:
             raise AddresseeError("bridge", f"is {bridge}; expected 0 to {FRAMES_PER_SEQUENCE - 1} frames")
         self.model, self.classes = model, model.classes
-        # the network's parts (serving: PyTorch), or an export's graphs (ONNX Runtime): both called alike
-        self.encoder: Callable[..., torch.Tensor]
-        self.temporal: Callable[..., torch.Tensor]
-        self.encoder, self.temporal = split_network(model) if isinstance(model, AddresseeNet) else model.parts()
+        # the network's parts (PyTorch) or an export's graphs (ONNX Runtime), called alike
+        parts: tuple[Callable[..., torch.Tensor], ...] = (
+            split_network(model) if isinstance(model, AddresseeNet) else model.parts()
+        )
+        self.encoder, self.temporal = parts
         self.hop, self.bridge = hop, int(bridge)
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
         self.on_estimate, self.on_utterance = on_estimate, on_utterance
@@ -285,15 +286,7 @@ class StreamingEstimator:
     def _take(self, utterance: OpenUtterance, frame: Frame | None) -> None:
         # no frame shown yet at this time (the utterance began before the stream): nobody was seen
         embedding, reason = self._encode(frame, utterance.side) if frame is not None else (None, MISSING_POSE)
-        utterance.lost += embedding is None
-        if embedding is None and self.bridge and utterance.held is not None and utterance.gap < self.bridge:
-            embedding, reason = utterance.held, ""
-            utterance.gap += 1
-            self.stats["bridged"] += 1
-        elif embedding is not None:
-            utterance.held, utterance.gap = embedding, 0
-        utterance.samples.append((utterance.grid_ms(utterance.taken), embedding, reason))
-        utterance.taken += 1
+        self.stats["bridged"] += utterance.take(embedding, reason, self.bridge)
         self.stats["samples"] += 1
 
     def _regular_window(self, utterance: OpenUtterance, now: float | None) -> list[Estimate]:
@@ -317,8 +310,7 @@ class StreamingEstimator:
         return []
 
     def _window(self, utterance: OpenUtterance, samples: list[tuple], now: float | None) -> Estimate:
-        # None only before any frame, when close() has cut every utterance to no grid sample: no window
-        assert now is not None
+        assert now is not None  # None only before any frame, when close() leaves no utterance a grid sample
         lost = [reason for _, embedding, reason in samples if embedding is None]
         probs = dict.fromkeys(self.classes, float("nan"))
         prediction = reason = ""

@@ -97,6 +97,20 @@ class OpenUtterance:
         """method §3.1: an utterance ending at `end_ms` has its length rounded up to a multiple of 80 ms."""
         return grid.n_frames(self.start_ms, end_ms)
 
+    def take(self, embedding: torch.Tensor | None, reason: str, bridge: int) -> bool:
+        """The next grid sample: the frame's embedding, or (None, why not). A lost frame is bridged by the
+        last good one while fewer than `bridge` have been in a row; returns whether it was."""
+        self.lost += embedding is None
+        bridged = embedding is None and bridge > 0 and self.held is not None and self.gap < bridge
+        if bridged:
+            embedding, reason = self.held, ""
+            self.gap += 1
+        elif embedding is not None:
+            self.held, self.gap = embedding, 0
+        self.samples.append((self.grid_ms(self.taken), embedding, reason))
+        self.taken += 1
+        return bridged
+
     def estimate(
         self, times: list[float], now: float, prediction: str, probs: dict, classes: tuple[str, ...], reason: str
     ) -> Estimate:
