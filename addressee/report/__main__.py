@@ -164,6 +164,7 @@ def main(argv: list[str] | None = None) -> None:
     uri = args.tracking_uri or tracking.resolve_uri()  # an explicit --tracking-uri wins
     if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
         raise AddresseeError(uri.removeprefix("sqlite:///"), "MLflow database is missing (no run logged there yet)")
+    tracking.check_server(uri, "start it, or point MLFLOW_TRACKING_URI (or --tracking-uri) elsewhere")
     client = MlflowClient(uri)
     out = Path(args.out) if args.out else outputs_dir() / "reports" / "-".join(args.sweep)
     report, loaded = write_report(client, args, out)
