@@ -325,3 +325,30 @@ def test_sync_refuses_what_it_cannot_log(tmp_path):
     write_run_record(tmp_path, "abc", f"sqlite:///{tmp_path}/mlflow.db", "1")
     with pytest.raises(AddresseeError, match="holds no predictions.csv: the run did not finish testing"):
         sync(tmp_path)
+
+
+@pytest.mark.slow  # a new SQLite store: MLflow's migrations take seconds
+def test_sync_takes_a_value_logged_a_millisecond_apart_for_the_same(tmp_path):
+    """The journal and MLflow's logger each read the clock for one logging call: a value the server got
+    before it went away must not be logged again because its timestamp differs by a millisecond."""
+    from mlflow import MlflowClient
+
+    from addressee.tracking import prepare_store
+    from addressee.training.journal import JOURNAL, write_run_record
+    from addressee.training.sync import sync
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    exp_id = prepare_store(uri, "addressee")
+    client = MlflowClient(uri)
+    run_id = client.create_run(exp_id).info.run_id
+    client.log_metric(run_id, "train/loss", 0.5, timestamp=1000, step=0)  # what the server received
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "predictions.csv").write_text("slot\n")
+    write_run_record(folder, run_id, uri, exp_id)
+    lines = [{"step": 0, "timestamp": 1001, "metrics": {"train/loss": 0.5, "val/loss": 0.7}},
+             {"step": 1, "timestamp": 2001, "metrics": {"train/loss": 0.4}}]  # fmt: skip
+    (folder / JOURNAL).write_text("".join(json.dumps(line) + "\n" for line in lines))
+    assert sync(folder)["metrics"] == 2  # val/loss at step 0, train/loss at step 1
+    assert [(m.step, m.value) for m in client.get_metric_history(run_id, "train/loss")] == [(0, 0.5), (1, 0.4)]
+    assert sync(folder)["metrics"] == 0

@@ -65,15 +65,17 @@ def _run_of(client: MlflowClient, uri: str, folder: Path, record: dict) -> tuple
 
 
 def _log_missing_metrics(client: MlflowClient, run_id: str, folder: Path) -> int:
-    """Log the journaled metric values (key, step, timestamp, value) the run does not have; how many."""
+    """Log the journaled metric values the run does not have; how many. A value is the run's when it has
+    the same key, step and value: its timestamp is not compared, since the journal and the logger each
+    read the clock for one logging call (they can differ by a millisecond)."""
     have: dict[str, set] = {}
     missing = []
     for m in (Metric(k, float(v), ts, step) for k, v, ts, step in journaled_metrics(folder)):
         if m.key not in have:
-            have[m.key] = {(h.step, h.timestamp, h.value) for h in client.get_metric_history(run_id, m.key)}
-        if (m.step, m.timestamp, m.value) not in have[m.key]:
+            have[m.key] = {(h.step, h.value) for h in client.get_metric_history(run_id, m.key)}
+        if (m.step, m.value) not in have[m.key]:
             missing.append(m)
-            have[m.key].add((m.step, m.timestamp, m.value))
+            have[m.key].add((m.step, m.value))
     for i in range(0, len(missing), 1000):
         client.log_batch(run_id, metrics=missing[i : i + 1000])
     return len(missing)
