@@ -48,16 +48,22 @@ def normalise_overrides(overrides: list[str]) -> list[str]:
     return out
 
 
-def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
-    """The config `python train.py <overrides>` would run with (bad overrides → one-line error)."""
+def _hydra_compose(config_name: str, overrides: list[str], with_hydra: bool = False) -> DictConfig:
+    """conf/<config_name>.yaml composed with `overrides` through Hydra's Compose API (Hydra's errors raised)."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
+
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return hydra_compose(config_name, overrides=overrides, return_hydra_config=with_hydra)
+
+
+def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
+    """The config `python train.py <overrides>` would run with (bad overrides → one-line error)."""
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
     try:
-        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            return hydra_compose(config_name, overrides=normalise_overrides(list(overrides or [])))
+        return _hydra_compose(config_name, normalise_overrides(list(overrides or [])))
     except (HydraException, OmegaConfBaseException) as err:
         raise AddresseeError("overrides", str(err).splitlines()[0]) from None
 
@@ -93,13 +99,10 @@ def check_overrides(command: str, argv: list[str] | None = None) -> None:
 
 def _unknown_override(config_name: str, overrides: list[str]) -> str | None:
     """The key of the first override the config has no such key for, or None (composes, or fails otherwise)."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
     from hydra.errors import ConfigCompositionException
 
     try:
-        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            hydra_compose(config_name, overrides=overrides)
+        _hydra_compose(config_name, overrides)
     except ConfigCompositionException as err:
         message = str(err)
         deleted = re.search(r"Could not delete from config\. '([^']+)' does not exist", message)
@@ -115,12 +118,8 @@ def _unknown_override(config_name: str, overrides: list[str]) -> str | None:
 
 def _keys_beside(key: str, config_name: str, overrides: list[str]) -> list[str]:
     """The dotted keys beside `key` (same parent) in the config composed with the other overrides."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-
     try:
-        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            cfg = hydra_compose(config_name, overrides=overrides, return_hydra_config=key.startswith("hydra."))
+        cfg = _hydra_compose(config_name, overrides, with_hydra=key.startswith("hydra."))
     except Exception:  # noqa: BLE001  another override is wrong too: no suggestion, Hydra reports it later
         return []
     parent = key.rpartition(".")[0]
