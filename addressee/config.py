@@ -16,6 +16,11 @@ OmegaConf.register_new_resolver("outputs_dir", lambda: str(outputs_dir()), repla
 OmegaConf.register_new_resolver(
     "multirun_dir", lambda name: f"sweeps/{name}" if name not in (None, "", "None") else "multirun", replace=True
 )
+# `${model_label:${model.name},${fusion.name}}`: a run folder's model word — the 2023 model's fusion, or the
+# composed model's name.
+OmegaConf.register_new_resolver(
+    "model_label", lambda model, fusion: fusion if model in (None, "paper2023") else model, replace=True
+)
 
 
 #: Override spellings of earlier versions → today's (old command lines and scripts keep working). `sweep`

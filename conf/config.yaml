@@ -2,6 +2,7 @@
 #   data      → addressee.data.datamodule.AddresseeDataModule   fusion, head → addressee/models/network.py
 #   optim     → the optimisers of addressee/models/module.py     callbacks/*  → Lightning callbacks
 #   trainer   → lightning.Trainer arguments                      logger       → MLFlowLogger (or none)
+#   input     → the input transform (conf/input)                  model        → 2023 (fusion/head/optim) or a composed model (conf/model)
 #   experiment → whole-setup presets;  sweep → the paper's experiments as multiruns (sweeps/)
 # addressee/training/build.py puts them together.
 defaults:
@@ -13,21 +14,15 @@ defaults:
   - callbacks/checkpoint: last
   - trainer: cpu
   - logger: mlflow
+  - input: paper2023
   - _self_
+  - model: paper2023
   - explain_options@evaluation.explain_args: default
   - experiment: null
   - sweep: null
 
 fold: 0  # the held-out slot (method §7)
 seed: 0
-
-input:  # the model's input transform (addressee/models/transform.py, method §5)
-  _target_: addressee.models.transform.InputTransform
-  image_size: 160  # 50×50 crops are resized to this before the face CNN
-  pose_shift: true  # training only, like the three below
-  invert_p: 0.1
-  sharpness_p: 0.2
-  sharpness_factor: 2.0
 
 checkpoint:
   save: true  # write the tested weights as weights.pt (network only; ~350 MB with a face encoder)
@@ -51,7 +46,7 @@ hydra:
     sweep:
       _target_: addressee.training.sweeps.SweepCallback
   run:
-    dir: ${outputs_dir:}/runs/${now:%Y-%m-%d_%H-%M-%S}_${fusion.name}_${head.name}_fold${fold}
+    dir: ${outputs_dir:}/runs/${now:%Y-%m-%d_%H-%M-%S}_${model_label:${model.name},${fusion.name}}_${head.name}_fold${fold}
   sweep:  # a named sweep's runs go under outputs/sweeps/<name>/, any other multirun under outputs/multirun/
     dir: ${outputs_dir:}/${multirun_dir:${sweep.name}}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${fusion.name}_${head.name}_fold${fold}
+    subdir: ${hydra.job.num}_${model_label:${model.name},${fusion.name}}_${head.name}_fold${fold}

@@ -98,5 +98,5 @@ class TestEvaluation(L.Callback):
             "utterances (vote)": confusion(utterances["label"], utterances["prediction"], classes),
         }
         net = module.net
-        plot_confusion(matrices, classes, png, f"{net.fusion_name} fusion, {net.head_name}, fold {dm.fold}")
+        plot_confusion(matrices, classes, png, f"{net.title}, fold {dm.fold}")
         self.artifacts = [csv, png]

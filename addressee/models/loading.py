@@ -14,6 +14,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from addressee.errors import AddresseeError, first_line
+from addressee.models.composed import build_composed, describe_model, is_composed
 from addressee.models.network import AddresseeNet, build_model
 
 MLFLOW_SCHEMES = ("runs:/", "models:/")
@@ -58,7 +59,12 @@ def read_run_config(folder: Path, source: str | Path) -> DictConfig:
 
 
 def network_for(cfg: DictConfig, where: str | Path | None = None) -> AddresseeNet:
-    """The (untrained) network a run config describes."""
+    """The (untrained) network a run config describes: the 2023 one, or a composed model (conf/model)."""
+    if is_composed(cfg):
+        try:
+            return cast(AddresseeNet, build_composed(cfg.model, cfg.head.name, cfg.input))
+        except AddresseeError as err:
+            raise AddresseeError(where, f"does not describe a network this version builds ({err})") from None
     params = cast(dict[str, Any], OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True))
     image_size = OmegaConf.select(cfg, "input.image_size", default=160)
     try:
@@ -84,7 +90,7 @@ def from_run(source: str | Path, tracking_uri: str | None = None) -> AddresseeNe
         lines = str(err).strip().splitlines()
         detail = lines[1].strip() if len(lines) > 1 else first_line(err)
         raise AddresseeError(
-            weights, f"does not fit the {cfg.fusion.name} fusion, {cfg.head.name} head of its config.yaml ({detail})"
+            weights, f"does not fit the {describe_model(cfg)} of its config.yaml ({detail})"
         ) from None
     net.run = TrainedRun(str(source), folder, cfg)
     return net.eval()

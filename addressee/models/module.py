@@ -1,14 +1,17 @@
-"""The LightningModule: manual optimisation with the paper's two optimisers (method §7)."""
+"""The LightningModule: manual optimisation with one optimiser per group of parts — the 2023 paper's two
+(method §7), or the follow-up models' one per part (method §14)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import lightning as L
 import torch
 import torch.nn.functional as F
+from torch import nn
 
-from addressee.models.network import AddresseeNet, count_parameters
+from addressee.models.network import count_parameters
 from addressee.models.transform import InputTransform
 
 #: Per-epoch metric keys (method §10) this module logs; stopping rules and checkpoints monitor VAL_LOSS.
@@ -18,9 +21,23 @@ OptimizerFactory = Callable[..., torch.optim.Optimizer]
 SchedulerFactory = Callable[..., torch.optim.lr_scheduler.LRScheduler]
 
 
+@dataclass(frozen=True)
+class OptimizerGroup:
+    """One optimiser (and its per-epoch scheduler) over the parameters under `parts` — network module
+    names such as "face_encoder" or "fusion.merge" — or, with `parts=None`, over every parameter no other
+    group takes."""
+
+    name: str
+    parts: tuple[str, ...] | None
+    optimizer: OptimizerFactory
+    scheduler: SchedulerFactory | None = None
+
+
 class AddresseeModule(L.LightningModule):
-    """SGD for the face encoder, Adam for everything else; one NLL loss, one backward, both step;
-    both learning rates stepped per epoch (StepLR). A network without a face encoder uses Adam only.
+    """The 2023 model: SGD for the face encoder, Adam for everything else; one NLL loss, one backward, both
+    step; both learning rates stepped per epoch (StepLR). A network without a face encoder uses Adam only.
+    Any model: `groups`, one optimiser per group of parts with its own scheduler (the follow-up models'
+    four); every trained parameter must fall in exactly one group.
 
     Batches arrive as the store holds them (uint8 crops, raw poses); `transform` turns them into network
     inputs, with the online augmentation while training (method §5). Parameters under a `frozen` prefix
@@ -33,18 +50,26 @@ class AddresseeModule(L.LightningModule):
 
     def __init__(
         self,
-        net: AddresseeNet,
-        face_optimizer: OptimizerFactory,
-        other_optimizer: OptimizerFactory,
+        net: nn.Module,
+        face_optimizer: OptimizerFactory | None = None,
+        other_optimizer: OptimizerFactory | None = None,
         scheduler: SchedulerFactory | None = None,
-        transform: InputTransform | None = None,
+        transform: nn.Module | None = None,
         frozen: tuple[str, ...] | list[str] = (),
+        groups: list[OptimizerGroup] | None = None,
     ):
         super().__init__()
-        self.automatic_optimization = False  # two optimisers, one backward (method §7)
+        self.automatic_optimization = False  # several optimisers, one backward (method §7)
         self.net = net
         self.transform = transform if transform is not None else InputTransform.for_network(net)
-        self.face_optimizer, self.other_optimizer, self.scheduler = face_optimizer, other_optimizer, scheduler
+        if groups is None:
+            if face_optimizer is None or other_optimizer is None:
+                raise ValueError("give face_optimizer and other_optimizer, or the optimiser groups")
+            groups = [
+                OptimizerGroup("face", ("face_encoder",), face_optimizer, scheduler),
+                OptimizerGroup("other", None, other_optimizer, scheduler),
+            ]
+        self.groups = groups
         self.frozen = tuple(f"{name}." for name in frozen)  # module names → parameter-name prefixes
         self.n_params = count_parameters(net)
         self.test_outputs: list[dict[str, torch.Tensor]] = []
@@ -60,12 +85,33 @@ class AddresseeModule(L.LightningModule):
     # ------------------------------------------------------------------------------------ optimisers
     def configure_optimizers(self):
         trained = [(n, p) for n, p in self.net.named_parameters() if not n.startswith(self.frozen)]
-        face = [p for n, p in trained if n.startswith("face_encoder.")]
-        other = [p for n, p in trained if not n.startswith("face_encoder.")]
-        optimizers = ([self.face_optimizer(face)] if face else []) + [self.other_optimizer(other)]
-        if self.scheduler is None:
-            return optimizers
-        return optimizers, [self.scheduler(opt) for opt in optimizers]
+        claimed: dict[str, str] = {}
+        chosen: list[tuple[OptimizerGroup, list[torch.Tensor]]] = []
+        for group in self.groups:
+            if group.parts is None:
+                continue
+            prefixes = tuple(f"{part}." for part in group.parts)
+            params = []
+            for n, p in trained:
+                if n.startswith(prefixes):
+                    if n in claimed:
+                        raise ValueError(f"parameter {n} is in two optimiser groups, {claimed[n]} and {group.name}")
+                    claimed[n] = group.name
+                    params.append(p)
+            chosen.append((group, params))
+        rest = [p for n, p in trained if n not in claimed]
+        for i, group in enumerate(self.groups):
+            if group.parts is None:
+                chosen.insert(i, (group, rest))
+                rest = []
+        if rest:
+            names = [n for n, _ in trained if n not in claimed]
+            raise ValueError(f"parameters {names[:3]}… are in no optimiser group: add their part to one")
+        # a group with nothing to train (the 2023 face optimiser of a pose-only network) is left out
+        chosen = [(g, params) for g, params in chosen if params]
+        optimizers = [g.optimizer(params) for g, params in chosen]
+        schedulers = [g.scheduler(opt) for (g, _), opt in zip(chosen, optimizers, strict=True) if g.scheduler]
+        return (optimizers, schedulers) if schedulers else optimizers
 
     def _as_list(self, x) -> list:
         if x is None:

@@ -7,7 +7,7 @@ device the batch is on.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import torch
 import torch.nn.functional as F
@@ -40,8 +40,14 @@ class InputTransform(nn.Module):
         self.invert_p, self.sharpness_p, self.sharpness_factor = invert_p, sharpness_p, sharpness_factor
 
     @classmethod
-    def for_network(cls, net: AddresseeNet) -> InputTransform:
-        """method §5 defaults at the image size `net`'s face encoder was built for (no faces without one)."""
+    def for_network(cls, net: nn.Module) -> nn.Module:
+        """The input transform `net` was trained with, as evaluation uses it: a composed network's own
+        (`eval_transform`), else method §5 defaults at the image size the 2023 face encoder was built for
+        (no faces without one)."""
+        own = getattr(net, "eval_transform", None)
+        if own is not None:
+            return own()
+        net = cast("AddresseeNet", net)
         face = net.face_encoder
         return cls(face.image_size if face is not None else 160, faces=face is not None)
 

@@ -224,7 +224,7 @@ Logger = Variants(
 
 
 class Input(Schema):
-    """The model's input transform (addressee/models/transform.py, method §5)."""
+    """The 2023 model's input transform (conf/input/paper2023.yaml, addressee/models/transform.py, method §5)."""
 
     target: Target = Field(alias="_target_")
     image_size: Whole(1, "a face size in pixels")
@@ -232,6 +232,88 @@ class Input(Schema):
     invert_p: Probability()
     sharpness_p: Probability()
     sharpness_factor: Number("a sharpness factor ≥ 0", ge=0)
+
+
+class Input50(Schema):
+    """The follow-up models' input transform (conf/input/faces50.yaml, addressee/models/augment.py, method §14)."""
+
+    target: Target = Field(alias="_target_")
+    mean: ListOf(Probability(), "a list of three channel means from 0 to 1", empty=False)
+    std: ListOf(Number("a standard deviation > 0", gt=0), "a list of three standard deviations > 0", empty=False)
+    pose_shift: Flag()
+    rotation: Number("an angle in degrees ≥ 0", ge=0)
+    brightness: Number("a brightness range ≥ 0", ge=0)
+    contrast: Number("a contrast range ≥ 0", ge=0)
+    saturation: Number("a saturation range ≥ 0", ge=0)
+    hue: Number("a hue range from 0 to 0.5", ge=0, le=0.5)
+    blur_kernel: Whole(1, "an odd kernel size ≥ 1 (1: no blur)")
+    blur_sigma: ListOf(Number("a sigma > 0", gt=0), "a list of two sigmas > 0 (low, high)", empty=False)
+
+
+Inputs = Variants("_target_", {"addressee.models.transform.InputTransform": Input,
+                               "addressee.models.augment.FaceTransform50": Input50}, by_target)  # fmt: skip
+
+
+def is_part(value) -> bool:
+    """A part block: a `_target_` class of addressee.models.blocks and its arguments (scalars or lists);
+    the arguments themselves are checked by the part's class when the network is built."""
+    if not isinstance(value, dict) or not str(value.get("_target_", "")).startswith("addressee.models.blocks."):
+        return False
+    return all(v is None or isinstance(v, str | bool | list) or is_number(v) for v in value.values())
+
+
+Part = Check(
+    "a part: a _target_ class of addressee.models.blocks and its arguments", is_part, "abc", {"_target_": "os.system"}
+).field()
+#: The module names of a composed network an optimiser group can take (`ComposedNet`; a test holds them).
+ComposedPart = Literal["face_encoder", "pose_encoder", "fusion", "fusion.merge", "fusion.temporal", "head"]
+
+
+class GroupOptimizer(Optimizer):
+    weight_decay: Number("a weight decay ≥ 0", ge=0) = None  # torch's default (0) unless set
+
+
+class ExponentialLR(Schema):
+    target: Target = Field(alias="_target_")
+    partial: Partial = Field(alias="_partial_")
+    gamma: Number("a factor > 0", gt=0)
+
+
+class OptimizerGroup(Schema):
+    parts: ListOf(Choice(ComposedPart), "a list of network parts (face_encoder, …, fusion.merge, head)", empty=False)
+    optimizer: GroupOptimizer
+    scheduler: ExponentialLR | None
+
+
+class OptimizerGroups(Schema):
+    """A composed model's optimisers, one per part it names (conf/model/<name>.yaml)."""
+
+    face: OptimizerGroup = None
+    pose: OptimizerGroup = None
+    merge: OptimizerGroup = None
+    temporal: OptimizerGroup = None
+
+
+class PaperModel(Schema):
+    """conf/model/paper2023.yaml: the 2023 network, built from conf/fusion and conf/head."""
+
+    name: Choice("paper2023")
+
+
+class ComposedModel(Schema):
+    """conf/model/<name>.yaml: a composed network (addressee/models/composed.py)."""
+
+    name: Text("a model name")
+    face: Part
+    pose: Part
+    merge: Part
+    temporal: Part
+    classifier: Part
+    optimizers: OptimizerGroups
+
+
+Model = Variants("name", {"paper2023": PaperModel, "composed": ComposedModel},
+                 lambda b: "paper2023" if b.get("name") == "paper2023" else "composed")  # fmt: skip
 
 
 class Checkpoint(Schema):
@@ -256,7 +338,8 @@ class Train(Schema):
     # the run's own keys first: a bad `seed` is named as `seed`, not as the `data.seed` that follows it
     fold: Slot
     seed: Seed
-    input: Input
+    model: Model.field()
+    input: Inputs.field()
     checkpoint: Checkpoint
     output_dir: Maybe(Text("a folder"))
     evaluation: Evaluation

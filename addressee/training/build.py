@@ -19,7 +19,8 @@ from addressee.data.datamodule import AddresseeDataModule
 from addressee.errors import AddresseeError
 from addressee.evaluation.callback import TestEvaluation
 from addressee.models import build_model
-from addressee.models.module import AddresseeModule
+from addressee.models.composed import build_composed, is_composed
+from addressee.models.module import AddresseeModule, OptimizerGroup
 from addressee.tracking import resolve_uri
 
 
@@ -57,7 +58,10 @@ def is_primary() -> bool:
 
 
 def build_module(cfg: DictConfig) -> AddresseeModule:
-    """conf/fusion + conf/head → the network; `input` → its input transform; conf/optim → its optimisers."""
+    """The network, its input transform (conf/input) and its optimisers: for the 2023 model from conf/fusion,
+    conf/head and conf/optim; for a composed model (conf/model) from its parts and its optimiser groups."""
+    if is_composed(cfg):
+        return build_composed_module(cfg)
     net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.input.image_size, **cfg.fusion.params)
     if cfg.trainer.channels_last and net.face_encoder is not None:
         net.face_encoder.use_channels_last()
@@ -67,6 +71,21 @@ def build_module(cfg: DictConfig) -> AddresseeModule:
     return AddresseeModule(
         net, instantiate(optim.face), instantiate(optim.other), scheduler, transform, list(optim.frozen)
     )
+
+
+def build_composed_module(cfg: DictConfig) -> AddresseeModule:
+    """conf/model → `ComposedNet`; its `optimizers` → one optimiser group each (method §14)."""
+    net = build_composed(cfg.model, cfg.head.name, cfg.input)
+    groups = [
+        OptimizerGroup(
+            name,
+            tuple(group.parts),
+            instantiate(group.optimizer),
+            instantiate(group.scheduler) if group.get("scheduler") else None,
+        )
+        for name, group in cfg.model.optimizers.items()
+    ]
+    return AddresseeModule(net, transform=instantiate(cfg.input, faces=True), groups=groups)
 
 
 def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestEvaluation]:

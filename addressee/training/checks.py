@@ -12,6 +12,7 @@ import torch
 from omegaconf import DictConfig
 
 from addressee.errors import AddresseeError, writing
+from addressee.models.composed import build_composed, is_composed
 from addressee.models.network import FUSIONS, MIN_IMAGE_SIZE
 from addressee.paths import outputs_dir
 from addressee.schemas import check
@@ -22,11 +23,13 @@ def check_config(cfg: DictConfig) -> None:
     """The composed config, before anything is built: its schema (every key's type and range,
     addressee/schemas), then what needs the network's code, Hydra's state or a file."""
     check("train", cfg)
-    if "face" in FUSIONS[cfg.fusion.name].uses and cfg.input.image_size < MIN_IMAGE_SIZE:
+    if not is_composed(cfg) and "face" in FUSIONS[cfg.fusion.name].uses and cfg.input.image_size < MIN_IMAGE_SIZE:
         raise AddresseeError(
             "input.image_size",
             f"is {cfg.input.image_size}: the face CNN's convolutions need at least {MIN_IMAGE_SIZE} pixels",
         )
+    if is_composed(cfg):  # a part's arguments are its class's to check: build the (small) network once
+        build_composed(cfg.model, cfg.head.name, cfg.input)
     if "ddp" in str(cfg.trainer.get("strategy") or "") and multirun_launcher() in ("basic", "joblib"):
         raise AddresseeError(
             "trainer.strategy",

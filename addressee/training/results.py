@@ -8,6 +8,7 @@ from typing import Any, cast
 
 from omegaconf import DictConfig, OmegaConf
 
+from addressee.models.composed import describe_model, model_name
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
 
 
@@ -15,7 +16,7 @@ def describe(cfg: DictConfig) -> str:
     """The run's description in the MLflow UI."""
     sweep = f", sweep {cfg.sweep.name}" if cfg.sweep.name else ""
     return (
-        f"{cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold} (slot {cfg.fold} held out), "
+        f"{describe_model(cfg)}, fold {cfg.fold} (slot {cfg.fold} held out), "
         f"data {cfg.data.name}, seed {cfg.seed}{sweep}. Scores: test/sequence|utterance|first/f1_weighted."
     )
 
@@ -32,9 +33,11 @@ def flatten(config: dict, prefix: str = "") -> dict[str, object]:
 
 
 def run_params(cfg: DictConfig, n_params: int, commit: str) -> dict[str, object]:
-    """method §10 params first (fusion, head, fold, seed, data, n_params), then every resolved config key."""
+    """method §10 params first (model, fusion, head, fold, seed, data, n_params), then every resolved config
+    key. A composed model has no fusion strategy: its `fusion` param is its model name, as in its tags."""
     params = {
-        "fusion": cfg.fusion.name,
+        "model": str(cfg.model.name),
+        "fusion": model_name(cfg),
         "head": cfg.head.name,
         "fold": cfg.fold,
         "seed": cfg.seed,
@@ -60,7 +63,7 @@ def log_results(logger, artifacts: list[Path], seconds: float) -> None:
 def print_results(cfg: DictConfig, scores: dict[str, float], classes: tuple[str, ...], out: Path, logged: bool) -> None:
     print()
     print(
-        f"results — {cfg.fusion.name} fusion, {cfg.head.name} head, fold {cfg.fold}, data {cfg.data.name} "
+        f"results — {describe_model(cfg)}, fold {cfg.fold}, data {cfg.data.name} "
         f"({scores['epochs']:.0f} epochs, {scores['seconds']:.0f} s)"
     )
     print(f"  {'weighted F1':<24}{'sequences':>10}{'utterances':>12}{'first seq.':>12}")

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from addressee import tracking
 from addressee.errors import AddresseeError, writing
 from addressee.files import atomic_file
+from addressee.models.composed import describe_model, model_name
 from addressee.models.module import VAL_LOSS
 from addressee.tracking import check_server, git_commit, opening_store, resolve_uri
 from addressee.training.build import (
@@ -69,7 +70,14 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
             )
             return done
         commit = git_commit()
-        tags = {"fusion": cfg.fusion.name, "head": cfg.head.name, "fold": str(cfg.fold), "data": cfg.data.name}
+        tags = {
+            "model": str(cfg.model.name),
+            "fusion": model_name(cfg),
+            "head": cfg.head.name,
+            "fold": str(cfg.fold),
+            "seed": str(cfg.seed),
+            "data": cfg.data.name,
+        }
         if uri:
             tracking.prepare_store(uri, cfg.logger.experiment_name, cfg.logger.artifact_location)
         logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags, tracking.NOTE_TAG: describe(cfg)})
@@ -91,7 +99,7 @@ def _train(cfg: DictConfig, logger, commit: str, primary: bool = True) -> dict[s
     datamodule = build_datamodule(cfg)
     module = build_module(cfg)
     if cfg.checkpoint.resume_from:
-        check_resume(cfg.checkpoint.resume_from, module, f"{cfg.fusion.name} fusion, {cfg.head.name} head")
+        check_resume(cfg.checkpoint.resume_from, module, describe_model(cfg))
     callbacks, evaluation = build_callbacks(cfg, out)
     trainer = build_trainer(cfg, callbacks, logger, out)
     if primary:
