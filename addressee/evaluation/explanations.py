@@ -5,13 +5,18 @@ frame and keypoint importance, face saliency) and writes into one folder, comple
 - `explain.csv`: one row per test sequence (slot, utterance, position, label, prediction, correct,
   face_share, pose_share, ig_delta, frame_0…frame_9, kp_<joint>);
 - `explain_summary.json`: means per true class and per correct/incorrect under `explain/...` keys;
-- `modality.png`, `frames.png`, `keypoints.png`, `saliency.png`.
+- `modality.png`, `frames.png`, `keypoints.png`, `saliency.png`;
+- for a model that explains itself (XAE's attention, `attention.py`): att_* columns in explain.csv, the
+  attention's means, its agreement with the attributions and its randomisation check in the summary,
+  `attention_modality.png`, `attention_frames.png`, `attention_maps.png` and `attention_maps.npy`
+  (the ViT's class-token maps [N, T, 12, 12], float16).
 Used by `python -m addressee.explain` and by training (`evaluation.explain=true`)."""
 
 from __future__ import annotations
 
 import json
 import time
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -23,8 +28,10 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from addressee.errors import AddresseeError
+from addressee.evaluation import attention
 from addressee.evaluation.attribution import Attributions, attribute
 from addressee.files import atomic_dir
+from addressee.models.loading import network_for
 from addressee.paths import CONF_DIR
 from addressee.perception.keypoints import N_KEYPOINTS
 
@@ -34,7 +41,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 JOINTS = ("nose", "neck", "r_shoulder", "r_elbow", "r_wrist", "l_shoulder", "l_elbow", "l_wrist", "r_hip",
           "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle", "r_eye", "l_eye", "r_ear", "l_ear")  # fmt: skip
 #: What an explain folder may hold: anything else means it is not one, and it is not replaced.
-OUTPUT_SUFFIXES = (".csv", ".json", ".png")
+OUTPUT_SUFFIXES = (".csv", ".json", ".png", ".npy")
 
 
 def default_options(overrides: dict | None = None) -> DictConfig:
@@ -75,18 +82,31 @@ def explain_network(
             j = min(i + options.batch_size, n)
             parts.append(attribute(net, test.faces[i:j], test.poses[i:j], steps=options.steps))
             bar.update(j - i)
-    seconds = time.perf_counter() - start
     table = attribution_table(parts, datamodule, test, n, classes)
+    saliency_parts = [p.saliency for p in parts if p.saliency is not None]  # all or none: a face or not
+    saliency = np.concatenate(saliency_parts) if saliency_parts else None
+    own = attention.attend(net, test.faces[:n], test.poses[:n]) if hasattr(net, "explain") else None
+    seconds = time.perf_counter() - start
     summary = summarise(table, classes, seconds, options.steps)
+    if own:  # the model's own explanations (XAE's attention), beside the attributions
+        for key, values in attention.columns(own).items():
+            table[key] = values
+        frames = table[[f"frame_{t}" for t in range(test.faces.shape[1])]].to_numpy()
+        labels = table["label"].to_numpy()
+        summary["metrics"].update(attention.summary(own, labels, classes))
+        summary["metrics"].update(attention.agreement(own, frames, table["face_share"].to_numpy(), saliency))
+        rebuild = partial(network_for, run_cfg)
+        summary["metrics"].update(attention.randomisation(own, rebuild, test.faces[:n], test.poses[:n]))
     with atomic_dir(out) as tmp:
         table.to_csv(tmp / "explain.csv", index=False, float_format="%.6f")
         (tmp / "explain_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         plot(table, classes, tmp, name)
-        saliency = [p.saliency for p in parts if p.saliency is not None]  # all or none: the model has a face or not
-        if saliency:
-            plot_saliency(
-                np.concatenate(saliency), test.faces[:n].numpy(), table, classes, int(options.saliency_per_class), tmp
-            )
+        if saliency is not None:
+            plot_saliency(saliency, test.faces[:n].numpy(), table, classes, int(options.saliency_per_class), tmp)
+        if own:
+            attention.plot(own, table["label"].to_numpy(), test.faces[:n].numpy(), classes, tmp, name)
+            if own.face_maps is not None:
+                np.save(tmp / "attention_maps.npy", own.face_maps.astype(np.float16))
     print(f"explained {n} test sequences of fold {run_cfg.fold} ({name}) in {seconds:.0f} s → {out}")
     for c in classes:
         key = f"explain/modality/face_share/{c}"

@@ -17,7 +17,6 @@ streaming split, export, explanations, serving and the MLflow model take it as t
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import torch
@@ -25,7 +24,7 @@ from torch import nn
 
 from addressee.errors import AddresseeError, first_line
 from addressee.labels import Labeling, class_names
-from addressee.models.network import HEADS
+from addressee.models.network import HEADS, AddresseeNet
 
 if TYPE_CHECKING:
     from omegaconf import DictConfig
@@ -61,8 +60,11 @@ class MergeThenTemporal(nn.Module):
         return out, modality, frames
 
 
-class ComposedNet(nn.Module):
+class ComposedNet(AddresseeNet):
     """Face encoder, pose encoder, merge, temporal part, classifier (see the module docstring).
+
+    An `AddresseeNet` by interface — what serving, export and explanations read is here too — but built
+    from parts: it does not run `AddresseeNet.__init__`, which builds the 2023 network.
 
     `merge`, `temporal` and `classifier` are factories (Hydra partials): `merge(face_features,
     pose_features)`, `temporal(in_features)`, `classifier(in_features, n_classes)`. `transform` makes the
@@ -79,7 +81,7 @@ class ComposedNet(nn.Module):
         classifier: Callable[..., nn.Module],
         transform: Callable[..., nn.Module],
     ):
-        super().__init__()
+        nn.Module.__init__(self)  # not AddresseeNet.__init__: the parts are given
         if head not in HEADS:
             raise ValueError(f"unknown head {head!r}; expected one of {sorted(HEADS)}")
         self.fusion_name, self.head_name = name, head
@@ -91,13 +93,6 @@ class ComposedNet(nn.Module):
         self.head = classifier(self.fusion.out_features, HEADS[head])
         self._transform = transform
 
-    @classmethod
-    def from_run(cls, source: str | Path, tracking_uri: str | None = None) -> nn.Module:
-        """As `AddresseeNet.from_run`: the trained network of a run folder, runs:/ or models:/."""
-        from addressee.models.loading import from_run
-
-        return from_run(source, tracking_uri)
-
     @property
     def title(self) -> str:
         return f"{self.fusion_name} model, {self.head_name} head"
@@ -105,11 +100,6 @@ class ComposedNet(nn.Module):
     def eval_transform(self) -> nn.Module:
         """The input transform in evaluation mode (no augmentation)."""
         return self._transform(faces=True).eval()
-
-    @staticmethod
-    def _per_frame(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
-        b, t = x.shape[:2]
-        return encoder(x.flatten(0, 1)).view(b, t, -1)
 
     def embed(self, faces: torch.Tensor, poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self._per_frame(self.face_encoder, faces), self._per_frame(self.pose_encoder, poses)

@@ -62,7 +62,7 @@ def network_for(cfg: DictConfig, where: str | Path | None = None) -> AddresseeNe
     """The (untrained) network a run config describes: the 2023 one, or a composed model (conf/model)."""
     if is_composed(cfg):
         try:
-            return cast(AddresseeNet, build_composed(cfg.model, cfg.head.name, cfg.input))
+            return build_composed(cfg.model, cfg.head.name, cfg.input)
         except AddresseeError as err:
             raise AddresseeError(where, f"does not describe a network this version builds ({err})") from None
     params = cast(dict[str, Any], OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True))
@@ -97,13 +97,22 @@ def from_run(source: str | Path, tracking_uri: str | None = None) -> AddresseeNe
 
 
 def untrained_run(
-    folder: str | Path, fusion: str, head: str = "three_class", image_size: int = 160, seed: int = 0
+    folder: str | Path,
+    fusion: str = "intermediate",
+    head: str = "three_class",
+    image_size: int = 160,
+    seed: int = 0,
+    model: str | None = None,
 ) -> Path:
     """A run folder as `train.py` leaves one (`config.yaml` + `weights.pt`) with seeded random weights:
-    what latency benchmarks and tests need, where the cost, not the answer, matters."""
+    what latency benchmarks and tests need, where the cost, not the answer, matters. `model`: a composed
+    model preset (conf/model, e.g. "xae") instead of the 2023 model with `fusion` and `image_size`."""
     from addressee.config import compose
 
-    cfg = compose([f"fusion={fusion}", f"head={head}", f"input.image_size={image_size}"])
+    if model is not None:
+        cfg = compose([f"model={model}", f"head={head}"])
+    else:
+        cfg = compose([f"fusion={fusion}", f"head={head}", f"input.image_size={image_size}"])
     torch.manual_seed(seed)
     net = network_for(cfg)
     folder = Path(folder)

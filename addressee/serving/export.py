@@ -134,6 +134,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
             "source": str(source),
             "fusion": net.fusion_name,
             "head": net.head_name,
+            "title": net.title,
             "classes": list(net.classes),
             "embedding_features": modules["frame_encoder"].out_features,
             "format": fmt,
@@ -168,7 +169,8 @@ def check_parity(
 
 def print_manifest(manifest: dict, out: str | Path) -> None:
     kind = f"{manifest['format']}{', int8' if manifest['quantize'] else ''}"
-    print(f"exported {manifest['fusion']} fusion, {manifest['head']} head ({kind}) to {out} in {manifest['seconds']} s")
+    title = manifest.get("title") or f"{manifest['fusion']} fusion, {manifest['head']} head"  # older manifests
+    print(f"exported {title} ({kind}) to {out} in {manifest['seconds']} s")
     for graph, name in manifest["graphs"].items():
         size = manifest["bytes"][graph] / 2**20
         diff = manifest["max_abs_difference_vs_pytorch"][graph]

@@ -96,7 +96,8 @@ class ExportedModel:
         self.source = str(folder)
         self.threads = threads
         kind = ", int8" if self.manifest.get("quantize") else ""
-        self.title = f"{self.manifest['fusion']} fusion, {self.head_name} head (ONNX Runtime{kind})"
+        title = self.manifest.get("title") or f"{self.manifest['fusion']} fusion, {self.head_name} head"
+        self.title = f"{title} (ONNX Runtime{kind})"
 
     def parts(self) -> tuple[OnnxPart, ...]:
         graphs = self.manifest["graphs"]
