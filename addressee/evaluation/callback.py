@@ -10,6 +10,7 @@ import matplotlib
 import numpy as np
 import torch
 
+from addressee.evaluation.keys import TEST_SEQUENCES
 from addressee.evaluation.metrics import confusion, predictions_table, score, vote
 
 if TYPE_CHECKING:
@@ -84,7 +85,7 @@ class TestEvaluation(L.Callback):
         classes = module.net.classes
         log_probs = outputs.pop("log_probs")
         table = predictions_table(log_probs, outputs, classes, dm.store.slot_names, dm.speaker_names)
-        self.scores = score(table, classes)
+        self.scores = {**score(table, classes), TEST_SEQUENCES: float(len(table))}  # the fold's size, for weighting
         module.log_dict(self.scores, sync_dist=True)  # the same on every rank: the mean is the value
         if not trainer.is_global_zero:  # one process writes; the others scored the same table
             return

@@ -17,6 +17,8 @@ BUCKET_NAMES: tuple[str, ...] = tuple(name for name, _, _ in BUCKETS)
 #: Per-class scores logged for the sequence level.
 CLASS_METRICS: tuple[str, ...] = ("precision", "recall", "f1")
 SPECIFICITY = "test/sequence/specificity"  # binary head only, ADDRESSED positive
+#: How many sequences the fold tested: the weight of a fold in a protocol average over folds (method §14).
+TEST_SEQUENCES = "test/sequences"
 
 
 def level_key(level: str, metric: str = "f1_weighted") -> str:

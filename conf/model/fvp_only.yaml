@@ -17,14 +17,11 @@ model:
   face:
     out_features: 158
   pose:
-    hidden: 32
     out_features: 158
   merge:
     key_features: 83
     inner: 116
     activation_name: relu
-  temporal:
-    hidden: 32
   classifier:
     hidden: 58
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch

@@ -17,7 +17,6 @@ model:
   face:
     out_features: 37
   pose:
-    hidden: 32
     out_features: 23
   temporal:
     key_features: 62

@@ -14,16 +14,7 @@ defaults:
   - _self_
 
 model:
-  name: iae
-  face:
-    out_features: 32
-  pose:
-    hidden: 32
-    out_features: 20
-  temporal:
-    hidden: 32
-  classifier:
-    hidden: 20
+  name: iae  # every part at its YAML default sizes (conf/model/<part>/), which are IAE's
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]

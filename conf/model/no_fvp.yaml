@@ -18,7 +18,6 @@ model:
     embed_dim: 180
     num_classes: 16
   pose:
-    hidden: 32
     out_features: 14
   temporal:
     key_features: 35

@@ -18,14 +18,11 @@ model:
     embed_dim: 66
     num_classes: 13
   pose:
-    hidden: 32
     out_features: 13
   merge:
     key_features: 167
     inner: 24
     activation_name: relu
-  temporal:
-    hidden: 32
   classifier:
     hidden: 40
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch

@@ -17,7 +17,6 @@ model:
   face:
     out_features: 152
   pose:
-    hidden: 32
     out_features: 152
   merge:
     key_features: 90

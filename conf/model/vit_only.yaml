@@ -18,10 +18,7 @@ model:
     embed_dim: 30
     num_classes: 75
   pose:
-    hidden: 32
     out_features: 19
-  temporal:
-    hidden: 32
   classifier:
     hidden: 59
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch

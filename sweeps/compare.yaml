@@ -1,0 +1,22 @@
+# @package _global_
+# One comparison neither paper made: the 2023 model (intermediate fusion, its own protocol: method §7),
+# IAE and XAE (theirs: method §14) on the same folds and seeds, scored by the same code. The report pairs
+# the runs by (fold, seed) and gives each difference between models with a bootstrap confidence interval.
+#   python train.py -m sweep=compare
+#   python -m addressee.report --sweep compare
+# A reduced run (docs/models.md): e.g. 'hydra.sweeper.params.fold=range(3)' 'hydra.sweeper.params.seed=range(2)'
+defaults:
+  - override /fusion: intermediate
+  - override /head: three_class
+
+sweep:
+  name: compare
+
+hydra:
+  sweep:
+    subdir: ${hydra.job.num}_${model_label:${model.name},${fusion.name}}_fold${fold}_seed${seed}
+  sweeper:
+    params:
+      model: paper2023,iae,xae
+      seed: range(5)
+      fold: range(10)
