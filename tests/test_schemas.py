@@ -19,7 +19,7 @@ from addressee.paths import PROJECT_DIR
 from addressee.schemas import COMMANDS, as_data, check
 from addressee.schemas.fields import Check, Variants, leaves
 from addressee.schemas.report import options
-from addressee.schemas.train import FUSION_PARAMS, Fusion, FusionName, NetworkPart
+from addressee.schemas.train import FUSION_PARAMS, PARTS, ComposedModel, ComposedPart, Fusion, FusionName, NetworkPart
 from addressee.schemas.trainer import Accelerator, Precision, Trainer
 
 #: The composed configs each command is walked in: its defaults (the `???` keys filled with dummy
@@ -39,6 +39,8 @@ COMPOSITIONS: dict[str, list[list[str]]] = {
         ],
         ["fusion=face", "optim=reference_late", "experiment=quickstart", "callbacks/stopping=none"],
         ["fusion=pose", "sweep=optuna", "trainer=ddp", "experiment=paper"],
+        ["model=xae", "sweep=compare"],
+        ["model=gru_only", "experiment=quickstart"],
     ],
     "preprocess": [["corpus.root=/corpus", "output=/store"], ["corpus.root=/c", "output=/s", "corpus.slots=[a,b]"]],
     "estimate": [
@@ -49,7 +51,7 @@ COMPOSITIONS: dict[str, list[list[str]]] = {
     "export": [["run=/run", "out=/out"]],
 }
 #: Distinct leaf keys each command's walk reaches.
-KEYS = {"train": 88, "preprocess": 25, "estimate": 25, "explain": 12, "export": 4, "report": 6}
+KEYS = {"train": 131, "preprocess": 25, "estimate": 25, "explain": 12, "export": 4, "report": 6}
 
 
 def configs(command: str) -> list[dict]:
@@ -259,3 +261,14 @@ def test_faults_are_one_line_and_exit_2(tmp_path, command, message):
     done = run(*command, tmp_path=tmp_path)
     assert done.returncode == 2, done.stderr[-3000:]
     assert done.stderr.strip().count("\n") == 0 and done.stderr.startswith(message), done.stderr[-3000:]
+
+
+def test_the_composed_model_schema_names_the_code_s_parts():
+    from addressee.models.composed import PARTS as CODE_PARTS
+    from addressee.models.composed import build_composed
+
+    assert PARTS == CODE_PARTS and set(PARTS) < set(ComposedModel.model_fields)
+    cfg = compose(["model=xae"])
+    modules = {name for name, _ in build_composed(cfg.model, cfg.head.name, cfg.input).named_modules()}
+    assert set(get_args(ComposedPart)) <= modules  # each part an optimiser group may name is a module
+    assert {p.split(".")[0] for p in get_args(ComposedPart)} == {n for n in modules if n and "." not in n}

@@ -312,8 +312,12 @@ class ComposedModel(Schema):
     optimizers: OptimizerGroups
 
 
-Model = Variants("name", {"paper2023": PaperModel, "composed": ComposedModel},
-                 lambda b: "paper2023" if b.get("name") == "paper2023" else "composed")  # fmt: skip
+#: A composed model's parts (`addressee.models.composed.PARTS`; a test holds them equal).
+PARTS = ("face", "pose", "merge", "temporal", "classifier")
+COMPOSED = "the name of a composed model with its parts (conf/model)"
+Model = Variants("name", {"paper2023": PaperModel, COMPOSED: ComposedModel},
+                 lambda b: "paper2023" if b.get("name") == "paper2023" else COMPOSED if set(b) & set(PARTS) else None)  # fmt: skip
+
 
 
 class Checkpoint(Schema):
