@@ -122,7 +122,11 @@ def agreement(
 
 
 def randomisation(
-    att: Attention, rebuild: Callable[[], nn.Module], faces: torch.Tensor, poses: torch.Tensor, seeds: tuple[int, ...] = RESEEDS
+    att: Attention,
+    rebuild: Callable[[], nn.Module],
+    faces: torch.Tensor,
+    poses: torch.Tensor,
+    seeds: tuple[int, ...] = RESEEDS,
 ) -> dict[str, float]:
     """Model randomisation on the attention: ρ between `att` (the trained network's) and the attention of
     `rebuild()` — the same architecture, freshly initialised under each seed — averaged over the seeds."""
@@ -165,15 +169,24 @@ def summary(att: Attention, labels: np.ndarray, classes: tuple[str, ...]) -> dic
     return metrics
 
 
-def plot(att: Attention, labels: np.ndarray, faces: np.ndarray, classes: tuple[str, ...], out: Path, title: str) -> None:
+def plot(
+    att: Attention, labels: np.ndarray, faces: np.ndarray, classes: tuple[str, ...], out: Path, title: str
+) -> None:
     """attention_modality.png (the face's weight per frame), attention_frames.png (α per frame) — means per
     true class — and attention_maps.png (the middle frame's crop of two sequences per class, its ViT map
     overlaid)."""
     import matplotlib.pyplot as plt
 
-    series = [("attention_modality.png", None if att.modality is None else att.modality[..., 0],
-               "face weight (face-versus-pose attention)", "weight of the face (pose: 1 − it)"),
-              ("attention_frames.png", att.frames, "temporal attention α", "α (sums to 1 over the frames)")]  # fmt: skip
+    face = None if att.modality is None else att.modality[..., 0]
+    series = [
+        (
+            "attention_modality.png",
+            face,
+            "face weight (face-versus-pose attention)",
+            "weight of the face (pose: 1 − it)",
+        ),
+        ("attention_frames.png", att.frames, "temporal attention α", "α (sums to 1 over the frames)"),
+    ]
     for name, values, what, ylabel in series:
         if values is None:
             continue
@@ -199,7 +212,9 @@ def plot(att: Attention, labels: np.ndarray, faces: np.ndarray, classes: tuple[s
         t = att.face_maps.shape[1] // 2
         grid = att.face_maps.shape[-1]
         seen = grid * (faces.shape[2] // grid)  # the pixels the ViT's patches cover
-        heat = torch.nn.functional.interpolate(torch.from_numpy(att.face_maps[i, t])[None, None].float(), size=(seen, seen))
+        heat = torch.nn.functional.interpolate(
+            torch.from_numpy(att.face_maps[i, t])[None, None].float(), size=(seen, seen)
+        )
         ax.imshow(faces[i, t])
         ax.imshow(heat[0, 0].numpy(), cmap="inferno", alpha=0.55, extent=(-0.5, seen - 0.5, seen - 0.5, -0.5))
         ax.set_xlim(-0.5, faces.shape[3] - 0.5)

@@ -14,12 +14,20 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m addressee.models", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
     imp = commands.add_parser("import-xae", help="a folder of the XAE code's *_model.pth files → a run folder")
-    imp.add_argument("folder", metavar="DIR", help="face_net_model.pth, pose_net_model.pth, post_fusion_net_model.pth "
-                     "(and self_attention_net_model.pth for models with the face-versus-pose attention)")
+    imp.add_argument(
+        "folder",
+        metavar="DIR",
+        help="face_net_model.pth, pose_net_model.pth, post_fusion_net_model.pth "
+        "(and self_attention_net_model.pth for models with the face-versus-pose attention)",
+    )
     imp.add_argument("out", metavar="OUT", help="the run folder to write (config.yaml + weights.pt)")
-    imp.add_argument("settings", nargs="*", metavar="KEY=VALUE",
-                     help="variant=xae (default), iae or an ablation (no_vit, no_fvp, no_gru, vit_only, fvp_only, "
-                     "gru_only); then any Hydra overrides, e.g. model.temporal.initial_state=random")
+    imp.add_argument(
+        "settings",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="variant=xae (default), iae or an ablation (no_vit, no_fvp, no_gru, vit_only, fvp_only, "
+        "gru_only); then any Hydra overrides, e.g. model.temporal.initial_state=random",
+    )
     exp = commands.add_parser("export-xae", help="a composed model's run folder → the XAE code's *_model.pth files")
     exp.add_argument("run", metavar="RUN", help="a run folder, runs:/<id> or models:/<name>/<version>")
     exp.add_argument("folder", metavar="DIR", help="where to write the files")

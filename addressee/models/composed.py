@@ -24,7 +24,7 @@ from torch import nn
 
 from addressee.errors import AddresseeError, first_line
 from addressee.labels import Labeling, class_names
-from addressee.models.network import HEADS, AddresseeNet
+from addressee.models.network import HEADS, AddresseeNet, Fusion
 
 if TYPE_CHECKING:
     from omegaconf import DictConfig
@@ -37,7 +37,7 @@ PAPER_MODEL = "paper2023"
 PARTS = ("face", "pose", "merge", "temporal", "classifier")
 
 
-class MergeThenTemporal(nn.Module):
+class MergeThenTemporal(Fusion):
     """The fusion of a composed network: per-frame merge, then the temporal part. Called like the 2023
     fusions, `fusion(face [B, T, F], pose [B, T, P]) → [B, D]`."""
 
@@ -45,8 +45,9 @@ class MergeThenTemporal(nn.Module):
 
     def __init__(self, merge: nn.Module, temporal: nn.Module):
         super().__init__()
-        self.merge, self.temporal = merge, temporal
-        self.out_features: int = temporal.out_features
+        self.merge: Any = merge  # a merge of blocks/merges.py (forward_with_weights, out_features)
+        self.temporal: Any = temporal  # a temporal part of blocks/temporal.py
+        self.out_features = int(temporal.out_features)  # type: ignore[arg-type]  # an int attribute of the part
 
     def forward(self, face: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         return self.temporal(self.merge(face, pose))
@@ -87,10 +88,11 @@ class ComposedNet(AddresseeNet):
         self.fusion_name, self.head_name = name, head
         self.classes: tuple[str, ...] = class_names(cast(Labeling, head))
         self.run: TrainedRun | None = None
-        self.face_encoder, self.pose_encoder = face_encoder, pose_encoder
+        # the parts are any encoders and classifier of blocks/ (AddresseeNet types its own, the 2023 ones)
+        self.face_encoder, self.pose_encoder = face_encoder, pose_encoder  # type: ignore[assignment]
         merged = merge(face_encoder.out_features, pose_encoder.out_features)
         self.fusion = MergeThenTemporal(merged, temporal(merged.out_features))
-        self.head = classifier(self.fusion.out_features, HEADS[head])
+        self.head = classifier(self.fusion.out_features, HEADS[head])  # type: ignore[assignment]
         self._transform = transform
 
     @property
@@ -102,7 +104,9 @@ class ComposedNet(AddresseeNet):
         return self._transform(faces=True).eval()
 
     def embed(self, faces: torch.Tensor, poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self._per_frame(self.face_encoder, faces), self._per_frame(self.pose_encoder, poses)
+        """Per-frame embeddings: [B, T, F] and [B, T, P]."""
+        face_encoder, pose_encoder = cast(nn.Module, self.face_encoder), cast(nn.Module, self.pose_encoder)
+        return self._per_frame(face_encoder, faces), self._per_frame(pose_encoder, poses)
 
     def forward(self, faces: torch.Tensor | None, poses: torch.Tensor | None) -> torch.Tensor:
         """faces [B, T, 3, 50, 50] (normalised), poses [B, T, 1, 18, 3] → log-probabilities [B, C]. Both
@@ -124,10 +128,15 @@ class ComposedNet(AddresseeNet):
             face = flat.view(b, t, -1)
             face_attention = attention[:, -1].mean(dim=1).view(b, t, -1)
         else:
-            face = self._per_frame(self.face_encoder, faces)
-        pose = self._per_frame(self.pose_encoder, poses)
-        features, modality, frames = self.fusion.forward_with_weights(face, pose)
-        return {"log_probs": self.head(features), "modality": modality, "frames": frames, "face_attention": face_attention}
+            face = self._per_frame(cast(nn.Module, self.face_encoder), faces)
+        pose = self._per_frame(cast(nn.Module, self.pose_encoder), poses)
+        features, modality, frames = cast(MergeThenTemporal, self.fusion).forward_with_weights(face, pose)
+        return {
+            "log_probs": self.head(features),
+            "modality": modality,
+            "frames": frames,
+            "face_attention": face_attention,
+        }
 
 
 def build_composed(model: DictConfig, head: str, transform: DictConfig) -> ComposedNet:

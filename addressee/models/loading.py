@@ -89,9 +89,7 @@ def from_run(source: str | Path, tracking_uri: str | None = None) -> AddresseeNe
     except (RuntimeError, TypeError, AttributeError) as err:
         lines = str(err).strip().splitlines()
         detail = lines[1].strip() if len(lines) > 1 else first_line(err)
-        raise AddresseeError(
-            weights, f"does not fit the {describe_model(cfg)} of its config.yaml ({detail})"
-        ) from None
+        raise AddresseeError(weights, f"does not fit the {describe_model(cfg)} of its config.yaml ({detail})") from None
     net.run = TrainedRun(str(source), folder, cfg)
     return net.eval()
 

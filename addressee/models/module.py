@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import lightning as L
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from addressee.models.network import count_parameters
+from addressee.models.network import AddresseeNet, count_parameters
 from addressee.models.transform import InputTransform
 
 #: Per-epoch metric keys (method §10) this module logs; stopping rules and checkpoints monitor VAL_LOSS.
@@ -50,7 +51,7 @@ class AddresseeModule(L.LightningModule):
 
     def __init__(
         self,
-        net: nn.Module,
+        net: AddresseeNet,
         face_optimizer: OptimizerFactory | None = None,
         other_optimizer: OptimizerFactory | None = None,
         scheduler: SchedulerFactory | None = None,
@@ -83,7 +84,7 @@ class AddresseeModule(L.LightningModule):
         return faces, (poses if self.net.pose_encoder is not None else None)
 
     # ------------------------------------------------------------------------------------ optimisers
-    def configure_optimizers(self):
+    def configure_optimizers(self) -> Any:
         trained = [(n, p) for n, p in self.net.named_parameters() if not n.startswith(self.frozen)]
         claimed: dict[str, str] = {}
         chosen: list[tuple[OptimizerGroup, list[torch.Tensor]]] = []

@@ -136,7 +136,9 @@ def model_config(variant: str, overrides: list[str] = ()) -> DictConfig:  # type
     except AddresseeError:
         raise
     except Exception as err:  # Hydra's missing-option error, worded by Hydra over several lines
-        raise AddresseeError(f"variant={variant}", "is not a model preset of conf/model/ (xae, iae or an ablation)") from err
+        raise AddresseeError(
+            f"variant={variant}", "is not a model preset of conf/model/ (xae, iae or an ablation)"
+        ) from err
 
 
 def import_checkpoints(folder: str | Path, out: str | Path, variant: str = "xae", overrides: list[str] = ()) -> Path:  # type: ignore[assignment]

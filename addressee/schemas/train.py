@@ -288,10 +288,10 @@ class OptimizerGroup(Schema):
 class OptimizerGroups(Schema):
     """A composed model's optimisers, one per part it names (conf/model/<name>.yaml)."""
 
-    face: OptimizerGroup = None
-    pose: OptimizerGroup = None
-    merge: OptimizerGroup = None
-    temporal: OptimizerGroup = None
+    face: OptimizerGroup | None = None
+    pose: OptimizerGroup | None = None
+    merge: OptimizerGroup | None = None
+    temporal: OptimizerGroup | None = None
 
 
 class PaperModel(Schema):
@@ -315,9 +315,16 @@ class ComposedModel(Schema):
 #: A composed model's parts (`addressee.models.composed.PARTS`; a test holds them equal).
 PARTS = ("face", "pose", "merge", "temporal", "classifier")
 COMPOSED = "the name of a composed model with its parts (conf/model)"
-Model = Variants("name", {"paper2023": PaperModel, COMPOSED: ComposedModel},
-                 lambda b: "paper2023" if b.get("name") == "paper2023" else COMPOSED if set(b) & set(PARTS) else None)  # fmt: skip
 
+
+def model_variant(block: dict) -> str | None:
+    """The 2023 model by its name; a composed one by its parts (a block with neither is refused on `name`)."""
+    if block.get("name") == "paper2023":
+        return "paper2023"
+    return COMPOSED if set(block) & set(PARTS) else None
+
+
+Model = Variants("name", {"paper2023": PaperModel, COMPOSED: ComposedModel}, model_variant)
 
 
 class Checkpoint(Schema):

@@ -8,8 +8,8 @@ from typing import Any, cast
 
 from omegaconf import DictConfig, OmegaConf
 
-from addressee.models.composed import describe_model, model_name
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
+from addressee.models.composed import describe_model, model_name
 
 
 def describe(cfg: DictConfig) -> str:

@@ -43,7 +43,9 @@ class FaceCNN50(nn.Module):
         )
         with torch.no_grad():
             flat = self.features(torch.zeros(1, 3, image_size, image_size)).shape[1]
-        self.project = nn.Sequential(nn.Linear(flat, hidden), activation(activation_name), nn.Linear(hidden, out_features))
+        self.project = nn.Sequential(
+            nn.Linear(flat, hidden), activation(activation_name), nn.Linear(hidden, out_features)
+        )
         self.image_size, self.out_features = image_size, out_features
 
     def forward(self, faces: torch.Tensor) -> torch.Tensor:

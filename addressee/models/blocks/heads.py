@@ -14,8 +14,15 @@ class Classifier(nn.Module):
     IAE and the plain-GRU ablations: dropout 0.2, hidden 20 (or their tuned size), Tanh. XAE after its
     recurrent attention: the activation first (`activate_input`), then one Linear."""
 
-    def __init__(self, in_features: int, n_classes: int, hidden: int | None = None, activation_name: str = "tanh",
-                 dropout: float = 0.0, activate_input: bool = False):
+    def __init__(
+        self,
+        in_features: int,
+        n_classes: int,
+        hidden: int | None = None,
+        activation_name: str = "tanh",
+        dropout: float = 0.0,
+        activate_input: bool = False,
+    ):
         super().__init__()
         self.dropout = nn.Dropout(dropout) if dropout else nn.Identity()
         self.input_activation = activation(activation_name) if activate_input else nn.Identity()

@@ -36,8 +36,14 @@ class ModalityAttention(nn.Module):
     Initialised as the reference module: the inner weights uniform in ±1/√key_features, its bias standard
     normal, the scoring vector uniform in ±1/√F."""
 
-    def __init__(self, face_features: int, pose_features: int, key_features: int = 20, inner: int = 14,
-                 activation_name: str = "relu"):
+    def __init__(
+        self,
+        face_features: int,
+        pose_features: int,
+        key_features: int = 20,
+        inner: int = 14,
+        activation_name: str = "relu",
+    ):
         super().__init__()
         if face_features != pose_features:
             raise ValueError(

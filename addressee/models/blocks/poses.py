@@ -14,7 +14,9 @@ class PoseMLP(nn.Module):
 
     def __init__(self, out_features: int = 20, hidden: int = 32, activation_name: str = "tanh", n_values: int = 54):
         super().__init__()
-        self.project = nn.Sequential(nn.Linear(n_values, hidden), activation(activation_name), nn.Linear(hidden, out_features))
+        self.project = nn.Sequential(
+            nn.Linear(n_values, hidden), activation(activation_name), nn.Linear(hidden, out_features)
+        )
         self.out_features = out_features
 
     def forward(self, poses: torch.Tensor) -> torch.Tensor:

@@ -42,9 +42,16 @@ class RecurrentAttention(nn.Module):
     evaluation alike. `query_embedding` / `kv_embedding` = False feed the frames to the GRU as they are /
     use them as keys and values as they are (the reference's switches; every published model sets both)."""
 
-    def __init__(self, in_features: int, key_features: int = 20, value_features: int = 81,
-                 activation_name: str = "tanh", query_embedding: bool = True, kv_embedding: bool = True,
-                 initial_state: str = "zeros"):
+    def __init__(
+        self,
+        in_features: int,
+        key_features: int = 20,
+        value_features: int = 81,
+        activation_name: str = "tanh",
+        query_embedding: bool = True,
+        kv_embedding: bool = True,
+        initial_state: str = "zeros",
+    ):
         super().__init__()
         if initial_state not in INITIAL_STATES:
             raise ValueError(f"unknown initial_state {initial_state!r}; expected one of {list(INITIAL_STATES)}")
