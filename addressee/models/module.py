@@ -87,7 +87,7 @@ class AddresseeModule(L.LightningModule):
     def configure_optimizers(self) -> Any:
         trained = [(n, p) for n, p in self.net.named_parameters() if not n.startswith(self.frozen)]
         claimed: dict[str, str] = {}
-        chosen: list[tuple[OptimizerGroup, list[torch.Tensor]]] = []
+        chosen: list[tuple[OptimizerGroup, list[nn.Parameter]]] = []
         for group in self.groups:
             if group.parts is None:
                 continue

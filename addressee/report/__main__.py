@@ -4,7 +4,9 @@ Reads a sweep's child runs from MLflow (the parent run that `python train.py -m 
 writes the paper's tables — Table II (weighted F1 per level), Table III (per class), the incremental
 buckets, Exp. 2's binary scores, every fold — as Markdown and CSV, and its figures as PNG, with the
 paper's numbers (method §9) beside ours. Missing or failed folds are flagged ⚠, never silently averaged.
-The report is also logged to each sweep's parent run (artifacts under report/).
+Models run on the same folds and seeds are also compared pair by pair (the follow-up paper's protocol,
+method §14, with paired bootstrap intervals; `compare.py`). The report is also logged to each sweep's
+parent run (artifacts under report/).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.files import atomic_dir
 from addressee.paths import outputs_dir
-from addressee.report import figures, paper, tables
+from addressee.report import compare, figures, paper, tables
 from addressee.report.collect import SweepRuns, load_sweep
 from addressee.schemas import check
 from addressee.schemas.report import options
@@ -61,20 +63,60 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+SEEDS_NOTE = (
+    "Several seeds per fold: the tables below first average a fold's seeds, so their ± is the std over "
+    "folds of those means; the protocol's mean ± std over seeds is in the comparison section."
+)
+
+
+def is_synthetic(sweep: SweepRuns) -> bool:
+    """Whether any run used trained on the embedded synthetic corpus."""
+    return any(p.get("data") == "synthetic" for p in sweep.runs.get("params", []))
+
+
+def comparison_of(sweep: SweepRuns) -> compare.Comparison | None:
+    """The models compared on the same folds and seeds, when at least two of them share at least
+    `compare.MIN_SHARED` (fold, seed) units; None otherwise."""
+    models = sweep.models()
+    if not len(sweep.runs) or not compare.comparable(sweep.runs, models):
+        return None
+    return compare.compare(sweep.runs, models)
+
+
+def comparison_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
+    """The comparison's Markdown, with compare_models.csv, compare_differences.csv and the forest plot
+    written into `out`; no lines when the sweep has no two models on shared folds and seeds."""
+    comparison = comparison_of(sweep)
+    if comparison is None:
+        return []
+    comparison.models_frame().to_csv(out / f"{prefix}compare_models.csv", index=False)
+    differences = comparison.differences_frame()
+    differences.to_csv(out / f"{prefix}compare_differences.csv", index=False)
+    title = f"{sweep.name}: paired differences, later model − earlier model"
+    figure = figures.forest(differences, compare.LEVELS, out / f"{prefix}compare_differences.png", title)
+    return compare.markdown(comparison, figure.name, is_synthetic(sweep))
+
+
 def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     """One sweep's tables (Markdown + CSV) and figures, written into `out`; returns the Markdown lines."""
     fusions = {m: f for m, f in zip(sweep.runs["model"], sweep.runs["fusion"], strict=True)}
-    synthetic = any(p.get("data") == "synthetic" for p in sweep.runs.get("params", []))
+    synthetic = is_synthetic(sweep)
+    several = sweep.several_seeds()
+    kept = (
+        "the latest finished run per model, fold and seed" if several else "the latest finished run per model and fold"
+    )
     lines = [
         f"## Sweep `{sweep.name}`",
         "",
         f"MLflow parent run `{sweep.parent_id}`: {sweep.n_children} child runs, "
-        f"{len(sweep.runs)} used (the latest finished run per model and fold), "
+        f"{len(sweep.runs)} used ({kept}), "
         f"{len(sweep.problems)} expected runs without a result.",
         "",
     ]
     if synthetic:
         lines += [SYNTHETIC_NOTE, ""]
+    if several:
+        lines += [SEEDS_NOTE, ""]
     lines += settings_table(sweep)
     if tables.has_head(sweep, "three_class"):
         text, data = tables.table2(sweep)
@@ -106,7 +148,9 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
         figure = figures.explanations(data, out / f"{prefix}explanations.png", f"{sweep.name}: what decided")
         lines += ["### Explanations: which modality and which frames decided (%), mean ± std over folds", ""]
         lines += [EXPLAIN_NOTE, "", text, "", f"![explanations]({figure.name})", ""]
-    lines += ["### Every fold: sequence weighted F1 (%)", "", tables.per_fold(sweep), ""]
+    lines += comparison_section(sweep, out, prefix)
+    every = "### Every fold: sequence weighted F1 (%)" + (", mean over the fold's seeds" if several else "")
+    lines += [every, "", tables.per_fold(sweep), ""]
     if len(sweep.problems):
         lines += ["### ⚠ Expected runs without a result", "", "| run | status |", "|---|---|"]
         lines += [f"| {r.combination} | {r.status} |" for r in sweep.problems.itertuples()]
@@ -117,15 +161,32 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
 
 
 #: Params that name a run or say where it went, not how it was trained.
-NOT_SETTINGS = ("fold", "data.fold", "fusion", "head", "data.labeling", "git_commit", "n_params", "output_dir")
+NOT_SETTINGS = (
+    "fold",
+    "data.fold",
+    "model",
+    "fusion",
+    "head",
+    "data.labeling",
+    "git_commit",
+    "n_params",
+    "output_dir",
+)
 
 
 def settings_table(sweep: SweepRuns) -> list[str]:
     """The run settings that differ between models (say, more epochs for one of them), so that a table
-    never compares unlike runs without saying so. Fusion parameters are left out: they define the model."""
+    never compares unlike runs without saying so. Fusion and model parameters are left out: they define
+    the model; so is the seed when every model ran the same seeds."""
     params = pd.DataFrame([p for p in sweep.runs["params"]], index=sweep.runs["model"])
-    keep = [c for c in params.columns if c not in NOT_SETTINGS and not c.startswith(("fusion.", "logger.", "sweep."))]
+    keep = [
+        c
+        for c in params.columns
+        if c not in NOT_SETTINGS and not c.startswith(("fusion.", "model.", "logger.", "sweep."))
+    ]
     differing = [c for c in keep if params[c].astype(str).nunique() > 1]
+    if "seed" in differing and params["seed"].astype(str).groupby(level=0).agg(frozenset).nunique() == 1:
+        differing.remove("seed")  # several seeds, the same for every model
     if not differing:
         return []
     lines = ["Settings that differ between the runs used:", "", "| model | " + " | ".join(differing) + " |"]
@@ -157,6 +218,17 @@ def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> t
     return out / "report.md", loaded
 
 
+def print_comparison(sweep: SweepRuns) -> None:
+    """The comparison's statements, one a line (nothing when the sweep has no two models to compare)."""
+    comparison = comparison_of(sweep)
+    if comparison is None:
+        return
+    caveat = " (synthetic corpus: these numbers test the code, not how the models do on people)"
+    print(f"  models compared on the same folds and seeds{caveat if is_synthetic(sweep) else ''}, in points:")
+    for statement in comparison.statements():
+        print(f"    {statement}")
+
+
 @exit_on_error
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
@@ -171,6 +243,7 @@ def main(argv: list[str] | None = None) -> None:
     for sweep in loaded:
         flag = f", ⚠ {len(sweep.problems)} expected runs without a result" if len(sweep.problems) else ""
         print(f"sweep {sweep.name}: {len(sweep.runs)} runs over {len(sweep.models())} models{flag}")
+        print_comparison(sweep)
         if not args.no_log:
             client.log_artifacts(sweep.parent_id, str(out), artifact_path="report")
     print(f"report: {report}")

@@ -18,9 +18,10 @@ class SweepRuns:
     name: str
     parent_id: str
     by: list[str]
-    #: one row per (model, fold): the latest FINISHED run — columns run_id, model, fold, and every metric
+    #: one row per (model, fold, seed): the latest FINISHED run — columns run_id, model, fold, seed (0 for a
+    #: run that logged none), and every metric
     runs: pd.DataFrame
-    #: one row per expected combination without a finished run — columns combination, model, fold, status
+    #: one row per expected combination without a finished run — columns combination, model, fold, seed, status
     problems: pd.DataFrame
     n_children: int
 
@@ -30,7 +31,14 @@ class SweepRuns:
         return [m for m in seen if isinstance(m, str)]
 
     def folds_of(self, model: str) -> list[int]:
-        return sorted(self.runs.loc[self.runs["model"] == model, "fold"])
+        """The folds with at least one finished run of `model` (each fold once, whatever its seeds)."""
+        return sorted(set(self.runs.loc[self.runs["model"] == model, "fold"]))
+
+    def several_seeds(self) -> bool:
+        """Whether the sweep has, or expected, runs with more than one seed: then a fold's runs are first
+        averaged over their seeds wherever a table speaks of folds."""
+        seeds = {*_column(self.runs, "seed"), *_column(self.problems, "seed")}
+        return len(seeds) > 1
 
     def problems_of(self, model: str) -> pd.DataFrame:
         return self.problems[self.problems["model"] == model]
@@ -63,16 +71,19 @@ def load_sweep(client: MlflowClient, experiment: str, sweep: str, by: list[str])
                 "fusion": params.get("fusion"),
                 "head": params.get("head"),
                 "fold": int(params["fold"]) if "fold" in params else -1,
+                "seed": int(params["seed"]) if "seed" in params else 0,
                 **run.data.metrics,
             }
         )
     varying = [k for k in by if len({str(r["params"].get(k)) for r in records}) > 1] or by[:1]
     for record in records:  # a key every run shares (one head, say) is left out of the model's name
         record["model"] = model_label(record["params"], varying)
-    columns = ["run_id", "status", "start", "params", "model", "fusion", "head", "fold"]
+    columns = ["run_id", "status", "start", "params", "model", "fusion", "head", "fold", "seed"]
     table = pd.DataFrame(records) if records else pd.DataFrame(columns=columns)
     finished = table[table["status"] == "FINISHED"].sort_values("start")
-    latest = finished.groupby(["model", "fold"], sort=False).tail(1).sort_values(["start"]).reset_index(drop=True)
+    latest = (
+        finished.groupby(["model", "fold", "seed"], sort=False).tail(1).sort_values(["start"]).reset_index(drop=True)
+    )
     expected = json.loads(parent.data.tags.get(tracking.EXPECTED_TAG, "null") or "null")
     problems = find_problems(table, expected or [], varying)
     return SweepRuns(sweep, parent.info.run_id, by, latest, problems, len(children))
@@ -89,14 +100,33 @@ def find_problems(table: pd.DataFrame, expected: list[dict], by: list[str]) -> p
         label = " ".join(f"{k}={v}" for k, v in combination.items())
         if len(matches):
             last = matches.sort_values("start").iloc[-1]
-            rows.append({"combination": label, "model": last["model"], "fold": last["fold"], "status": last["status"]})
+            rows.append(
+                {
+                    "combination": label,
+                    "model": last["model"],
+                    "fold": last["fold"],
+                    "seed": last["seed"],
+                    "status": last["status"],
+                }
+            )
         else:
-            others = {k: v for k, v in combination.items() if k != "fold"}
+            others = {k: v for k, v in combination.items() if k not in ("fold", "seed")}
             like = table[table["params"].map(lambda p, c=others: _agrees(p, c))]
             model = like["model"].iloc[0] if len(like) else model_label(combination, by)
             fold = int(combination.get("fold", -1))
-            rows.append({"combination": label, "model": model, "fold": fold, "status": "missing"})
-    return pd.DataFrame(rows, columns=["combination", "model", "fold", "status"])
+            seed = int(combination["seed"]) if "seed" in combination else _only_seed(like)
+            rows.append({"combination": label, "model": model, "fold": fold, "seed": seed, "status": "missing"})
+    return pd.DataFrame(rows, columns=["combination", "model", "fold", "seed", "status"])
+
+
+def _only_seed(runs: pd.DataFrame) -> int:
+    """The seed a combination that does not sweep it ran with: that of its model's other runs (0 if none)."""
+    seeds = sorted(set(_column(runs, "seed")))
+    return int(seeds[0]) if seeds else 0
+
+
+def _column(table: pd.DataFrame, name: str) -> list:
+    return list(table[name]) if name in table else []
 
 
 def _agrees(params: dict[str, str], combination: dict[str, str]) -> bool:

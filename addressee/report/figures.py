@@ -127,3 +127,28 @@ def explanations(data: pd.DataFrame, path: Path, title: str) -> Path:
     right.legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def forest(data: pd.DataFrame, levels: Mapping[str, str], path: Path, title: str) -> Path:
+    """Each model pair's difference per level (`data`: compare_differences.csv's rows, in percentage
+    points) as a point with its 95 % bootstrap interval, one colour per level; a vertical line at 0."""
+    shown = data[data["n_pairs"] > 0].reset_index(drop=True)
+    fig, ax = plt.subplots(figsize=(7, max(2.5, 0.32 * len(shown) + 1.2)))
+    y = np.arange(len(shown))[::-1]
+    for j, level in enumerate(levels):
+        rows = shown["level"] == level
+        if not rows.any():
+            continue
+        estimate = shown.loc[rows, "estimate"].to_numpy()
+        low, high = shown.loc[rows, "low"].to_numpy(), shown.loc[rows, "high"].to_numpy()
+        spread = np.clip([estimate - low, high - estimate], 0, None)  # a percentile interval may miss the point
+        ax.errorbar(
+            estimate, y[rows.to_numpy()], xerr=spread, fmt="o", color=COLOURS[j], capsize=3, label=levels[level]
+        )
+    ax.axvline(0, color="black", linewidth=0.8)
+    ax.set_yticks(y, [f"{r.a} − {r.b}, {levels.get(r.level, r.level)}" for r in shown.itertuples()], fontsize=8)
+    ax.set_xlabel("difference in weighted F1 (percentage points), 95 % bootstrap interval")
+    ax.set_title(title, fontsize=10)
+    if len(shown):
+        ax.legend(fontsize=8, loc="best")
+    return _save(fig, path)

@@ -1,7 +1,9 @@
 """The paper's tables from a sweep's runs, in percent, mean ± std over folds, the paper's numbers beside.
 
 std is the population standard deviation over folds (numpy's default, ddof=0). A model with a missing
-or failed fold is averaged over the folds it has and flagged ⚠ with the folds that are not there.
+or failed fold is averaged over the folds it has and flagged ⚠ with the folds that are not there. When a
+model has several seeds per fold, a fold's score is first the mean over its seeds, so that every "over
+folds" statistic here is over folds, not over runs (the protocol's mean ± std over seeds: `compare.py`).
 """
 
 from __future__ import annotations
@@ -44,17 +46,44 @@ def paper_cell(value: tuple[float, float] | float | None) -> str:
 
 
 def folds_cell(sweep: SweepRuns, model: str) -> str:
-    """'10' when complete; otherwise ⚠ with every expected fold that has no finished run, and why."""
+    """'10' when complete; otherwise ⚠ with every expected fold that has no finished run, and why. With
+    several seeds per fold: '10 (50 runs)', or ⚠ with the runs there are of those expected and the missing
+    (fold, seed) combinations."""
     folds = sweep.folds_of(model)
     problems = sweep.problems_of(model)
+    if not sweep.several_seeds():
+        if problems.empty:
+            return str(len(folds))
+        missing = ", ".join(f"fold {int(r.fold)}: {r.status}" for r in problems.itertuples())
+        return f"⚠ {len(folds)} of {len(folds) + len(problems)} ({missing})"
+    runs = int((sweep.runs["model"] == model).sum())
     if problems.empty:
-        return str(len(folds))
-    missing = ", ".join(f"fold {int(r.fold)}: {r.status}" for r in problems.itertuples())
-    return f"⚠ {len(folds)} of {len(folds) + len(problems)} ({missing})"
+        return f"{len(folds)} ({runs} runs)"
+    missing = ", ".join(f"fold {int(r.fold)} seed {int(r.seed)}: {r.status}" for r in problems.itertuples())
+    return f"⚠ {len(folds)} ({runs} of {runs + len(problems)} runs; {missing})"
+
+
+#: Columns of `SweepRuns.runs` that describe a run rather than score it.
+RUN_COLUMNS = ("run_id", "status", "start", "params", "model", "fusion", "head", "fold", "seed")
+
+
+def fold_means(rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per fold: each metric the mean over the fold's runs (its seeds) that logged it, the run
+    columns those of the fold's first run, and `seeds` how many runs the fold has."""
+    grouped = rows.groupby("fold", sort=False)
+    metrics = [c for c in rows.columns if c not in RUN_COLUMNS]
+    means = rows[["fold", *metrics]].apply(lambda c: c if c.name == "fold" else pd.to_numeric(c, errors="coerce"))
+    first = grouped[[c for c in rows.columns if c in RUN_COLUMNS and c != "fold"]].first()
+    table = first.join(means.groupby("fold", sort=False)[metrics].mean()).assign(seeds=grouped.size())
+    return table.reset_index()
 
 
 def _model_rows(sweep: SweepRuns, model: str) -> pd.DataFrame:
-    return sweep.runs[sweep.runs["model"] == model]
+    """The model's runs, one row per fold: with several seeds per fold, `fold_means` of them."""
+    rows = sweep.runs[sweep.runs["model"] == model]
+    if not rows["fold"].duplicated().any():
+        return rows
+    return fold_means(rows)
 
 
 def _fusion_head(sweep: SweepRuns, model: str) -> tuple[str | None, str | None]:
@@ -178,16 +207,23 @@ def exp2(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
 
 
 def per_fold(sweep: SweepRuns) -> str:
-    """Every model × fold: the sequence weighted F1, or why there is none."""
+    """Every model × fold: the sequence weighted F1 (with several seeds, the mean over the fold's seeds,
+    ⚠ with how many of those expected it has), or why there is none."""
     folds = sorted({*sweep.runs["fold"], *sweep.problems["fold"]} - {-1})
     lines = ["| model | " + " | ".join(f"fold {f}" for f in folds) + " |", "|---|" + "---|" * len(folds)]
+    several = sweep.several_seeds()
     for model in sweep.models():
         rows = _model_rows(sweep, model).set_index("fold")
-        problems = sweep.problems_of(model).set_index("fold")["status"]
+        problems = sweep.problems_of(model).groupby("fold")["status"].agg(lambda s: ", ".join(dict.fromkeys(s)))
         cells = []
         for fold in folds:
             if fold in rows.index and level_key("sequence") in rows:
-                cells.append(f"{100 * rows.loc[fold, level_key('sequence')]:.1f}")
+                text = f"{100 * rows.loc[fold, level_key('sequence')]:.1f}"
+                if several and fold in problems.index:
+                    have = int(rows.loc[fold, "seeds"]) if "seeds" in rows else 1
+                    expected = have + int((sweep.problems_of(model)["fold"] == fold).sum())
+                    text += f" ⚠ {have} of {expected} seeds"
+                cells.append(text)
             else:
                 cells.append(f"⚠ {problems.get(fold, 'not in sweep')}" if fold in problems.index else "")
         lines.append(f"| {model} | " + " | ".join(cells) + " |")
