@@ -1,0 +1,144 @@
+"""Training throughput of the 2023 model, IAE and XAE through the full training path, beside the XAE code's
+own modules in a plain loop — measured in one run, on this machine.
+
+    python benchmarks/bench_models.py [--steps N] [--reference PYTHONPATH] [Hydra overrides]   (make bench)
+
+Ours: each model built as `python train.py model=<name>` builds it (`addressee.training.build`: datamodule,
+LightningModule with its input transform and its optimiser groups) and trained by a real Lightning
+`Trainer` on the synthetic corpus — the augmentation, the data loading and the optimisers' steps
+included; a step's time is the median over N steps after 3 warm-up ones. sequences/s = batch / step.
+
+Theirs (`--reference`): the XAE code's modules (its `XAE/BASE/models.py` and timm's VisionTransformer,
+with XAE's sizes) trained in a plain loop — forward, NLL loss, backward, their four optimisers (RMSprop ×
+3, Adam) — on random tensors already in memory (no augmentation, no loading), fp32 and under bf16
+autocast. `--reference` is the PYTHONPATH that imports `XAE` and `timm` (timm needs torchvision; a stub
+module standing in for it is enough). Nothing of theirs is part of this project: point it at your copy.
+
+From the XAE step time it extrapolates one fold (8 epochs over the fold's training sequences) and the
+follow-up paper's protocol (10 folds × 5 seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import lightning as L
+import torch
+
+from addressee.config import compose
+from addressee.training.build import build_datamodule, build_module, build_trainer
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_train import StepTimer  # noqa: E402
+
+#: (label, train.py overrides): the models as train.py runs them; fp32 unless the row says bf16.
+MODELS = (
+    ("2023 intermediate (fp32)", ["model=paper2023", "fusion=intermediate"]),
+    ("IAE (fp32)", ["model=iae"]),
+    ("XAE (fp32)", ["model=xae"]),
+    ("XAE (bf16 autocast)", ["model=xae", "trainer.precision=bf16-mixed"]),
+)
+
+#: The plain loop over the XAE code's modules, run in its own interpreter with `--reference` on its path.
+REFERENCE_LOOP = r"""
+import json, statistics, sys, time
+import torch
+from torch import nn
+from timm.models.vision_transformer import VisionTransformer
+from XAE.BASE.models import PoseModel, RecurrentAttentionGRU, SelfAttention
+
+torch.set_num_threads(int(sys.argv[1]))
+steps, autocast = int(sys.argv[2]), sys.argv[3] == "bf16"
+torch.manual_seed(0)
+b, t = 16, 10
+face = VisionTransformer(img_size=50, patch_size=4, in_chans=3, num_classes=185, embed_dim=42, depth=6, num_heads=6)
+pose = PoseModel(nn.Tanh, 73, 185)
+attention = SelfAttention(14, 185, 20, nn.ReLU)
+temporal = RecurrentAttentionGRU(t, b, "cpu", nn.Tanh, 3, 185, 20, 20, 81, True, True, use_pose=False)
+optimisers = [torch.optim.RMSprop(face.parameters(), lr=3.791e-5), torch.optim.RMSprop(pose.parameters(), lr=1.17708e-3),
+              torch.optim.RMSprop(attention.parameters(), lr=1.85e-3), torch.optim.Adam(temporal.parameters(), lr=6.085e-5)]
+images, poses = torch.randn(b, t, 3, 50, 50), torch.rand(b, t, 18, 3) * 2 - 1
+labels = torch.randint(0, 3, (b,))
+loss_fn = nn.NLLLoss()
+times = []
+for step in range(steps + 3):
+    start = time.perf_counter()
+    for o in optimisers:
+        o.zero_grad()
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
+        merged = attention(face(images.reshape(b * t, 3, 50, 50)), pose(poses))
+        out, _ = temporal(merged)
+        loss = loss_fn(out.float(), labels)
+    loss.backward()
+    for o in optimisers:
+        o.step()
+    times.append(time.perf_counter() - start)
+print(json.dumps({"step_s": statistics.median(times[3:]), "batch": b}))
+"""
+
+
+def our_step(overrides: list[str], steps: int) -> tuple[float, int, int]:
+    """(median step seconds, batch size, training steps per epoch) of a model through train.py's pieces."""
+    run = [*overrides, "trainer.max_epochs=1", f"trainer.limit_train_batches={steps + 3}", "trainer.limit_val_batches=0"]
+    cfg = compose([*run, "trainer.enable_progress_bar=false", "logger=none", "callbacks/stopping=none"])
+    L.seed_everything(cfg.seed, verbose=False)
+    dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), StepTimer()
+    with tempfile.TemporaryDirectory() as out:
+        build_trainer(cfg, [timer], False, Path(out)).fit(module, datamodule=dm)
+    return statistics.median(timer.times[3:]), int(cfg.data.batch_size), len(dm.train_dataloader())
+
+
+def reference_step(path: str, steps: int, precision: str) -> float:
+    env = {**os.environ, "PYTHONPATH": path}
+    threads = str(torch.get_num_threads())
+    done = subprocess.run(
+        [sys.executable, "-c", REFERENCE_LOOP, threads, str(steps), precision],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+    if done.returncode:
+        raise SystemExit(f"the reference loop failed: {done.stderr.strip().splitlines()[-1]}")
+    return float(json.loads(done.stdout.strip().splitlines()[-1])["step_s"])
+
+
+def main(argv: list[str]) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=20, help="timed steps per model (after 3 warm-up ones)")
+    parser.add_argument("--reference", default=None, help="PYTHONPATH that imports the XAE code and timm")
+    args, overrides = parser.parse_known_args(argv)
+    logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
+    warnings.filterwarnings("ignore")
+    print(f"{torch.get_num_threads()} CPU threads, torch {torch.__version__}; sequences/s = batch / median step")
+    rows = {}
+    for label, model in MODELS:
+        step, batch, per_epoch = our_step([*overrides, *model], args.steps)
+        rows[label] = batch / step
+        print(f"  ours   {label:<26} step {1000 * step:7.1f} ms  batch {batch:>2}  {batch / step:6.1f} sequences/s")
+        if label == "XAE (fp32)":
+            xae_step, xae_epoch = step, per_epoch
+    if args.reference:
+        for precision in ("fp32", "bf16"):
+            step = reference_step(args.reference, args.steps, precision)
+            rows[f"their XAE modules, plain loop ({precision})"] = 16 / step
+            print(f"  theirs XAE modules, plain loop ({precision:<4})  step {1000 * step:7.1f} ms  batch 16  "
+                  f"{16 / step:6.1f} sequences/s")  # fmt: skip
+        ratio = rows["XAE (fp32)"] / rows["their XAE modules, plain loop (fp32)"]
+        print(f"  XAE through our full training path / their plain loop (fp32): {ratio:.2f}×")
+    else:
+        print("  theirs: not measured (give --reference PYTHONPATH to time the XAE code's own modules)")
+    epochs = compose(["model=xae"]).trainer.max_epochs
+    fold_s = xae_step * xae_epoch * epochs
+    print(f"  one XAE fold (estimated): {xae_epoch} steps × {epochs} epochs × {1000 * xae_step:.0f} ms = "
+          f"{fold_s / 60:.1f} min; the 10 × 5 protocol: {50 * fold_s / 3600:.1f} h (testing not included)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
