@@ -4,7 +4,7 @@
 # the runs by (fold, seed) and gives each difference between models with a bootstrap confidence interval.
 #   python train.py -m sweep=compare
 #   python -m addressee.report --sweep compare
-# A reduced run (docs/models.md): e.g. 'hydra.sweeper.params.fold=range(3)' 'hydra.sweeper.params.seed=range(2)'
+# A reduced run (docs/models.md): e.g. python train.py -m sweep=compare 'fold=range(3)' 'seed=range(2)'
 defaults:
   - override /fusion: intermediate
   - override /head: three_class
