@@ -187,3 +187,48 @@ def test_the_sweeps_compose(sweep, models, seeds):
     params = cfg.hydra.sweeper.params
     assert params.get("model", cfg.model.name) == models and params.seed == seeds and params.fold == "range(10)"
     assert cfg.sweep.name == sweep
+
+
+@pytest.mark.slow
+def test_train_py_trains_xae_logs_it_and_repeats_itself(tiny_data_overrides, tmp_path):
+    """`python train.py model=xae` end to end with MLflow: the method §10 keys and the model's params and
+    tags, its MLflow model predicting what SequenceModel predicts, and the same metrics a second time."""
+    import mlflow
+    import numpy as np
+    from helpers import ONE_SHORT_EPOCH, run_train
+    from mlflow import MlflowClient
+
+    from addressee.data.store import SequenceStore
+    from addressee.models import registry
+    from addressee.models.loading import from_run
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    metrics = []
+    for attempt in ("a", "b"):
+        result = run_train(
+            *tiny_data_overrides, *ONE_SHORT_EPOCH, "model=xae", f"output_dir={tmp_path / attempt}",
+            "checkpoint.log_model=true", f"logger.artifact_location={tmp_path}/artifacts",
+            "trainer.enable_progress_bar=false", env={"MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)},
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert "results — xae model, three_class head, fold 0" in result.stdout
+    client = MlflowClient(uri)
+    runs = client.search_runs([client.get_experiment_by_name("addressee").experiment_id], order_by=["start_time"])
+    for run in runs:
+        assert run.data.params["model"] == "xae" and run.data.tags["model"] == "xae"
+        assert run.data.params["n_params"] == str(sum(PARAMETERS["xae"]))
+        keys = ("test/sequence/f1_weighted", "test/utterance/f1_weighted", "test/first/f1_weighted", "test/sequences")
+        assert all(k in run.data.metrics for k in keys)
+        metrics.append({k: v for k, v in run.data.metrics.items() if k.startswith("test/")})
+    assert metrics[0] == metrics[1]  # the same seed and config: the same scores
+    model = registry.run_model(client, runs[0])
+    assert model is not None
+    mlflow.set_tracking_uri(uri)
+    pyfunc = mlflow.pyfunc.load_model(f"models:/{model.model_id}")
+    net = from_run(tmp_path / "a")
+    faces, poses = SequenceStore(tiny_data_overrides[1].split("=", 1)[1]).take(np.arange(4))
+    faces, poses = np.ascontiguousarray(faces), np.ascontiguousarray(poses, dtype=np.float32)
+    with torch.inference_mode():
+        expected = SequenceModel(net)(torch.from_numpy(faces), torch.from_numpy(poses)).exp().numpy()
+    np.testing.assert_allclose(pyfunc.predict({"faces": faces, "poses": poses}).to_numpy(), expected, atol=1e-6)
+    mlflow.set_tracking_uri(None)

@@ -24,7 +24,10 @@ IMAGE_SIZE = 64  # the same graphs as at 160, a fraction of the size
 
 
 def make_run(folder, fusion, head="three_class", seed=0):
-    """A seeded random run folder, and its network as loaded back."""
+    """A seeded random run folder, and its network as loaded back (`fusion` may name a composed model)."""
+    if fusion in ("xae", "iae"):
+        run = untrained_run(folder, head=head, seed=seed, model=fusion)
+        return run, AddresseeNet.from_run(run)
     run = untrained_run(folder, fusion, head, image_size=IMAGE_SIZE, seed=seed)
     return run, AddresseeNet.from_run(run)
 
@@ -38,7 +41,7 @@ def real_inputs(store_path, n: int = 6) -> dict[str, np.ndarray]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("head", ["three_class", "binary"])
-@pytest.mark.parametrize("fusion", ["intermediate", "late", "face", "pose"])
+@pytest.mark.parametrize("fusion", ["intermediate", "late", "face", "pose", "xae", "iae"])
 def test_onnx_graphs_equal_pytorch(tmp_path, tiny_store, fusion, head):
     run, net = make_run(tmp_path / "run", fusion, head)
     manifest = export(run, tmp_path / "export")
@@ -69,7 +72,8 @@ def test_onnx_graphs_equal_pytorch(tmp_path, tiny_store, fusion, head):
         assert np.abs(run_graph(out / "temporal.onnx", {"embeddings": onnx_per_frame}) - decided.numpy()).max() <= 1e-4
         assert np.abs(decided.numpy() - sequence.numpy()).max() <= 1e-5  # the two halves are the whole
     names = json.loads((out / "export.json").read_text())["inputs"]
-    expected = {"intermediate": ["faces", "poses"], "late": ["faces", "poses"], "face": ["faces"], "pose": ["poses"]}
+    both = ["faces", "poses"]
+    expected = {"intermediate": both, "late": both, "face": ["faces"], "pose": ["poses"], "xae": both, "iae": both}
     assert names["sequence"] == expected[fusion]
 
 

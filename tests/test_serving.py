@@ -47,7 +47,10 @@ def recording(tmp_path_factory) -> Path:
 
 
 def make_run(folder: Path, fusion: str, head: str = "three_class", seed: int = 0) -> Path:
-    """A run folder as train.py leaves it (config.yaml + weights.pt), with seeded random weights."""
+    """A run folder as train.py leaves it (config.yaml + weights.pt), with seeded random weights. `fusion`
+    may name a composed model (xae, iae): its own 50×50 input."""
+    if fusion in ("xae", "iae"):
+        return untrained_run(folder, head=head, seed=seed, model=fusion)
     return untrained_run(folder, fusion, head, image_size=IMAGE_SIZE, seed=seed)
 
 
@@ -73,7 +76,7 @@ def offline_table(run: Path, store: Path) -> pd.DataFrame:
     store = SequenceStore(store)
     rows = np.flatnonzero(~store.sequences["flipped"].to_numpy())
     faces, poses = store.take(rows)
-    transform = InputTransform(IMAGE_SIZE, faces=model.face_encoder is not None).eval()
+    transform = InputTransform.for_network(model).eval()
     with torch.inference_mode():
         log_probs = model(*transform(torch.from_numpy(np.asarray(faces)), torch.from_numpy(np.asarray(poses))))
     table = store.sequences.iloc[rows][["utterance", "position", "addressee"]].reset_index(drop=True)
@@ -133,7 +136,7 @@ def assert_offline_equality(run: Path, recording: Path, out: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fusion", ["intermediate", "pose"])  # late fusion: the end-to-end test below
+@pytest.mark.parametrize("fusion", ["intermediate", "pose", "xae"])  # late fusion: the end-to-end test below
 def test_streaming_equals_the_offline_test(recording, tmp_path, fusion):
     run = make_run(tmp_path / "run", fusion)
     estimate(estimate_cfg(run, recording, tmp_path / "out", "annotate=false"))
