@@ -64,8 +64,12 @@ face = VisionTransformer(img_size=50, patch_size=4, in_chans=3, num_classes=185,
 pose = PoseModel(nn.Tanh, 73, 185)
 attention = SelfAttention(14, 185, 20, nn.ReLU)
 temporal = RecurrentAttentionGRU(t, b, "cpu", nn.Tanh, 3, 185, 20, 20, 81, True, True, use_pose=False)
-optimisers = [torch.optim.RMSprop(face.parameters(), lr=3.791e-5), torch.optim.RMSprop(pose.parameters(), lr=1.17708e-3),
-              torch.optim.RMSprop(attention.parameters(), lr=1.85e-3), torch.optim.Adam(temporal.parameters(), lr=6.085e-5)]
+optimisers = [
+    torch.optim.RMSprop(face.parameters(), lr=3.791e-5),
+    torch.optim.RMSprop(pose.parameters(), lr=1.17708e-3),
+    torch.optim.RMSprop(attention.parameters(), lr=1.85e-3),
+    torch.optim.Adam(temporal.parameters(), lr=6.085e-5),
+]
 images, poses = torch.randn(b, t, 3, 50, 50), torch.rand(b, t, 18, 3) * 2 - 1
 labels = torch.randint(0, 3, (b,))
 loss_fn = nn.NLLLoss()
@@ -88,7 +92,12 @@ print(json.dumps({"step_s": statistics.median(times[3:]), "batch": b}))
 
 def our_step(overrides: list[str], steps: int) -> tuple[float, int, int]:
     """(median step seconds, batch size, training steps per epoch) of a model through train.py's pieces."""
-    run = [*overrides, "trainer.max_epochs=1", f"trainer.limit_train_batches={steps + 3}", "trainer.limit_val_batches=0"]
+    run = [
+        *overrides,
+        "trainer.max_epochs=1",
+        f"trainer.limit_train_batches={steps + 3}",
+        "trainer.limit_val_batches=0",
+    ]
     cfg = compose([*run, "trainer.enable_progress_bar=false", "logger=none", "callbacks/stopping=none"])
     L.seed_everything(cfg.seed, verbose=False)
     dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), StepTimer()
