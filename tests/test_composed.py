@@ -88,6 +88,7 @@ def test_a_part_is_a_config_choice():
         ("model.face.embed_dim=0", "model.face", ""),
     ],
 )
+@pytest.mark.filterwarnings("ignore:Initializing zero-element tensors")  # the embed_dim=0 case, on purpose
 def test_bad_part_arguments_are_one_line_naming_the_part(override, where, says):
     with pytest.raises(AddresseeError) as info:
         check_config(compose(["model=xae", override]))
