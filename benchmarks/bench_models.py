@@ -1,7 +1,7 @@
 """Training throughput of the 2023 model, IAE and XAE through the full training path, beside the XAE code's
 own modules in a plain loop — measured in one run, on this machine.
 
-    python benchmarks/bench_models.py [--steps N] [--reference PYTHONPATH] [Hydra overrides]   (make bench)
+    python benchmarks/bench_models.py [--steps N] [--reference PYTHONPATH] [--only LABEL] [Hydra overrides]
 
 Ours: each model built as `python train.py model=<name>` builds it (`addressee.training.build`: datamodule,
 LightningModule with its input transform and its optimiser groups) and trained by a real Lightning
@@ -122,12 +122,16 @@ def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20, help="timed steps per model (after 3 warm-up ones)")
     parser.add_argument("--reference", default=None, help="PYTHONPATH that imports the XAE code and timm")
+    parser.add_argument("--only", default=None, help="time only the rows whose label contains this (e.g. XAE)")
     args, overrides = parser.parse_known_args(argv)
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     warnings.filterwarnings("ignore")
     print(f"{torch.get_num_threads()} CPU threads, torch {torch.__version__}; sequences/s = batch / median step")
     rows = {}
+    xae_step, xae_epoch = None, 0
     for label, model in MODELS:
+        if args.only and args.only not in label:
+            continue
         step, batch, per_epoch = our_step([*overrides, *model], args.steps)
         rows[label] = batch / step
         print(f"  ours   {label:<26} step {1000 * step:7.1f} ms  batch {batch:>2}  {batch / step:6.1f} sequences/s")
@@ -139,10 +143,13 @@ def main(argv: list[str]) -> None:
             rows[f"their XAE modules, plain loop ({precision})"] = 16 / step
             print(f"  theirs XAE modules, plain loop ({precision:<4})  step {1000 * step:7.1f} ms  batch 16  "
                   f"{16 / step:6.1f} sequences/s")  # fmt: skip
-        ratio = rows["XAE (fp32)"] / rows["their XAE modules, plain loop (fp32)"]
-        print(f"  XAE through our full training path / their plain loop (fp32): {ratio:.2f}×")
+        if "XAE (fp32)" in rows:
+            ratio = rows["XAE (fp32)"] / rows["their XAE modules, plain loop (fp32)"]
+            print(f"  XAE through our full training path / their plain loop (fp32): {ratio:.2f}×")
     else:
         print("  theirs: not measured (give --reference PYTHONPATH to time the XAE code's own modules)")
+    if xae_step is None:
+        return
     epochs = compose(["model=xae"]).trainer.max_epochs
     fold_s = xae_step * xae_epoch * epochs
     print(f"  one XAE fold (estimated): {xae_epoch} steps × {epochs} epochs × {1000 * xae_step:.0f} ms = "
