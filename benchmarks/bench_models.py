@@ -122,6 +122,7 @@ def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20, help="timed steps per model (after 3 warm-up ones)")
     parser.add_argument("--reference", default=None, help="PYTHONPATH that imports the XAE code and timm")
+    parser.add_argument("--rounds", type=int, default=3, help="with --reference: XAE ours and theirs in turn, N times")
     parser.add_argument("--only", default=None, help="time only the rows whose label contains this (e.g. XAE)")
     args, overrides = parser.parse_known_args(argv)
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
@@ -137,6 +138,14 @@ def main(argv: list[str]) -> None:
         print(f"  ours   {label:<26} step {1000 * step:7.1f} ms  batch {batch:>2}  {batch / step:6.1f} sequences/s")
         if label == "XAE (fp32)":
             xae_step, xae_epoch = step, per_epoch
+    if args.reference and args.rounds > 1 and xae_step is not None:  # the machine's noise: ours and theirs in turn
+        ratios = []
+        for _ in range(args.rounds):
+            ours = our_step([*overrides, "model=xae"], args.steps)[0]
+            theirs = reference_step(args.reference, args.steps, "fp32")
+            ratios.append(theirs / ours)
+            print(f"  round: ours XAE {16 / ours:5.1f}, theirs {16 / theirs:5.1f} sequences/s → {theirs / ours:.2f}×")
+        print(f"  XAE ours / theirs (fp32), median of {args.rounds} rounds in turn: {statistics.median(ratios):.2f}×")
     if args.reference:
         for precision in ("fp32", "bf16"):
             step = reference_step(args.reference, args.steps, precision)
