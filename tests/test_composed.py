@@ -233,3 +233,21 @@ def test_train_py_trains_xae_logs_it_and_repeats_itself(tiny_data_overrides, tmp
         expected = SequenceModel(net)(torch.from_numpy(faces), torch.from_numpy(poses)).exp().numpy()
     np.testing.assert_allclose(pyfunc.predict({"faces": faces, "poses": poses}).to_numpy(), expected, atol=1e-6)
     mlflow.set_tracking_uri(None)
+
+
+def test_import_with_a_fresh_modality_attention_as_the_reference_scored_xae(tmp_path):
+    """`--fresh-merge` keeps every tensor from the files but the modality attention's, which stays at a
+    seeded fresh initialisation: what the XAE code's statistics script scored."""
+    from addressee.models.loading import from_run
+    from addressee.models.xae_checkpoints import export_checkpoints, import_checkpoints
+
+    cfg = compose(["model=xae"])
+    torch.manual_seed(7)  # "trained" weights: not the seed-0 initialisation the fresh attention gets
+    net = build_composed(cfg.model, cfg.head.name, cfg.input)
+    export_checkpoints(net, tmp_path / "theirs")
+    loaded = from_run(import_checkpoints(tmp_path / "theirs", tmp_path / "all", "xae")).state_dict()
+    fresh = from_run(import_checkpoints(tmp_path / "theirs", tmp_path / "fresh", "xae", fresh_merge=True)).state_dict()
+    trained = net.state_dict()
+    for key, tensor in trained.items():
+        assert torch.equal(loaded[key], tensor)
+        assert torch.equal(fresh[key], tensor) != key.startswith("fusion.merge."), key

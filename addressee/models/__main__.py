@@ -28,6 +28,9 @@ def main(argv: list[str] | None = None) -> None:
         help="variant=xae (default), iae or an ablation (no_vit, no_fvp, no_gru, vit_only, fvp_only, "
         "gru_only); then any Hydra overrides, e.g. model.temporal.initial_state=random",
     )
+    imp.add_argument("--fresh-merge", action="store_true",
+                     help="leave the modality attention freshly initialised, as the XAE code's statistics script "
+                     "scored XAE (it never loads self_attention_net_model.pth)")  # fmt: skip
     exp = commands.add_parser("export-xae", help="a composed model's run folder → the XAE code's *_model.pth files")
     exp.add_argument("run", metavar="RUN", help="a run folder, runs:/<id> or models:/<name>/<version>")
     exp.add_argument("folder", metavar="DIR", help="where to write the files")
@@ -44,8 +47,9 @@ def main(argv: list[str] | None = None) -> None:
                 variant = setting.split("=", 1)[1]
             else:
                 overrides.append(setting)
-        out = xae_checkpoints.import_checkpoints(args.folder, args.out, variant, overrides)
-        print(f"imported {args.folder} as the {variant} model → {out} (config.yaml, weights.pt)")
+        out = xae_checkpoints.import_checkpoints(args.folder, args.out, variant, overrides, args.fresh_merge)
+        fresh = " (modality attention left freshly initialised)" if args.fresh_merge else ""
+        print(f"imported {args.folder} as the {variant} model{fresh} → {out} (config.yaml, weights.pt)")
         return
     from addressee.models.loading import from_run
 

@@ -141,8 +141,18 @@ def model_config(variant: str, overrides: list[str] = ()) -> DictConfig:  # type
         ) from err
 
 
-def import_checkpoints(folder: str | Path, out: str | Path, variant: str = "xae", overrides: list[str] = ()) -> Path:  # type: ignore[assignment]
-    """Their checkpoint folder → our run folder `out` (config.yaml + weights.pt), written whole or not at all."""
+def import_checkpoints(
+    folder: str | Path,
+    out: str | Path,
+    variant: str = "xae",
+    overrides: list[str] = (),  # type: ignore[assignment]
+    fresh_merge: bool = False,
+) -> Path:
+    """Their checkpoint folder → our run folder `out` (config.yaml + weights.pt), written whole or not at all.
+
+    `fresh_merge`: keep the modality attention as freshly initialised (seed 0) instead of loading
+    `self_attention_net_model.pth` — how the XAE code's statistics script scored XAE, which never loads
+    that file (docs/models.md). The file must still be there and fit."""
     from addressee.models.loading import network_for
 
     folder, out = Path(folder), Path(out)
@@ -153,6 +163,10 @@ def import_checkpoints(folder: str | Path, out: str | Path, variant: str = "xae"
     cfg = model_config(variant, list(overrides))
     net = network_for(cfg)
     state = to_ours(folder, net)
+    if fresh_merge:
+        torch.manual_seed(0)
+        fresh = network_for(cfg).state_dict()
+        state.update({k: v for k, v in fresh.items() if k.startswith("fusion.merge.")})
     net.load_state_dict(state)
     with atomic_dir(out) as tmp:
         OmegaConf.save(cfg, tmp / "config.yaml", resolve=True)
