@@ -1,4 +1,5 @@
-"""Models: the network (encoders, fusion strategies, heads), its input transform and the LightningModule."""
+"""Models: the 2023 network (encoders, fusion strategies, heads) and the composed follow-up models (composed.py,
+blocks/), their input transforms and the LightningModule."""
 
 from addressee.models.network import FUSIONS, HEADS, AddresseeNet, build_model, count_parameters
 from addressee.models.transform import InputTransform
