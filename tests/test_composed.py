@@ -83,12 +83,13 @@ def test_a_part_is_a_config_choice():
     ("override", "where", "says"),
     [
         ("model.pose.out_features=20", "model", "give the pose encoder out_features=185"),
-        ("+model.merge.bogus=1", "model", "unexpected keyword argument 'bogus'"),
+        ("+model.merge.bogus=1", "model.merge.bogus", "is not an argument of ModalityAttention; expected one of"),
         ("model.temporal.initial_state=noise", "model", "unknown initial_state 'noise'"),
-        ("model.face.embed_dim=0", "model.face", ""),
+        ("model.face.embed_dim=0", "model.face.embed_dim", "must be a whole number ≥ 1, not 0"),
+        ("model.face.depth=2.5", "model.face.depth", "must be a whole number ≥ 1, not 2.5"),
+        ("+model.temporal.in_features=3", "model.temporal.in_features", "is not an argument of"),
     ],
 )
-@pytest.mark.filterwarnings("ignore:Initializing zero-element tensors")  # the embed_dim=0 case, on purpose
 def test_bad_part_arguments_are_one_line_naming_the_part(override, where, says):
     with pytest.raises(AddresseeError) as info:
         check_config(compose(["model=xae", override]))

@@ -147,7 +147,8 @@ def build_composed(model: DictConfig, head: str, transform: DictConfig) -> Compo
     if missing:
         raise AddresseeError("model", f"{model.get('name')!r} lacks its {', '.join(missing)} part(s)")
     built: dict[str, Any] = {}
-    for part in PARTS:  # each part's own error, named by its key: "model.face: embed_dim must be …"
+    for part in PARTS:  # each part's own error, named by its key: "model.face.embed_dim: must be …"
+        check_arguments(part, model[part])
         try:
             built[part] = instantiate(model[part], _partial_=part not in ("face", "pose"))
         except Exception as err:  # Hydra wraps the class's own TypeError / ValueError
@@ -167,6 +168,37 @@ def build_composed(model: DictConfig, head: str, transform: DictConfig) -> Compo
     except (ValueError, TypeError) as err:  # sizes that do not fit together (merge of unequal embeddings)
         raise AddresseeError("model", first_line(err)) from None
     return net
+
+
+#: The arguments a part's class is given by `ComposedNet`, not by its YAML.
+WIRED = {"face_features", "pose_features", "in_features", "n_classes"}
+
+
+def check_arguments(part: str, block: DictConfig) -> None:
+    """A part's YAML against its class's constructor: every key one of its arguments, every whole-number
+    argument (sizes, depths, heads) a whole number ≥ 1 — refused in one line naming `model.<part>.<key>`."""
+    import inspect
+
+    from hydra.utils import get_class
+
+    try:
+        cls = get_class(str(block._target_))
+    except Exception:  # Hydra's own error for a class path that does not import
+        raise AddresseeError(f"model.{part}._target_", f"{block._target_!r} is not an importable class") from None
+    parameters = inspect.signature(cls).parameters  # the constructor's, without self
+    known = [name for name in parameters if name not in WIRED]
+    for item, value in block.items():
+        key = str(item)
+        if key == "_target_":
+            continue
+        if key not in parameters or key in WIRED:
+            raise AddresseeError(
+                f"model.{part}.{key}", f"is not an argument of {cls.__name__}; expected one of {', '.join(known)}"
+            )
+        annotation = str(parameters[key].annotation)
+        whole = annotation.startswith("int") and value is not None
+        if whole and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise AddresseeError(f"model.{part}.{key}", f"must be a whole number ≥ 1, not {value!r}")
 
 
 def _cause(err: BaseException) -> str:
