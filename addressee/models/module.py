@@ -86,28 +86,19 @@ class AddresseeModule(L.LightningModule):
     # ------------------------------------------------------------------------------------ optimisers
     def configure_optimizers(self) -> Any:
         trained = [(n, p) for n, p in self.net.named_parameters() if not n.startswith(self.frozen)]
-        claimed: dict[str, str] = {}
-        chosen: list[tuple[OptimizerGroup, list[nn.Parameter]]] = []
+        owner: dict[str, str] = {}  # parameter name → the group that names its part
         for group in self.groups:
-            if group.parts is None:
-                continue
-            prefixes = tuple(f"{part}." for part in group.parts)
-            params = []
-            for n, p in trained:
-                if n.startswith(prefixes):
-                    if n in claimed:
-                        raise ValueError(f"parameter {n} is in two optimiser groups, {claimed[n]} and {group.name}")
-                    claimed[n] = group.name
-                    params.append(p)
-            chosen.append((group, params))
-        rest = [p for n, p in trained if n not in claimed]
-        for i, group in enumerate(self.groups):
-            if group.parts is None:
-                chosen.insert(i, (group, rest))
-                rest = []
-        if rest:
-            names = [n for n, _ in trained if n not in claimed]
-            raise ValueError(f"parameters {names[:3]}… are in no optimiser group: add their part to one")
+            prefixes = tuple(f"{part}." for part in group.parts or ())
+            for n, _ in trained:
+                if prefixes and n.startswith(prefixes):
+                    if n in owner:
+                        raise ValueError(f"parameter {n} is in two optimiser groups, {owner[n]} and {group.name}")
+                    owner[n] = group.name
+        rest = next((g.name for g in self.groups if g.parts is None), None)  # takes every unnamed parameter
+        unowned = [n for n, _ in trained if n not in owner]
+        if unowned and rest is None:
+            raise ValueError(f"parameters {unowned[:3]}… are in no optimiser group: add their part to one")
+        chosen = [(g, [p for n, p in trained if owner.get(n, rest) == g.name]) for g in self.groups]
         # a group with nothing to train (the 2023 face optimiser of a pose-only network) is left out
         chosen = [(g, params) for g, params in chosen if params]
         optimizers = [g.optimizer(params) for g, params in chosen]

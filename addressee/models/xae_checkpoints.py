@@ -131,14 +131,7 @@ def model_config(variant: str, overrides: list[str] = ()) -> DictConfig:  # type
     presets = sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml") if p.stem != "paper2023")
     if variant not in presets:
         raise AddresseeError(f"variant={variant}", f"is not a model preset; expected one of {', '.join(presets)}")
-    try:
-        return compose([f"model={variant}", *overrides])
-    except AddresseeError:
-        raise
-    except Exception as err:  # Hydra's missing-option error, worded by Hydra over several lines
-        raise AddresseeError(
-            f"variant={variant}", "is not a model preset of conf/model/ (xae, iae or an ablation)"
-        ) from err
+    return compose([f"model={variant}", *overrides])  # a bad override: compose's one-line error
 
 
 def import_checkpoints(
