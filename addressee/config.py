@@ -75,7 +75,7 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
 
 #: The Hydra config each command composes (conf/<name>.yaml).
 CONFIG_NAMES = {"train": "config", "preprocess": "preprocess", "estimate": "estimate", "explain": "explain",
-                "export": "export"}  # fmt: skip
+                "export": "export", "speakers": "speakers"}  # fmt: skip
 
 
 def check_overrides(command: str, argv: list[str] | None = None) -> None:

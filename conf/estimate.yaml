@@ -1,15 +1,19 @@
 # `python -m addressee.estimate`: a trained model on a video or a camera (method §13, docs/serving.md).
-#   python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left) [pose.source=...]
+#   python -m addressee.estimate run=RUN video=VIDEO out=DIR [utterances=CSV | speaker=left] [pose.source=...]
 defaults:
   - _self_
   - mediapipe@pose.mediapipe: default
+  - speech@speech: default
 
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 video: ???  # a video file, or a camera index (0, 1, …)
 backend: torch  # torch (a run) | onnxruntime (run= an ONNX export folder: python -m addressee.export)
-out: ???  # output folder: estimates.csv, annotated.mp4, summary.json
+out: ???  # output folder: estimates.csv, annotated.mp4, summary.json (+ utterances.csv: the speech it found)
 utterances: null  # who speaks when: an utterance CSV as preprocessing reads it (speaker,start_ms,end_ms[,addressee])
 speaker: null  # or one speaker throughout: left | right
+# neither: who speaks when is found by the stream from the recording's sound and the people's mouths
+# (speech, conf/speech/default.yaml, docs/speakers.md)
+labels: null  # (found speech) an annotated utterance CSV to score against: found speech's F1 and speech scores
 speakers:  # the CSV's speaker names → where they stand in the robot's view
   person1: left
   person2: right

@@ -329,7 +329,7 @@ def test_the_split_network_is_the_network():
         ("weights of another fusion", "does not fit the intermediate fusion"),
         ("20 keypoints", "a person has 20 keypoints"),
         ("times outside the video", "start after the video's end"),
-        ("both speaker and CSV", "give exactly one"),
+        ("both speaker and CSV", "give at most one"),
         ("someone else's folder", "is not an earlier output of this command"),
     ],
 )

@@ -19,6 +19,7 @@ from addressee.schemas.fields import ERROR, Variants, describe, keys, shown
 from addressee.schemas.preprocess import Preprocess
 from addressee.schemas.report import Report
 from addressee.schemas.serving import Estimate, Explain, Export
+from addressee.schemas.speech import FindSpeakers
 from addressee.schemas.train import Train
 
 #: Each command's schema, by the name its messages use.
@@ -29,6 +30,7 @@ COMMANDS: dict[str, type[BaseModel]] = {
     "explain": Explain,
     "export": Export,
     "report": Report,
+    "speakers": FindSpeakers,
 }
 #: What Hydra writes for a key that has no default and must be given (`run: ???`).
 REQUIRED = "???"

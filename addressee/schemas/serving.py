@@ -6,6 +6,7 @@ from pydantic import model_validator
 
 from addressee.schemas.fields import Check, Choice, Flag, Maybe, Number, Schema, Text, Whole, is_int, refuse
 from addressee.schemas.preprocess import AddresseeMap, MediaPipe, Speakers
+from addressee.schemas.speech import Speech
 
 #: A trained model: a run folder, an MLflow run or a registered model version.
 Run = Text("a run folder, runs:/<run_id> or models:/<name>/<version>")
@@ -73,6 +74,8 @@ class Estimate(Schema):
     out: Folder
     utterances: Maybe(Text("an utterance CSV file"))
     speaker: Maybe(Choice("left", "right"))
+    labels: Maybe(Text("an utterance CSV file"))
+    speech: Speech
     speakers: Speakers
     addressee_map: AddresseeMap
     pose: EstimatePose
@@ -86,8 +89,12 @@ class Estimate(Schema):
 
     @model_validator(mode="after")
     def _who_speaks(self):
-        if (self.utterances is None) == (self.speaker is None):
-            raise refuse("give exactly one: an utterance CSV (utterances=CSV), or speaker=left|right", "speaker")
+        if self.utterances is not None and self.speaker is not None:
+            raise refuse("give at most one: an utterance CSV (utterances=CSV), or speaker=left|right", "speaker")
+        if self.labels is not None and (self.utterances is not None or self.speaker is not None):
+            raise refuse(
+                "scores found speech: leave out utterances= and speaker= (or score with utterances=)", "labels"
+            )
         if self.pose.source == "openpose" and self.pose.dir is None:
             raise refuse("is not set: pose.source=openpose reads an OpenPose JSON folder", "pose.dir")
         return self

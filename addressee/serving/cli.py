@@ -1,10 +1,12 @@
 """`python -m addressee.estimate`: a trained model on a video file or a camera (method §13).
 
 The recording is played into a `StreamingEstimator` frame by frame, as a robot would feed it, with who
-speaks when from an utterance CSV (or one speaker throughout). Out, in the folder `out=`:
-`estimates.csv` (one row per window), `annotated.mp4` and `summary.json`. The folder is written under a
-temporary name and renamed when complete, so an interrupted or failed run never leaves one that looks
-finished.
+speaks when from an utterance CSV, one speaker throughout, or — given neither — found by the stream
+itself from the recording's sound and the people's mouths (`speech`, docs/speakers.md), its audio pushed
+beside the frames as a microphone would. Out, in the folder `out=`: `estimates.csv` (one row per
+window), `annotated.mp4`, `summary.json`, and with found speech `utterances.csv` (what it found). The
+folder is written under a temporary name and renamed when complete, so an interrupted or failed run never
+leaves one that looks finished.
 """
 
 from __future__ import annotations
@@ -27,10 +29,11 @@ from addressee.files import atomic_dir
 from addressee.schemas import check
 from addressee.serving.annotate import annotate
 from addressee.serving.recording import FrameSource, OpenPoseFolder, Turn, read_turns, score_estimates, speech_events
+from addressee.serving.speech import Microphone, label_turns, open_audio, speech_summary, speech_tracker, write_found
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
 
-OUTPUTS = ("estimates.csv", "annotated.mp4", "summary.json")
+OUTPUTS = ("estimates.csv", "annotated.mp4", "summary.json", "utterances.csv")
 
 
 def check_output(out: Path) -> None:
@@ -39,23 +42,29 @@ def check_output(out: Path) -> None:
         raise AddresseeError(out, "exists and is not an earlier output of this command; choose another out=")
 
 
-def turns_from(cfg: DictConfig, duration_ms: float | None) -> tuple[list[Turn], dict[str, int]]:
-    """Who speaks when: the utterance CSV's turns inside the video, or `speaker` throughout (exactly one of
-    the two is set: the schema says so)."""
-    if cfg.speaker is not None:
+def found_speech(cfg: DictConfig) -> bool:
+    """Neither an utterance CSV nor one speaker: the stream finds who speaks when."""
+    return cfg.utterances is None and cfg.speaker is None
+
+
+def turns_from(cfg: DictConfig, duration_ms: float | None, path=None) -> tuple[list[Turn], dict[str, int]]:
+    """Who speaks when: the utterance CSV's turns inside the video (`path`, default `utterances`), or
+    `speaker` throughout (at most one of the two is set: the schema says so)."""
+    if cfg.speaker is not None and path is None:
         return [Turn(cfg.speaker, 0.0, duration_ms if duration_ms is not None else float("inf"))], {}
+    path = cfg.utterances if path is None else path
     speakers = {str(k): str(v) for k, v in cfg.speakers.items()}
     mapping = cast(dict[str, str], OmegaConf.to_container(cfg.addressee_map, resolve=True))
-    turns, drops = read_turns(cfg.utterances, speakers, mapping)
+    turns, drops = read_turns(path, speakers, mapping)
     if not turns:
-        raise AddresseeError(cfg.utterances, "holds no utterance")
+        raise AddresseeError(path, "holds no utterance")
     if duration_ms is None:
         return turns, drops
     late = [i for i, t in enumerate(turns) if t.start_ms >= duration_ms]
     if late:
         t = turns[late[0]]
         raise AddresseeError(
-            cfg.utterances,
+            path,
             f"{len(late)} utterance(s) start after the video's end ({duration_ms:.0f} ms), the first at "
             f"{t.start_ms:.0f} ms: is it the CSV of another video, or in other units?",
         )
@@ -76,9 +85,16 @@ def estimate(cfg: DictConfig) -> dict:
     poses = None
     if cfg.pose.source == "openpose":  # the schema asks for pose.dir with it
         poses = OpenPoseFolder(cfg.pose.dir, video.width, video.height, bool(cfg.pose.normalised))
-    turns, drops = turns_from(cfg, video.duration_ms)
+    found = found_speech(cfg)
+    turns, drops = turns_from(cfg, video.duration_ms) if not found else ([], {})
+    labels = turns_from(cfg, video.duration_ms, cfg.labels)[0] if found and cfg.labels is not None else None
     mediapipe = OmegaConf.to_container(cfg.pose.mediapipe, resolve=True)
     ended: list[UtteranceEnd] = []
+    audio, tracker = None, None
+    if found:
+        settings = cast(dict, OmegaConf.to_container(cfg.speech, resolve=True))
+        audio = open_audio(settings, cfg.video)
+        tracker = speech_tracker(settings, cfg.video, video.width, audio)
     estimator = StreamingEstimator.from_run(
         cfg.run,
         tracking_uri=cfg.tracking_uri,
@@ -88,17 +104,21 @@ def estimate(cfg: DictConfig) -> dict:
         bridge=cfg.bridge,
         mediapipe=mediapipe,
         on_utterance=ended.append,
+        speech_tracker=tracker,
     )
     try:
         with atomic_dir(out) as tmp:
-            summary = _play(cfg, estimator, video, poses, turns, drops, tmp, ended)
+            summary = _play(cfg, estimator, video, poses, (turns, drops, labels, audio), tmp, ended)
     finally:
         video.close()
+        if isinstance(audio, Microphone):
+            audio.close()
     print_summary(summary, out)
     return summary
 
 
-def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, drops, tmp: Path, ended) -> dict:
+def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, given, tmp: Path, ended) -> dict:
+    turns, drops, labels, audio = given
     classes = estimator.classes
     writer = None
     if cfg.annotate:
@@ -107,18 +127,28 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, 
         if not writer.isOpened():
             raise AddresseeError(tmp / "annotated.mp4", "cannot be written: OpenCV has no MPEG-4 encoder here")
     try:
-        estimates, turn_of, frames, seconds = _replay(cfg, estimator, video, poses, turns, writer)
+        estimates, turn_of, frames, seconds = _replay(cfg, estimator, video, poses, turns, writer, audio)
     finally:
         if writer is not None:
             writer.release()
     table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
     table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
-    summary = _summary(cfg, estimator, video, (turns, drops, turn_of, ended), estimates, frames, seconds)
+    speech = None
+    if estimator.speech_tracker is not None:
+        tracker = estimator.speech_tracker
+        write_found(tracker.found, tmp / "utterances.csv")
+        if labels is not None:  # each streamed utterance scored by the annotated one it overlaps most
+            turn_of = label_turns(ended, labels)
+        speech = speech_summary(tracker, labels, ended, estimates)
+    scored = labels if labels is not None else turns
+    summary = _summary(cfg, estimator, video, (turns, drops, turn_of, ended, scored), estimates, frames, seconds)
+    if speech is not None:
+        summary["speech"] = speech
     (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
 
 
-def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, writer) -> tuple:
+def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, writer, audio=None) -> tuple:
     """The recording played into the estimator frame by frame, with who speaks when; returns the
     estimates, the turn each utterance replays, the frames played and the seconds it took."""
     classes = estimator.classes
@@ -144,8 +174,12 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
                     estimates += estimator.speech(None, when)
                     current = None
                 e += 1
+            new: list[Estimate] = []
+            if audio is not None:  # the sound heard up to this frame, as a microphone would give it
+                for samples, when in audio.until(t):
+                    new += estimator.push_audio(samples, when)
             people = poses(k) if poses is not None else None
-            new = estimator.push(image, t, people)
+            new += estimator.push(image, t, people)
             estimates += new
             latest = new[-1] if new else latest
             if writer is not None:
@@ -157,6 +191,9 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
             if frames % 25 == 0:
                 seconds = time.perf_counter() - start
                 bar.set_postfix_str(f"{t / 1000.0 / seconds:.2f}× real time" if seconds else "")
+    if audio is not None:
+        for samples, when in audio.rest():
+            estimates += estimator.push_audio(samples, when)
     for when, i, is_start in events[e:]:  # the last turn may end after the last frame began
         if not is_start and current == i:
             estimates += estimator.speech(None, when)
@@ -168,10 +205,10 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
 def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tuple, estimates, frames, seconds) -> dict:
     """summary.json: what was played, how fast, what the stream counted, and the scores where the
     utterance CSV carries addressees (also as offline: only utterances with no lost frame)."""
-    turns, drops, turn_of, ended = given
+    turns, drops, turn_of, ended, labelled = given
     classes = estimator.classes
     video_seconds = frames / video.fps
-    scored = score_estimates(estimates, turns, turn_of, classes, estimator.model.head_name)
+    scored = score_estimates(estimates, labelled, turn_of, classes, estimator.model.head_name)
     summary = {
         "run": str(cfg.run),
         "model": estimator.model.title,
@@ -184,6 +221,7 @@ def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tupl
         "real_time_factor": round(video_seconds / seconds, 3) if seconds else None,
         "threads": torch.get_num_threads(),
         "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
+        "who_speaks": "found" if estimator.speech_tracker is not None else "given",
         "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops},
         "stream": dict(estimator.stats),
         "windows_without_estimate": dict(estimator.missing),
@@ -194,7 +232,7 @@ def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tupl
         summary["scores"] = {k: float(v) for k, v in scored[0].items()}
         # method §3.6, as offline: only utterances with no frame lacking the speaker's face or pose
         whole = {u.utterance for u in ended if u.lost_frames == 0}
-        offline = score_estimates(estimates, turns, turn_of, classes, estimator.model.head_name, whole)
+        offline = score_estimates(estimates, labelled, turn_of, classes, estimator.model.head_name, whole)
         summary["scores_as_offline"] = {k: float(v) for k, v in offline[0].items()} if offline else None
         summary["utterances"]["with_lost_frames"] = sum(u.lost_frames > 0 for u in ended)
     return summary

@@ -16,6 +16,11 @@ window's end, at most one camera frame late.
 Live, a frame without the speaker's face or pose loses only its window (reported with `reason`), not
 the utterance as offline (§3.6); `bridge=k` holds the last good frame over gaps of up to k frames.
 Memory is bounded: the last 10 embeddings per open utterance and the few frames still to be sampled.
+
+Who speaks can also be found by the stream itself (docs/speakers.md): with a `SpeechTracker` attached
+(`speech_tracker=`), `push_audio(samples, time_ms)` feeds its voice activity and sound direction, `push`
+its mouths, and it calls `speech()` when it names a speaker. Its decision comes a few hundred ms after the
+speech began; the utterance still starts where the speech did, since the frames since then are kept.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from addressee.models.network import AddresseeNet
 from addressee.models.parts import split_network
 from addressee.perception.frame import MISSING_POSE, SIDES, speaker_frame
 from addressee.perception.keypoints import N_KEYPOINTS
+from addressee.perception.speakers import SpeechEvent, SpeechTracker
 from addressee.serving.runtime import ExportedModel
 from addressee.serving.utterance import Estimate, Frame, OpenUtterance, UtteranceEnd, check_pose
 
@@ -72,6 +78,7 @@ class StreamingEstimator:
         on_estimate: Callable[[Estimate], None] | None = None,
         mediapipe: dict | None = None,
         on_utterance: Callable[[UtteranceEnd], None] | None = None,
+        speech_tracker: SpeechTracker | None = None,
     ):
         hop = FRAMES_PER_SEQUENCE if hop is None else int(hop)
         if not 1 <= hop <= FRAMES_PER_SEQUENCE:
@@ -98,6 +105,11 @@ class StreamingEstimator:
         self.missing: dict[str, int] = {}
         self.seconds = {"pose": 0.0, "encode": 0.0, "decide": 0.0}
         self.counts = {"pose": 0, "encode": 0, "decide": 0}
+        self.last_end_ms = -math.inf  # the latest end of any utterance so far
+        self.speech_tracker = speech_tracker
+        self.speech_events: list[SpeechEvent] = []  # what the tracker decided, in order
+        # frames kept after they were needed, so that a speaker named late still starts where speech did
+        self.keep_ms = 0.0 if speech_tracker is None else speech_tracker.lookback_ms()
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -120,13 +132,17 @@ class StreamingEstimator:
         return cls(AddresseeNet.from_run(source, tracking_uri), **options)
 
     # ------------------------------------------------------------------------------------ the inputs
-    def speech(self, speaker: str | None, time_ms: float | None = None, split: bool = False) -> list[Estimate]:
+    def speech(
+        self, speaker: str | None, time_ms: float | None = None, split: bool = False, backdate: bool = False
+    ) -> list[Estimate]:
         """From `time_ms` (default: the last pushed frame's time) `speaker` talks ("left", "right"), or
         nobody (None). A pause under 80 ms does not end an utterance (method §3.1); another speaker does.
-        `split`: a new utterance starts here even without a pause (an annotation says so)."""
+        `split`: a new utterance starts here even without a pause (an annotation says so). `backdate`: a
+        start before the last pushed frame stays where it is, as far back as the frames kept go (a speech
+        tracker's late decision), and no earlier than the last utterance's end."""
         if speaker is not None and speaker not in SIDES:
             raise AddresseeError("speaker", f"is {speaker!r}; expected one of {sorted(SIDES)} or None")
-        now = self._now(time_ms)
+        now = self._backdated(time_ms) if backdate and speaker is not None else self._now(time_ms)
         current = self.speaking
         if current is not None and current.pause_ms is not None:
             if speaker is None:
@@ -149,6 +165,20 @@ class StreamingEstimator:
             self.stats["utterances"] += 1
         return self._advance(None)
 
+    def push_audio(self, samples: np.ndarray, time_ms: float) -> list[Estimate]:
+        """Audio [channels, n] at 16 kHz (or [n] mono), its first sample at stream time `time_ms`, for the
+        attached speech tracker; returns the estimates its decisions completed (usually none)."""
+        if self.speech_tracker is None:
+            raise AddresseeError("push_audio", "needs a speech tracker: build the estimator with speech_tracker=")
+        return self._speech(self.speech_tracker.push_audio(samples, time_ms))
+
+    def _speech(self, events: list[SpeechEvent]) -> list[Estimate]:
+        out: list[Estimate] = []
+        for event in events:
+            self.speech_events.append(event)
+            out += self.speech(event.speaker, event.time_ms, split=event.speaker is not None, backdate=True)
+        return out
+
     def push(self, image: np.ndarray, time_ms: float, people: list[np.ndarray] | None = None) -> list[Estimate]:
         """One camera frame: BGR uint8 [H, W, 3] as OpenCV reads it, its time (ms, increasing) and every
         detected person's COCO-18 pose in pixels [18, 3] (any pose source), or None to run the configured
@@ -168,12 +198,19 @@ class StreamingEstimator:
         out = self._advance(time_ms)  # the grid times before this frame: shown by earlier frames
         self.frames.append(Frame(time_ms, image.copy(), people))
         self.last_ms = time_ms
+        if self.speech_tracker is not None and self.speech_tracker.wants_frame():
+            frame = self.frames[-1]
+            if frame.people is None:
+                frame.people = self._estimate_poses(frame.image)
+            out += self._speech(self.speech_tracker.push_frame(frame.image, time_ms, frame.people))
         self._encode_ahead(self.frames[-1])
         self._forget()
         return out
 
     def close(self) -> list[Estimate]:
         """The stream ended: every utterance ends (at the last frame's end), its last windows come out."""
+        if self.speech_tracker is not None:
+            self._speech(self.speech_tracker.close(self._stream_end()))
         if self.speaking is not None:
             end = self.speaking.pause_ms if self.speaking.pause_ms is not None else self._stream_end()
             self._end(self.speaking, end)
@@ -196,11 +233,23 @@ class StreamingEstimator:
             return last if self.last_ms is not None else 0.0
         return max(float(time_ms), last)
 
+    def _backdated(self, time_ms: float | None) -> float:
+        """A late-named start: kept where it was, within the frames still held and after the last
+        utterance (the one before it may have ended later than this start was heard)."""
+        if time_ms is None or self.last_ms is None:
+            return self._now(time_ms)
+        floor = self.frames[0].time_ms if self.frames else self.last_ms
+        ended = [u.end_ms for u in self.utterances if u.end_ms is not None]
+        if self.speaking is not None and self.speaking.pause_ms is not None:
+            ended.append(self.speaking.pause_ms)
+        return max([float(time_ms), floor, self.last_end_ms, *ended])
+
     def _stream_end(self) -> float:
         return (self.last_ms + self.interval_ms) if self.last_ms is not None else 0.0
 
     def _end(self, utterance: OpenUtterance, end_ms: float) -> None:
         utterance.end_ms, utterance.pause_ms = max(end_ms, utterance.start_ms), None
+        self.last_end_ms = max(self.last_end_ms, utterance.end_ms)
         if self.speaking is utterance:
             self.speaking = None
 
@@ -337,6 +386,8 @@ class StreamingEstimator:
         pending grid time, and those after it)."""
         pending = [u.grid_ms(u.taken) for u in self.utterances]
         oldest = min(pending) if pending else math.inf
+        if self.keep_ms and self.last_ms is not None:
+            oldest = min(oldest, self.last_ms - self.keep_ms)
         while len(self.frames) > 1 and self.frames[1].time_ms <= oldest + 1e-6:
             self.frames.popleft()
 

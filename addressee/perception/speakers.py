@@ -1,0 +1,401 @@
+"""Who speaks when, found from the recording itself (docs/speakers.md): voice activity says *when*, the
+sound's direction and the people's mouths say *who*.
+
+    push_audio(samples, time_ms) ─ voice activity ──── a stretch of speech starts / ends
+                                 └ (≥ 2 channels) direction of arrival ─┐
+    push_frame(image, time_ms, people) ─ the two people's bearings ─────┴ sound: the nearer person
+                                       └ each person's mouth opening ─── sight: the mouth that moves more
+
+A stretch's speaker is named `decide_ms` after voice activity confirmed it (its start stays the
+stretch's own, padded start), from the evidence since that start: the direction over the stretch's
+audio mapped onto the people's bearings in the image, and each person's mouth motion. With both cues
+the more confident wins when they disagree. Without audio the mouth alone says when and who.
+
+One `SpeechTracker` serves a file (`find_speech`) and a live stream (`StreamingEstimator.push_audio`):
+it is causal, so a recording found offline and streamed give the same utterances.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from addressee.errors import AddresseeError
+from addressee.perception.direction import bearings, side_of
+from addressee.perception.keypoints import order_people
+from addressee.perception.microphones import NAO_CAMERA_HFOV, MicArray, mic_array
+
+CUES = ("auto", "sound", "sight", "both")
+#: The CSV `python -m addressee.speakers` writes: what preprocessing and `estimate` read, plus how sure.
+COLUMNS = (
+    "speaker",
+    "start_ms",
+    "end_ms",
+    "confidence",
+    "source",
+    "sound_speaker",
+    "sound_confidence",
+    "sight_speaker",
+    "sight_confidence",
+)
+
+
+@dataclass
+class FoundUtterance:
+    """A stretch of speech and who said it. `speaker` None: nobody could be named (then it is not an
+    utterance for the estimator). `known_ms`: the stream time at which the speaker was named."""
+
+    start_ms: float
+    end_ms: float | None = None
+    speaker: str | None = None
+    confidence: float = 0.0
+    source: str = ""
+    sound: tuple[str | None, float] = (None, 0.0)
+    sight: tuple[str | None, float] = (None, 0.0)
+    onset_known_ms: float = 0.0  # when voice activity confirmed it
+    known_ms: float | None = None
+
+    def row(self) -> dict[str, object]:
+        return {
+            "speaker": self.speaker or "",
+            "start_ms": int(round(self.start_ms)),
+            "end_ms": int(round(self.end_ms if self.end_ms is not None else self.start_ms)),
+            "confidence": round(self.confidence, 4),
+            "source": self.source,
+            "sound_speaker": self.sound[0] or "",
+            "sound_confidence": round(self.sound[1], 4),
+            "sight_speaker": self.sight[0] or "",
+            "sight_confidence": round(self.sight[1], 4),
+        }
+
+
+@dataclass(frozen=True)
+class SpeechEvent:
+    """`speaker` starts talking at `time_ms` (or, with speaker None, the talk ends there), decided at
+    stream time `known_ms` (≥ time_ms: the decision's latency)."""
+
+    speaker: str | None
+    time_ms: float
+    known_ms: float
+    utterance: FoundUtterance
+
+
+def recording_sidecar(video: str | Path | None) -> dict:
+    """`recording.json` beside a recording (the synthetic corpus writes one; any recorder may): the camera's
+    field of view and the microphones. {} when there is none."""
+    if video is None or str(video).isdigit():
+        return {}
+    path = Path(video).with_name("recording.json")
+    if not path.is_file():
+        return {}
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError) as err:
+        raise AddresseeError(path, f"is not a readable JSON object ({err})") from None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Which cues run, decided once from the config and what the recording has."""
+
+    voice: bool  # audio is there: voice activity says when
+    sound: bool  # direction of arrival says who
+    sight: bool  # the mouths say who (and when, without voice)
+    microphones: MicArray | None
+    hfov_deg: float
+
+    @property
+    def source(self) -> str:
+        return "+".join(c for c, on in (("sound", self.sound), ("sight", self.sight)) if on)
+
+
+def plan_cues(settings: dict, channels: int, sidecar: dict, where: str) -> Plan:
+    """The cues to run: `channels` is the audio's channel count (0: no audio). One line naming `where` when
+    the config asks for what the recording cannot give."""
+    cues = settings["cues"]
+    if cues not in CUES:
+        raise AddresseeError("speech.cues", f"is {cues!r}; expected one of {', '.join(CUES)}")
+    direction = settings["direction"]
+    microphones = direction.get("microphones")
+    if microphones is None:
+        microphones = sidecar.get("microphones")
+    hfov = direction.get("camera_hfov_deg") or sidecar.get("camera_hfov_deg") or NAO_CAMERA_HFOV
+    want_sound = cues in ("sound", "both") or (cues == "auto" and channels >= 2 and microphones is not None)
+    if want_sound:
+        if channels == 0:
+            raise AddresseeError(where, f"has no audio track, and speech.cues={cues} finds the speaker by sound")
+        if channels == 1:
+            raise AddresseeError(
+                where, f"has a mono audio track: speech.cues={cues} needs two or more microphones for a direction"
+            )
+        if microphones is None:
+            raise AddresseeError(
+                "speech.direction.microphones",
+                f"is not set, and {where} has no recording.json naming them: give stereo, nao or positions",
+            )
+    array = mic_array(microphones, "speech.direction.microphones") if want_sound else None
+    if array is not None:
+        array.check_channels(channels, where)
+    sight = cues in ("sight", "both", "auto")  # auto: the mouth beside the direction, or alone
+    return Plan(voice=channels > 0, sound=want_sound, sight=sight, microphones=array, hfov_deg=float(hfov))
+
+
+@dataclass
+class _Stretch:
+    utterance: FoundUtterance
+    audio_from: float  # the first audio sample kept for its direction
+    named: bool = False
+
+
+class SpeechTracker:
+    """Audio and frames in, `SpeechEvent`s out (see the module docstring). `width`: the image's width in
+    pixels (for the bearings). `voice`, `direction`, `mouth`, `motion`: the parts (built from `settings`
+    when not given; tests pass their own). Not thread-safe: push from one thread."""
+
+    def __init__(self, settings: dict, plan: Plan, width: int, rate: int = 16000, parts: dict | None = None):
+        parts = dict(parts or {})
+        self.settings, self.plan, self.width, self.rate = settings, plan, int(width), int(rate)
+        self.decide_ms = float(settings.get("decide_ms", 160))
+        self.voice = parts.get("voice")
+        if self.voice is None and plan.voice:
+            from addressee.perception.voice import VoiceActivity, VoiceConfig
+
+            self.voice = VoiceActivity(VoiceConfig(**settings["voice"]))
+        self.direction = parts.get("direction")
+        if self.direction is None and plan.sound:
+            from addressee.perception.direction import DirectionFinder
+
+            d = settings["direction"]
+            assert plan.microphones is not None  # plan_cues gives sound an array
+            self.direction = DirectionFinder(
+                plan.microphones, rate, d["method"], int(d["nfft"]), (float(d["freq_low"]), float(d["freq_high"]))
+            )
+        self.mouth, self.motion = parts.get("mouth"), parts.get("motion")
+        if plan.sight and (self.mouth is None or self.motion is None):
+            from addressee.perception.mouth import MouthMotion, MouthOpening
+
+            m = settings["mouth"]
+            self.mouth = self.mouth or MouthOpening(backend=m["backend"])
+            threshold = {} if m.get("threshold") is None else {"threshold": float(m["threshold"])}
+            self.motion = self.motion or MouthMotion(**threshold)
+        # audio kept for directions: from the open stretch's start (or the last second when none is open)
+        self.audio: deque[tuple[float, np.ndarray]] = deque()
+        self.audio_ms = 0.0  # the stream time the audio has reached
+        self.bearings: dict[str, float] = {}
+        self.open: _Stretch | None = None
+        self.found: list[FoundUtterance] = []
+        self.seconds = {"voice": 0.0, "direction": 0.0, "mouth": 0.0}
+        self.counts = {"voice": 0, "direction": 0, "mouth": 0}
+        self.speaking_sight: str | None = None  # mouth-only mode: who is speaking now
+
+    def lookback_ms(self) -> float:
+        """How far back a speaker named now may start: what the estimator must keep of its frames."""
+        if not self.plan.voice:
+            return float(getattr(self.motion, "window_ms", 400.0)) + 200.0
+        voice = self.settings["voice"]
+        return float(voice["min_speech_ms"]) + 2 * float(voice["pad_ms"]) + self.decide_ms + 2 * 96.0 + 200.0
+
+    # ------------------------------------------------------------------------------------ inputs
+    def push_audio(self, samples: np.ndarray, time_ms: float) -> list[SpeechEvent]:
+        """Audio [channels, n] (or [n] mono) at `rate`, its first sample at stream time `time_ms`."""
+        samples = np.asarray(samples, dtype=np.float32)
+        if samples.ndim == 1:
+            samples = samples[None]
+        if self.voice is None:
+            return []
+        self.audio.append((float(time_ms), samples))
+        self.audio_ms = float(time_ms) + 1000.0 * samples.shape[1] / self.rate
+        start = time.perf_counter()
+        events = self.voice.push(samples.mean(axis=0), float(time_ms))
+        self.seconds["voice"] += time.perf_counter() - start
+        self.counts["voice"] += 1
+        out: list[SpeechEvent] = []
+        for event in events:
+            if event.kind == "start":
+                out += self._open(event.time_ms, event.known_ms)
+            else:
+                out += self._close(event.time_ms, event.known_ms)
+        out += self._maybe_decide(self.audio_ms)
+        self._forget_audio()
+        return out
+
+    def wants_frame(self) -> bool:
+        """Whether the next frame's people and mouths are needed: always for the bearings when the sound
+        names the speaker, and for the mouths while speech may be going on (or always, mouth alone)."""
+        if self.plan.sound:
+            return True
+        if not self.plan.sight:
+            return False
+        if not self.plan.voice:
+            return True
+        return self.open is not None or bool(getattr(self.voice, "active", True))
+
+    def push_frame(self, image: np.ndarray | None, time_ms: float, people: list[np.ndarray]) -> list[SpeechEvent]:
+        """A camera frame and its people's COCO-18 poses in pixels: their bearings, and their mouths."""
+        ordered = order_people(people)
+        self.bearings = bearings(people, self.width, self.plan.hfov_deg) or self.bearings  # the last seen
+        out: list[SpeechEvent] = []
+        if self.plan.sight and image is not None and len(ordered) >= 2 and self.wants_frame():
+            assert self.mouth is not None and self.motion is not None
+            start = time.perf_counter()
+            for side, pose in zip(("left", "right"), ordered[:2], strict=True):
+                opening = self.mouth(image, pose, side) if _takes_side(self.mouth) else self.mouth(image, pose)
+                self.motion.push(side, float(time_ms), np.nan if opening is None else float(opening))
+            self.seconds["mouth"] += time.perf_counter() - start
+            self.counts["mouth"] += 1
+            if not self.plan.voice:
+                out += self._sight_alone(float(time_ms))
+        if self.plan.voice:
+            out += self._maybe_decide(max(self.audio_ms, float(time_ms)) if self.voice is None else self.audio_ms)
+        return out
+
+    def close(self, time_ms: float) -> list[SpeechEvent]:
+        """The stream ended at `time_ms`: an open stretch ends there."""
+        out: list[SpeechEvent] = []
+        if self.voice is not None:
+            for event in self.voice.flush(float(time_ms)):
+                if event.kind == "start":
+                    out += self._open(event.time_ms, event.known_ms)
+                else:
+                    out += self._close(event.time_ms, event.known_ms)
+        if self.open is not None:
+            out += self._close(float(time_ms), float(time_ms))
+        return out
+
+    # ------------------------------------------------------------------------------------ decisions
+    def _open(self, start_ms: float, known_ms: float) -> list[SpeechEvent]:
+        out = self._close(start_ms, known_ms) if self.open is not None else []
+        self.open = _Stretch(FoundUtterance(start_ms=start_ms, onset_known_ms=known_ms), audio_from=start_ms)
+        return out
+
+    def _close(self, end_ms: float, known_ms: float) -> list[SpeechEvent]:
+        stretch, self.open = self.open, None
+        if stretch is None:
+            return []
+        out = [] if stretch.named else self._decide(stretch, known_ms)
+        u = stretch.utterance
+        u.end_ms = max(end_ms, u.start_ms)
+        self.found.append(u)
+        if u.speaker is not None:
+            out.append(SpeechEvent(None, u.end_ms, known_ms, u))
+        return out
+
+    def _maybe_decide(self, now_ms: float) -> list[SpeechEvent]:
+        stretch = self.open
+        if stretch is None or stretch.named or now_ms < stretch.utterance.onset_known_ms + self.decide_ms:
+            return []
+        return self._decide(stretch, now_ms)
+
+    def _decide(self, stretch: _Stretch, now_ms: float) -> list[SpeechEvent]:
+        """Name the stretch's speaker from the evidence since its start."""
+        stretch.named = True
+        u = stretch.utterance
+        u.known_ms = now_ms
+        if self.plan.sound:
+            u.sound = self._by_sound(stretch.audio_from)
+        if self.plan.sight:
+            u.sight = self._by_sight(u.start_ms, now_ms)
+        u.speaker, u.confidence, u.source = fuse(u.sound, u.sight)
+        return [SpeechEvent(u.speaker, u.start_ms, now_ms, u)] if u.speaker is not None else []
+
+    def _by_sound(self, from_ms: float) -> tuple[str | None, float]:
+        chunks = [(t, a) for t, a in self.audio if t + 1000.0 * a.shape[1] / self.rate > from_ms]
+        if not chunks or len(self.bearings) < 2:
+            return None, 0.0
+        samples = np.concatenate([a for _, a in chunks], axis=1)
+        skip = max(0, int(round((from_ms - chunks[0][0]) * self.rate / 1000.0)))
+        samples = samples[:, skip:]
+        if samples.shape[1] < self.direction.nfft * 2:
+            return None, 0.0
+        start = time.perf_counter()
+        azimuth, strength = self.direction.azimuth(samples)
+        self.seconds["direction"] += time.perf_counter() - start
+        self.counts["direction"] += 1
+        side, margin = side_of(azimuth, self.bearings)
+        if side is None:
+            return None, 0.0
+        return side, float(strength) * (1.0 - math.exp(-float(margin) / 10.0))
+
+    def _by_sight(self, start_ms: float, end_ms: float) -> tuple[str | None, float]:
+        assert self.motion is not None
+        scores = {side: self.motion.score(side, start_ms, end_ms)[0] for side in ("left", "right")}
+        valid = {s: v for s, v in scores.items() if v is not None and np.isfinite(v)}
+        if not valid:
+            return None, 0.0
+        best = max(valid, key=lambda s: valid[s])
+        other = valid.get("right" if best == "left" else "left", 0.0)
+        total = valid[best] + other
+        return best, float((valid[best] - other) / total) if total > 0 else 0.0
+
+    def _sight_alone(self, time_ms: float) -> list[SpeechEvent]:
+        """No audio: the mouths say when and who (each side's running speaking state)."""
+        assert self.motion is not None
+        speaking = [side for side in ("left", "right") if self.motion.speaking(side, time_ms)]
+        who = speaking[0] if len(speaking) == 1 else None
+        if len(speaking) == 2:
+            scores = {s: self.motion.score(s, time_ms - self.motion.window_ms, time_ms)[0] for s in speaking}
+            who = max(scores, key=lambda s: scores[s])
+        out: list[SpeechEvent] = []
+        if who == self.speaking_sight:
+            return out
+        if self.open is not None:
+            u = self.open.utterance
+            u.end_ms = time_ms
+            self.found.append(u)
+            out.append(SpeechEvent(None, time_ms, time_ms, u))
+            self.open = None
+        if who is not None:
+            start = max(time_ms - self.motion.window_ms, self.found[-1].end_ms or 0.0) if self.found else time_ms
+            u = FoundUtterance(start_ms=start, speaker=who, onset_known_ms=time_ms, known_ms=time_ms)
+            u.sight = (who, self._by_sight(start, time_ms)[1])
+            u.confidence, u.source = u.sight[1], "sight"
+            self.open = _Stretch(u, start, named=True)
+            out.append(SpeechEvent(who, start, time_ms, u))
+        self.speaking_sight = who
+        return out
+
+    def _forget_audio(self) -> None:
+        keep_from = self.open.audio_from if self.open is not None else self.audio_ms - 1000.0
+        while self.audio and self.audio[0][0] + 1000.0 * self.audio[0][1].shape[1] / self.rate < keep_from:
+            self.audio.popleft()
+
+    def timings_ms(self) -> dict[str, float]:
+        """Mean ms per voice-activity push, per direction and per frame's mouths."""
+        return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in self.seconds}
+
+
+def fuse(sound: tuple[str | None, float], sight: tuple[str | None, float]) -> tuple[str | None, float, str]:
+    """The speaker from the two cues: the one that named someone, or both agreeing (confidence combined
+    as independent), or the more confident when they disagree. Returns (speaker, confidence, source)."""
+    (s_side, s_conf), (m_side, m_conf) = sound, sight
+    if s_side is None and m_side is None:
+        return None, 0.0, ""
+    if m_side is None:
+        return s_side, s_conf, "sound"
+    if s_side is None:
+        return m_side, m_conf, "sight"
+    if s_side == m_side:
+        return s_side, 1.0 - (1.0 - s_conf) * (1.0 - m_conf), "sound+sight"
+    return (s_side, s_conf - m_conf, "sound") if s_conf >= m_conf else (m_side, m_conf - s_conf, "sight")
+
+
+def _takes_side(mouth) -> bool:
+    return bool(getattr(mouth, "per_side", False))
+
+
+@dataclass
+class Found:
+    """What `find_speech` found in a recording, and how long each part took."""
+
+    utterances: list[FoundUtterance] = field(default_factory=list)
+    plan: Plan | None = None
+    frames: int = 0
+    audio_seconds: float = 0.0
+    seconds: float = 0.0
+    timings_ms: dict[str, float] = field(default_factory=dict)
