@@ -1,0 +1,386 @@
+"""Voice activity: when someone speaks, from the sound alone (docs/speakers.md).
+
+Two detectors give a speech score per frame: Silero VAD (a small recurrent network, its ONNX model run
+with ONNX Runtime, 32 ms frames) and WebRTC's VAD (Gaussian mixtures over sub-band energies, 30 ms frames,
+a 0/1 decision). One segmenter turns the scores into speech segments with the rules of Silero's offline
+`get_speech_timestamps` (hysteresis between two thresholds, short blips dropped, short pauses bridged,
+padding) but causally: `VoiceActivity` takes the sound as it comes and says each segment's start and end
+as soon as they are certain, with the stream time at which they became so. The offline `detect_speech`
+is that stream read to its end, so a file and a live stream give the same segments.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from math import isfinite
+from typing import Literal
+
+import numpy as np
+
+from addressee.errors import AddresseeError
+from addressee.perception.audio import RATE, resample
+
+#: Where a voice setting lives in the configuration (its errors name it).
+CONFIG_KEY = "speech.voice"
+#: Each backend's frame at 16 kHz, in samples (Silero v5/v6 take 512; WebRTC 10, 20 or 30 ms).
+FRAME_SAMPLES = {"silero": 512, "webrtc": 480}
+#: Silero's context: the last 64 samples of the previous frame, prepended to each frame (its OnnxWrapper).
+SILERO_CONTEXT = 64
+
+
+@dataclass(frozen=True)
+class VoiceConfig:
+    """How speech is found. The defaults are those of Silero's `get_speech_timestamps`.
+
+    backend: "silero" (the network; robust to noise) or "webrtc" (energy-based; fast, fires on noise).
+    onset: a frame whose score is ≥ onset starts speech (Silero's `threshold`, 0.5).
+    offset: once in speech, a frame below offset may end it (Silero's `neg_threshold`, its default
+        threshold − 0.15 = 0.35): scores between the two keep the current state (hysteresis).
+    min_speech_ms: a segment of this length or shorter is dropped (`min_speech_duration_ms`, 250).
+    min_silence_ms: speech ends only when this long has passed since the first frame below offset
+        without a frame reaching onset; shorter pauses are bridged (`min_silence_duration_ms`, 100).
+    pad_ms: each segment widened by this on both sides, or by half the gap where two are closer than
+        twice it (`speech_pad_ms`, 30).
+    webrtc_mode: WebRTC's aggressiveness 0–3, 3 rejecting the most non-speech (2 here; WebRTC's own
+        default is 0, the most permissive).
+    threads: ONNX Runtime's intra-op threads for Silero (1: the model is small, one core suffices).
+    """
+
+    backend: Literal["silero", "webrtc"] = "silero"
+    onset: float = 0.5
+    offset: float = 0.35
+    min_speech_ms: float = 250.0
+    min_silence_ms: float = 100.0
+    pad_ms: float = 30.0
+    webrtc_mode: int = 2
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        def number(key: str, value: object) -> float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not isfinite(value):
+                raise AddresseeError(f"{CONFIG_KEY}.{key}", f"is {value!r}; expected a finite number")
+            return float(value)
+
+        if self.backend not in FRAME_SAMPLES:
+            raise AddresseeError(
+                f"{CONFIG_KEY}.backend", f"is {self.backend!r}; expected one of {', '.join(FRAME_SAMPLES)}"
+            )
+        onset, offset = number("onset", self.onset), number("offset", self.offset)
+        if not 0.0 < onset <= 1.0:
+            raise AddresseeError(f"{CONFIG_KEY}.onset", f"is {onset}; expected a speech score in (0, 1]")
+        if not 0.0 < offset < onset:
+            raise AddresseeError(
+                f"{CONFIG_KEY}.offset",
+                f"is {offset}; expected a score above 0 and below {CONFIG_KEY}.onset ({onset}), "
+                "so that speech ends on a lower score than it starts on",
+            )
+        for key in ("min_speech_ms", "min_silence_ms", "pad_ms"):
+            if number(key, getattr(self, key)) < 0:
+                raise AddresseeError(f"{CONFIG_KEY}.{key}", f"is {getattr(self, key)}; expected a duration ≥ 0 ms")
+        for key, low, high in (("webrtc_mode", 0, 3), ("threads", 1, 256)):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise AddresseeError(f"{CONFIG_KEY}.{key}", f"is {value!r}; expected a whole number {low}–{high}")
+
+    @property
+    def frame_samples(self) -> int:
+        return FRAME_SAMPLES[self.backend]
+
+
+@dataclass(frozen=True)
+class VoiceEvent:
+    """Speech starts or ends at `time_ms` (padded, on the stream's clock); `known_ms`: the stream time at
+    which that became certain (its latency is known_ms minus the true onset or end)."""
+
+    kind: Literal["start", "end"]
+    time_ms: float
+    known_ms: float
+
+
+# --- the detectors: one frame of float32 samples at 16 kHz → a speech score in [0, 1] ---------------------
+
+
+@lru_cache(maxsize=4)
+def _silero_session(threads: int):  # one ONNX Runtime session per thread count, shared (its run is thread-safe)
+    import onnxruntime
+
+    path = resources.files("silero_vad") / "data" / "silero_vad.onnx"
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    names = sorted(node.name for node in session.get_inputs())
+    if names != ["input", "sr", "state"]:
+        raise AddresseeError(
+            str(path), f"is not a Silero VAD v5/v6 model: its inputs are {names}, not input, state, sr"
+        )
+    return session
+
+
+class SileroVAD:
+    """Silero VAD v5/v6 as its own `OnnxWrapper` runs it, without torch: each 512-sample frame is fed with
+    the previous frame's last 64 samples in front ("input" [1, 576]), and the recurrent "state" [2, 1, 128]
+    carried from frame to frame; both start at zero."""
+
+    frame = FRAME_SAMPLES["silero"]
+
+    def __init__(self, threads: int = 1):
+        self.session = _silero_session(threads)
+        self.rate = np.array(RATE, dtype=np.int64)
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = np.zeros((2, 1, 128), dtype=np.float32)
+        self.context = np.zeros(SILERO_CONTEXT, dtype=np.float32)
+
+    def __call__(self, chunk: np.ndarray) -> float:
+        x = np.concatenate([self.context, chunk.astype(np.float32, copy=False)])[None]
+        probability, self.state = self.session.run(None, {"input": x, "state": self.state, "sr": self.rate})
+        self.context = x[0, -SILERO_CONTEXT:]
+        return float(probability[0, 0])
+
+
+class WebRtcVAD:
+    """WebRTC's VAD on 30 ms frames of int16: 1.0 for speech, 0.0 otherwise. It adapts its noise model as
+    it goes, so `reset` starts a fresh one."""
+
+    frame = FRAME_SAMPLES["webrtc"]
+
+    def __init__(self, mode: int = 2):
+        self.mode = mode
+        self.reset()
+
+    def reset(self) -> None:
+        import webrtcvad
+
+        self.vad = webrtcvad.Vad(self.mode)
+
+    def __call__(self, chunk: np.ndarray) -> float:
+        pcm = np.clip(np.round(chunk * 32768.0), -32768, 32767).astype("<i2")
+        return 1.0 if self.vad.is_speech(pcm.tobytes(), RATE) else 0.0
+
+
+def voice_model(config: VoiceConfig) -> Callable[[np.ndarray], float]:
+    """The detector `config.backend` names."""
+    return SileroVAD(config.threads) if config.backend == "silero" else WebRtcVAD(config.webrtc_mode)
+
+
+# --- the segmenter ------------------------------------------------------------------------------------------
+
+
+class _Segmenter:
+    """Silero's `get_speech_timestamps_from_probs` (without its maximum segment length), decided frame by
+    frame. Positions are samples at 16 kHz from the stream's start; Silero's rounding is kept (its padding
+    is truncated to whole samples) so that the segments are its segments, sample for sample.
+
+    A segment is reported once it is sure to be kept: its end can come no earlier than the first frame
+    below `offset` (or the next frame), so the start is said when that bound is more than min_speech past
+    it. An end is said once its padding is known: when no kept segment can start within twice the padding
+    of it (then it is padded fully), or when the next one is confirmed (then the gap is shared).
+    """
+
+    def __init__(self, config: VoiceConfig, frame: int):
+        self.frame = frame
+        self.onset, self.offset = config.onset, config.offset
+        self.min_speech = RATE * config.min_speech_ms / 1000.0
+        self.min_silence = RATE * config.min_silence_ms / 1000.0
+        self.pad = RATE * config.pad_ms / 1000.0
+        self.index = 0  # frames seen
+        self.triggered = False  # inside a candidate segment
+        self.start = 0  # its first frame's sample
+        self.temp_end: int | None = None  # the first frame below offset since speech was last ≥ onset
+        self.confirmed = False  # the candidate is sure to be kept (its start was said)
+        self.last_end: int | None = None  # the last kept segment's end (unpadded)
+        self.end_open = False  # ... and its padded end is not yet said
+        self.events: list[tuple[Literal["start", "end"], int, int]] = []  # (kind, sample, known), for the caller
+
+    def _confirm(self, known: int) -> None:
+        if self.last_end is None:
+            padded = int(max(0, self.start - self.pad))
+        else:
+            gap = self.start - self.last_end
+            if gap < 2 * self.pad:  # close to the last one: the gap is split between them
+                padded = int(max(0, self.start - gap // 2))
+                if self.end_open:
+                    self._close(self.last_end + int(gap // 2), known)
+            else:
+                padded = int(max(0, self.start - self.pad))
+                if self.end_open:
+                    self._close(int(self.last_end + self.pad), known)
+        self.confirmed = True
+        self.events.append(("start", padded, known))
+
+    def _close(self, padded: int, known: int) -> None:
+        self.end_open = False
+        self.events.append(("end", padded, known))
+
+    def _end_segment(self, end: int, known: int) -> None:
+        if end - self.start > self.min_speech:
+            if not self.confirmed:
+                self._confirm(known)
+            self.last_end, self.end_open = end, True
+        self.triggered, self.confirmed, self.temp_end = False, False, None
+
+    def step(self, probability: float, end: int | None = None) -> None:
+        """One frame's score. `end`: the stream's length when this is its last (zero-padded) frame; then
+        `finish` decides what this frame leaves open."""
+        current = self.frame * self.index
+        self.index += 1
+        known = current + self.frame if end is None else end
+        if probability >= self.onset and self.temp_end is not None:
+            self.temp_end = None  # speech came back before the pause was long enough
+        if probability >= self.onset and not self.triggered:
+            self.triggered, self.start, self.confirmed = True, current, False
+        elif probability < self.offset and self.triggered:
+            if self.temp_end is None:
+                self.temp_end = current
+            if current - self.temp_end >= self.min_silence:
+                self._end_segment(self.temp_end, known)
+        if end is not None:
+            return
+        if self.triggered and not self.confirmed:
+            earliest_end = self.temp_end if self.temp_end is not None else known
+            if earliest_end - self.start > self.min_speech:
+                self._confirm(known)
+        if self.end_open and self.last_end is not None:
+            earliest_start = self.start if self.triggered else known
+            if earliest_start - self.last_end >= 2 * self.pad:
+                self._close(int(self.last_end + self.pad), known)
+
+    def finish(self, length: int) -> None:
+        """The stream ends after `length` samples: an open segment ends there (as Silero's does, even in a
+        pause shorter than min_silence), if it is long enough."""
+        if self.triggered and length - self.start > self.min_speech:
+            if not self.confirmed:
+                self._confirm(length)
+            self.last_end, self.end_open = length, True
+        self.triggered, self.confirmed, self.temp_end = False, False, None
+        if self.end_open and self.last_end is not None:
+            self._close(int(min(length, self.last_end + self.pad)), length)
+
+
+# --- the stream ---------------------------------------------------------------------------------------------
+
+
+class VoiceActivity:
+    """Voice activity over a stream of mono float32 samples at 16 kHz.
+
+    `push(samples, time_ms)` (time of samples[0]; the first push sets the stream's clock, later ones must
+    follow on) → the `VoiceEvent`s decided by them; `flush()` ends the stream and any open segment. After a
+    flush the next push starts a new stream. `model`: any callable from a frame (`config.frame_samples`
+    samples) to a speech score, instead of the backend's detector (with `reset()` if it keeps state).
+    `active`: speech may be going on now. `probabilities`: (frame start times ms [F], scores [F]) of the
+    current or last stream; `seconds`: time spent in the model, all streams together.
+    """
+
+    def __init__(self, config: VoiceConfig | None = None, model: Callable[[np.ndarray], float] | None = None):
+        self.config = config or VoiceConfig()
+        self.model = model if model is not None else voice_model(self.config)
+        self.frame = self.config.frame_samples
+        self.seconds = 0.0
+        self._start_stream()
+
+    def _start_stream(self) -> None:
+        self.origin_ms: float | None = None
+        self.received = 0  # samples pushed
+        self.buffer = np.zeros(0, dtype=np.float32)  # samples not yet in a frame
+        self.segmenter = _Segmenter(self.config, self.frame)
+        self.scores: list[float] = []
+        self.ended = False
+        reset = getattr(self.model, "reset", None)
+        if callable(reset):
+            reset()
+
+    @property
+    def active(self) -> bool:
+        """Whether speech may be going on now: a frame reached onset and no pause has ended it yet (the
+        segment may still prove too short to keep)."""
+        return self.segmenter.triggered
+
+    @property
+    def probabilities(self) -> tuple[np.ndarray, np.ndarray]:
+        origin = self.origin_ms or 0.0
+        times = origin + np.arange(len(self.scores)) * (1000.0 * self.frame / RATE)
+        return times, np.asarray(self.scores, dtype=np.float32)
+
+    def _ms(self, sample: int) -> float:
+        return (self.origin_ms or 0.0) + 1000.0 * sample / RATE
+
+    def _run(self, chunk: np.ndarray, end: int | None = None) -> None:
+        began = time.perf_counter()
+        score = float(self.model(chunk))
+        self.seconds += time.perf_counter() - began
+        self.scores.append(score)
+        self.segmenter.step(score, end)
+
+    def _drain(self) -> list[VoiceEvent]:
+        events = [VoiceEvent(kind, self._ms(at), self._ms(known)) for kind, at, known in self.segmenter.events]
+        self.segmenter.events.clear()
+        return events
+
+    def push(self, samples: np.ndarray, time_ms: float) -> list[VoiceEvent]:
+        if self.ended:
+            self._start_stream()
+        samples = np.asarray(samples, dtype=np.float32)
+        if samples.ndim != 1:
+            raise ValueError(f"VoiceActivity.push takes mono samples [n], not shape {samples.shape}")
+        if self.origin_ms is None:
+            self.origin_ms = float(time_ms)
+        elif abs(time_ms - self._ms(self.received)) > 1000.0 * self.frame / RATE:
+            raise ValueError(
+                f"VoiceActivity.push: samples at {time_ms} ms do not follow on from the stream, "
+                f"which is at {self._ms(self.received):.1f} ms"
+            )
+        self.received += samples.size
+        data = np.concatenate([self.buffer, samples]) if self.buffer.size else samples
+        whole = data.size // self.frame * self.frame
+        for begin in range(0, whole, self.frame):
+            self._run(data[begin : begin + self.frame])
+        self.buffer = data[whole:].copy()
+        return self._drain()
+
+    def flush(self, time_ms: float | None = None) -> list[VoiceEvent]:
+        """End the stream after the samples pushed (the last partial frame zero-padded, as Silero's offline
+        pass does); `time_ms`, if later, extends it with silence up to that time."""
+        events: list[VoiceEvent] = []
+        if time_ms is not None and self.origin_ms is not None:
+            missing = int(round((time_ms - self._ms(self.received)) * RATE / 1000.0))
+            if missing > 0:
+                events += self.push(np.zeros(missing, dtype=np.float32), self._ms(self.received))
+        if self.buffer.size:
+            self._run(np.pad(self.buffer, (0, self.frame - self.buffer.size)), end=self.received)
+        self.segmenter.finish(self.received)
+        self.ended = True  # the scores stay readable until the next stream
+        return events + self._drain()
+
+
+def segments(events: list[VoiceEvent]) -> list[tuple[float, float]]:
+    """Start/end events → (start_ms, end_ms) pairs."""
+    pairs, start = [], None
+    for event in events:
+        if event.kind == "start":
+            start = event.time_ms
+        elif start is not None:
+            pairs.append((start, event.time_ms))
+            start = None
+    return pairs
+
+
+def detect_speech(
+    samples: np.ndarray,
+    rate: int = RATE,
+    config: VoiceConfig | None = None,
+    model: Callable[[np.ndarray], float] | None = None,
+) -> list[tuple[float, float]]:
+    """Speech segments (start_ms, end_ms) in mono `samples` [n] at `rate` Hz: the stream read at once."""
+    samples = np.asarray(samples)
+    if samples.ndim != 1:
+        raise ValueError(f"detect_speech takes mono samples [n], not shape {samples.shape}: use Audio.mono()")
+    mono = resample(samples[None], rate, RATE)[0]
+    stream = VoiceActivity(config or VoiceConfig(), model)
+    events = stream.push(mono, 0.0) + stream.flush()
+    return segments(events)
