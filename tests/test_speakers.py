@@ -88,7 +88,7 @@ def test_cues_planned_from_the_audio_and_refused_when_impossible():
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("speech.voice.offset=0.7", "speech.voice.offset: is 0.7: the offset threshold may not exceed"),
+        ("speech.voice.offset=0.7", "speech.voice.offset: is 0.7: the offset threshold must be above 0 and below"),
         ("speech.cues=ears", "speech.cues: is 'ears'; expected"),
         ("speech.direction.nfft=500", "speech.direction.nfft: is 500; expected a power of two"),
         ("speech.direction.microphones=[[0,0,0]]", "speech.direction.microphones: must be a microphone preset"),

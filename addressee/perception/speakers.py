@@ -88,7 +88,9 @@ class SpeechEvent:
 
 def recording_sidecar(video: str | Path | None) -> dict:
     """`recording.json` beside a recording (the synthetic corpus writes one; any recorder may): the camera's
-    field of view and the microphones. {} when there is none."""
+    field of view (`camera_hfov_deg`), the microphones (`microphones`: a preset or positions) and the mouth
+    measure that suits its faces (`mouth_backend`), each used where the config leaves it null. {} when
+    there is none."""
     if video is None or str(video).isdigit():
         return {}
     path = Path(video).with_name("recording.json")
@@ -109,6 +111,7 @@ class Plan:
     sight: bool  # the mouths say who (and when, without voice)
     microphones: MicArray | None
     hfov_deg: float
+    mouth_backend: str = "facemesh"
 
     @property
     def source(self) -> str:
@@ -143,7 +146,8 @@ def plan_cues(settings: dict, channels: int, sidecar: dict, where: str) -> Plan:
     if array is not None:
         array.check_channels(channels, where)
     sight = cues in ("sight", "both", "auto")  # auto: the mouth beside the direction, or alone
-    return Plan(voice=channels > 0, sound=want_sound, sight=sight, microphones=array, hfov_deg=float(hfov))
+    mouth = settings["mouth"].get("backend") or sidecar.get("mouth_backend") or "facemesh"
+    return Plan(channels > 0, want_sound, sight, array, float(hfov), str(mouth))
 
 
 @dataclass
@@ -180,10 +184,9 @@ class SpeechTracker:
         if plan.sight and (self.mouth is None or self.motion is None):
             from addressee.perception.mouth import MouthMotion, MouthOpening
 
-            m = settings["mouth"]
-            self.mouth = self.mouth or MouthOpening(backend=m["backend"])
-            threshold = {} if m.get("threshold") is None else {"threshold": float(m["threshold"])}
-            self.motion = self.motion or MouthMotion(**threshold)
+            threshold = settings["mouth"].get("threshold")
+            self.mouth = self.mouth or MouthOpening(backend=plan.mouth_backend)
+            self.motion = self.motion or MouthMotion(threshold=threshold, backend=plan.mouth_backend)
         # audio kept for directions: from the open stretch's start (or the last second when none is open)
         self.audio: deque[tuple[float, np.ndarray]] = deque()
         self.audio_ms = 0.0  # the stream time the audio has reached
@@ -197,7 +200,7 @@ class SpeechTracker:
     def lookback_ms(self) -> float:
         """How far back a speaker named now may start: what the estimator must keep of its frames."""
         if not self.plan.voice:
-            return float(getattr(self.motion, "window_ms", 400.0)) + 200.0
+            return float(getattr(self.motion, "window_ms", 800.0)) + 200.0
         voice = self.settings["voice"]
         return float(voice["min_speech_ms"]) + 2 * float(voice["pad_ms"]) + self.decide_ms + 2 * 96.0 + 200.0
 
@@ -351,7 +354,9 @@ class SpeechTracker:
             out.append(SpeechEvent(None, time_ms, time_ms, u))
             self.open = None
         if who is not None:
-            start = max(time_ms - self.motion.window_ms, self.found[-1].end_ms or 0.0) if self.found else time_ms
+            # dated half a window back, as mouth.segments does: the score's window is centred there
+            start = time_ms - self.motion.window_ms / 2.0
+            start = max(start, self.found[-1].end_ms or 0.0) if self.found else start
             u = FoundUtterance(start_ms=start, speaker=who, onset_known_ms=time_ms, known_ms=time_ms)
             u.sight = (who, self._by_sight(start, time_ms)[1])
             u.confidence, u.source = u.sight[1], "sight"

@@ -47,12 +47,12 @@ class Voice(Schema):
     min_silence_ms: Number("a duration in ms ≥ 0", ge=0)
     pad_ms: Number("a duration in ms ≥ 0", ge=0)
     webrtc_mode: Choice(0, 1, 2, 3)
-    threads: Whole(1, "a number of threads ≥ 1")
+    threads: Whole(1, "a number of threads from 1 to 256", 256)
 
     @model_validator(mode="after")
     def _hysteresis(self):
-        if self.offset > self.onset:
-            raise refuse(f"is {self.offset}: the offset threshold may not exceed the onset's ({self.onset})", "offset")
+        if not 0 < self.offset < self.onset:
+            raise refuse(f"is {self.offset}: the offset threshold must be above 0 and below the onset's", "offset")
         return self
 
 
@@ -74,7 +74,7 @@ class Direction(Schema):
 
 
 class Mouth(Schema):
-    backend: Choice("facemesh", "pixels")
+    backend: Maybe(Choice("facemesh", "pixels"))
     threshold: Maybe(Number("a speaking score > 0", gt=0))
 
 

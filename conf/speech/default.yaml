@@ -23,5 +23,6 @@ direction:  # the sound's direction (addressee/perception/direction.py)
   freq_low: 300  # Hz: the band the direction is found in
   freq_high: 3500
 mouth:  # the mouth's motion (addressee/perception/mouth.py)
-  backend: facemesh  # facemesh: MediaPipe Face Mesh's lips | pixels: the mouth region's dark pixels (no face model)
+  backend: null  # facemesh: MediaPipe Face Mesh's lips | pixels: the mouth region's dark blob (no face model, for
+                 # drawn faces such as the synthetic corpus's) | null: recording.json's, else facemesh
   threshold: null  # (mouth alone, no audio) the speaking score that starts speech; null: the backend's default
