@@ -83,7 +83,7 @@ def raw_synthetic_command(args: argparse.Namespace) -> None:
     from addressee.data.synthetic.raw import write_raw_corpus
 
     config = SyntheticConfig(seed=args.seed, scale=args.scale, n_slots=args.n_slots)
-    print(f"wrote {write_raw_corpus(config, args.dest, codec=args.codec)}")
+    print(f"wrote {write_raw_corpus(config, args.dest, codec=args.codec, sound=not args.no_sound)}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -112,6 +112,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--codec", choices=["ffv1", "mp4v"], default="ffv1", help="ffv1: lossless (default); mp4v: lossy MPEG-4"
+    )
+    p.add_argument(
+        "--no-sound", action="store_true", help="no sound track (naovideo.wav, the video's audio, recording.json)"
     )
     args = parser.parse_args(argv)
     commands = {

@@ -4,7 +4,8 @@ Ten slots, each with two speakers standing left and right of a robot in a room w
 (`scene`). Each utterance has an addressee; the speaker's head, eyes and body follow a gaze script
 (`gaze`) in which the addressee is the most likely but not the only target, with per-speaker
 idiosyncrasies, robot head motion that shifts and shakes the view, keypoint jitter and misses, blur and
-lighting changes (`render`).
+lighting changes (`render`). The speaker's mouth opens and closes with their speech's envelope (`sound`,
+which also synthesises what the robot hears for the raw-recording form).
 
 Every rendered frame (a 640×480 image plus the keypoints of everyone detected) goes through the same
 per-frame step as a recorded corpus, `perception.speaker_frame` (method §3.4–3.6), then `sequence_frames`
@@ -32,12 +33,17 @@ from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
 from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
+from addressee.data.synthetic.sound import SlotKey, Speech, speaker_voice, utterance_speech
 from addressee.files import atomic_write_bytes
 from addressee.grid import FRAME_MS, sample_ms
 from addressee.paths import cache_dir
 from addressee.perception.frame import MISSING_FACE, speaker_frame
 
-GENERATOR_VERSION = 7  # bump when the generator's output changes: invalidates every cache
+GENERATOR_VERSION = 8  # bump when the generator's output changes: invalidates every cache
+#: The seed of each slot's random stream. It stays at the version that last changed what the stream draws
+#: (7), so that a change elsewhere (version 8: the mouth follows the speech) leaves every pose, gaze and
+#: other pixel as it was.
+STREAM_VERSION = 7
 #: Sequences per slot before flipping at scale 1, ≈ the paper's 529 ROBOT / 645 LEFT+RIGHT over 10
 #: slots (method §4), plus GROUP; inflated slightly for utterances later lost to missing faces (§3.6).
 QUOTA = {"ROBOT": 55.0, "OTHER": 67.0, "GROUP": 16.0}
@@ -95,6 +101,8 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
     """
     name = f"slot{index:02d}"
     rng, scene, plan = _slot_setup(config, index)
+    key = sound_key(config, index)
+    voices = [speaker_voice(key, side) for side in (0, 1)]
     report = SlotReport(utterances=len(plan))
     world = _World(scene)
     now_ms = 0
@@ -112,7 +120,8 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
             def emit(i, image, detections, speaker=speaker, addressee=addressee, u=utterance_id, times=times):
                 on_frame(image, detections, speaker, addressee, u, i, times[i])
 
-        frames, reason = world.utterance(rng, side, addressee, n, now_ms, emit)
+        speech = utterance_speech(key, utterance_id, now_ms, now_ms + n * FRAME_MS, voices[side])
+        frames, reason = world.utterance(rng, side, addressee, n, now_ms, emit, speech)
         report.frames_rendered += n
         chunks = sequence_frames(n)
         if not chunks:
@@ -144,11 +153,11 @@ class _World:
         self.camera = np.zeros(2)
         self.drift = np.zeros(2)
 
-    def utterance(self, rng: np.random.Generator, side: int, addressee: str, n: int, now_ms: int, emit):
+    def utterance(self, rng: np.random.Generator, side: int, addressee: str, n: int, now_ms: int, emit, speech: Speech):
         """Render the utterance's n frames and cut each one (`speaker_frame`); returns the speaker frames
         and the first drop reason (None when every frame has the speaker's face and pose). Every frame is
         rendered even after a drop: the utterance is lost (method §3.6), but its frames are part of the
-        recording."""
+        recording. The speaker's mouth opens as far as `speech`'s envelope at the frame's time."""
         scene = self.scene
         speaker, listener = scene.speakers[side], scene.speakers[1 - side]
         script = script_utterance(rng, scene, speaker, addressee, n, self.states[side])
@@ -160,8 +169,9 @@ class _World:
             per_person: list[dict | None] = [None, None]
             per_person[side] = script[i]
             per_person[1 - side] = listener_frame(rng, listener, self.states[1 - side])
-            talk = [0.0, 0.0]
-            talk[side] = float(rng.random())
+            talk = [0.0, 0.0]  # the listener's mouth stays closed
+            rng.random()  # the mouth's draw before version 8, kept: the slot's stream is unchanged
+            talk[side] = speech.envelope(sample_ms(now_ms, i))
             light = scene.light * (1 + 0.08 * np.sin(now_ms / 3000.0)) + rng.normal(0, 0.02)
             # both set just above
             image, detections = render_frame(scene, cast(list[dict], per_person), self.camera, blur, light, rng, talk)
@@ -178,9 +188,20 @@ def expected_frames(config: SyntheticConfig) -> int:
     return sum(n for i in range(config.n_slots) for _, _, n in _slot_setup(config, i)[2])
 
 
+def sound_key(config: SyntheticConfig, index: int) -> SlotKey:
+    """What slot `index`'s voices, speech and room are seeded from (`sound`'s own generators, never the
+    slot's stream)."""
+    return (config.seed, index, GENERATOR_VERSION)
+
+
+def slot_scene(config: SyntheticConfig, index: int) -> Scene:
+    """Slot `index`'s scene (its room and speakers), as `render_slot` draws it."""
+    return _slot_setup(config, index)[1]
+
+
 def _slot_setup(config: SyntheticConfig, index: int) -> tuple[np.random.Generator, Scene, list[tuple[int, str, int]]]:
     """The slot's random stream, its scene and its utterance plan (always drawn in this order)."""
-    rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, GENERATOR_VERSION]))
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, index, STREAM_VERSION]))
     scene = make_scene(rng, f"slot{index:02d}")
     return rng, scene, _plan_utterances(rng, config.scale)
 

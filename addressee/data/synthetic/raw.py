@@ -1,20 +1,26 @@
-"""The synthetic corpus as a *recording*: per slot a lossless video, OpenPose JSON per frame
-and the addressee annotations in three formats — what `python -m addressee.preprocess` reads.
+"""The synthetic corpus as a *recording*: per slot a lossless video with its sound track, OpenPose JSON
+per frame and the addressee annotations in three formats — what `python -m addressee.preprocess` reads.
 
 The frames are the ones `render_slot` renders for the direct path (12.5 fps: one frame per 80 ms
 window; between utterances the last rendered frame is held), so preprocessing this corpus must give
 exactly the sequences of `synthetic_store` (a test checks it).
 
-    <root>/slot00/naovideo.avi                      FFV1 (lossless; or MPEG-4), 640×480, 12.5 fps
+    <root>/slot00/naovideo.avi                      FFV1 (lossless; or MPEG-4), 640×480, 12.5 fps, and the
+                                                    microphones' audio (16-bit PCM, 16 kHz, 4 channels)
+    <root>/slot00/naovideo.wav                      the same audio: sample 0 at video time 0, as long as the video
+    <root>/slot00/recording.json                    the microphones, the room, where each speaker stood
     <root>/slot00/openpose/naovideo_<frame:012d>_keypoints.json   COCO-18, pixels
     <root>/slot00/annotations_person{1,2}.xml       Vernissage-style 40 ms entries
     <root>/slot00/utterances.csv                    speaker,start_ms,end_ms,addressee
     <root>/slot00/annotations.eaf                   ELAN, one tier per speaker
+
+The sound (`sound.py`) is left out with `sound=False` (`raw-synthetic --no-sound`).
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -22,8 +28,9 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from addressee.data.synthetic.corpus import SyntheticConfig, render_slot
+from addressee.data.synthetic.corpus import SyntheticConfig, render_slot, slot_scene, sound_key
 from addressee.data.synthetic.scene import HEIGHT, WIDTH
+from addressee.data.synthetic.sound import mux_audio, slot_sound, write_wav
 from addressee.files import atomic_dir
 from addressee.grid import FRAME_MS, HALF_MS
 from addressee.labels import REFERENCE_NAMES
@@ -40,16 +47,23 @@ def _speaker(name: str) -> str:
 
 
 def write_raw_slot(
-    config: SyntheticConfig, index: int, slot_dir: Path, progress: tqdm | None = None, codec: str = "ffv1"
+    config: SyntheticConfig,
+    index: int,
+    slot_dir: Path,
+    progress: tqdm | None = None,
+    codec: str = "ffv1",
+    sound: bool = True,
 ) -> list[tuple]:
     """Render slot `index` into `slot_dir` (written under a temporary name, renamed when complete)."""
     if codec not in CODECS:
         raise ValueError(f"codec {codec!r} is not one of {sorted(CODECS)}")
     with atomic_dir(slot_dir) as tmp:
-        return _render_raw_slot(config, index, tmp, progress, codec)
+        return _render_raw_slot(config, index, tmp, progress, codec, sound)
 
 
-def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: tqdm | None, codec: str) -> list[tuple]:
+def _render_raw_slot(
+    config: SyntheticConfig, index: int, tmp: Path, progress: tqdm | None, codec: str, sound: bool
+) -> list[tuple]:
     (tmp / "openpose").mkdir()
     writer = cv2.VideoWriter(
         str(tmp / "naovideo.avi"),
@@ -61,6 +75,7 @@ def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: t
         raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")
     state = {"next": 0}
     utterances: dict[int, list] = {}
+    sides: dict[int, int] = {}
 
     def on_frame(image, detections, speaker, addressee, utterance_id, frame, time_ms):
         k = (time_ms - HALF_MS) // FRAME_MS
@@ -75,6 +90,7 @@ def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: t
             state["next"] += 1
         entry = utterances.setdefault(utterance_id, [_speaker(speaker.name), time_ms - HALF_MS, 0, addressee])
         entry[2] = time_ms + HALF_MS
+        sides[utterance_id] = speaker.side
         if progress is not None:
             progress.update(1)
 
@@ -82,7 +98,20 @@ def _render_raw_slot(config: SyntheticConfig, index: int, tmp: Path, progress: t
     writer.release()
     rows = [tuple(utterances[k]) for k in sorted(utterances)]
     _write_annotations(tmp, rows, end_ms=state["next"] * FRAME_MS)
+    if sound:
+        spoken = [(k, sides[k], utterances[k][1], utterances[k][2]) for k in sorted(utterances)]
+        _write_sound(config, index, tmp, spoken, duration_ms=state["next"] * FRAME_MS)
     return rows
+
+
+def _write_sound(config: SyntheticConfig, index: int, tmp: Path, spoken: list[tuple], duration_ms: int) -> None:
+    """naovideo.wav, the same audio muxed into naovideo.avi (its video packets copied), and recording.json."""
+    track = slot_sound(sound_key(config, index), slot_scene(config, index).speakers, spoken, duration_ms)
+    write_wav(tmp / "naovideo.wav", track.samples, track.rate)
+    muxed = tmp / ".naovideo.mux.avi"
+    mux_audio(tmp / "naovideo.avi", track.samples, track.rate, muxed)
+    os.replace(muxed, tmp / "naovideo.avi")
+    (tmp / "recording.json").write_text(json.dumps(track.recording, indent=2) + "\n")
 
 
 def _write_annotations(folder: Path, rows: list[tuple], end_ms: int) -> None:
@@ -113,10 +142,12 @@ def _write_annotations(folder: Path, rows: list[tuple], end_ms: int) -> None:
     eaf.to_file(str(folder / "annotations.eaf"))
 
 
-def write_raw_corpus(config: SyntheticConfig, root: str | Path, quiet: bool = False, codec: str = "ffv1") -> Path:
+def write_raw_corpus(
+    config: SyntheticConfig, root: str | Path, quiet: bool = False, codec: str = "ffv1", sound: bool = True
+) -> Path:
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     with tqdm(desc="raw synthetic corpus", unit="frame", disable=quiet) as bar:
         for index in range(config.n_slots):
-            write_raw_slot(config, index, root / f"slot{index:02d}", bar, codec)
+            write_raw_slot(config, index, root / f"slot{index:02d}", bar, codec, sound)
     return root
