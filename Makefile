@@ -53,11 +53,12 @@ lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 
-bench: $(STAMP)  ## data, training, preprocessing, serving, export, explanation and model figures (RUN=, VIDEO=, XAE_CODE= optional)
+bench: $(STAMP)  ## data, training, preprocessing, serving, speech, export, explanation and model figures (RUN=, VIDEO=, SPEECH_VIDEO=, XAE_CODE= optional)
 	$(BIN)/python benchmarks/bench_data.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_preprocess.py
 	$(BIN)/python benchmarks/bench_serving.py $(if $(VIDEO),--video $(VIDEO))
+	$(BIN)/python benchmarks/bench_speakers.py $(if $(SPEECH_VIDEO),--video $(SPEECH_VIDEO))
 	$(BIN)/python benchmarks/bench_export.py $(if $(RUN),--run $(RUN))
 	$(BIN)/python benchmarks/bench_explain.py $(if $(RUN),--run $(RUN))
 	$(BIN)/python benchmarks/bench_models.py $(if $(XAE_CODE),--reference $(XAE_CODE))

@@ -229,14 +229,10 @@ class SpeechTracker:
         return out
 
     def wants_frame(self) -> bool:
-        """Whether the next frame's people and mouths are needed: always for the bearings when the sound
-        names the speaker, and for the mouths while speech may be going on (or always, mouth alone)."""
-        if self.plan.sound:
-            return True
-        if not self.plan.sight:
-            return False
+        """Whether the next frame's people (and mouths) are needed: while speech may be going on (the voice
+        detector's candidate is open, or a stretch is), or always when the mouths alone find speech."""
         if not self.plan.voice:
-            return True
+            return self.plan.sight
         return self.open is not None or bool(getattr(self.voice, "active", True))
 
     def push_frame(self, image: np.ndarray | None, time_ms: float, people: list[np.ndarray]) -> list[SpeechEvent]:
@@ -323,7 +319,9 @@ class SpeechTracker:
         side, margin = side_of(azimuth, self.bearings)
         if side is None:
             return None, 0.0
-        return side, float(strength) * (1.0 - math.exp(-float(margin) / 10.0))
+        # strength 0.25 is a clear direction in a reverberant room (0.45 anechoic; noise under 0.05)
+        clear = min(1.0, max(0.0, (float(strength) - 0.05) / 0.20))
+        return side, clear * (1.0 - math.exp(-float(margin) / 10.0))
 
     def _by_sight(self, start_ms: float, end_ms: float) -> tuple[str | None, float]:
         assert self.motion is not None

@@ -50,7 +50,7 @@ def found_speech(cfg: DictConfig) -> bool:
 def turns_from(cfg: DictConfig, duration_ms: float | None, path=None) -> tuple[list[Turn], dict[str, int]]:
     """Who speaks when: the utterance CSV's turns inside the video (`path`, default `utterances`), or
     `speaker` throughout (at most one of the two is set: the schema says so)."""
-    if cfg.speaker is not None and path is None:
+    if path is None and cfg.speaker is not None:
         return [Turn(cfg.speaker, 0.0, duration_ms if duration_ms is not None else float("inf"))], {}
     path = cfg.utterances if path is None else path
     speakers = {str(k): str(v) for k, v in cfg.speakers.items()}

@@ -497,6 +497,7 @@ def slot_sound(
         "camera_hfov_deg": hfov_deg,
         "microphones": array.name,
         "microphone_positions_m": array.positions.round(4).tolist(),
+        "mouth_backend": "pixels",  # the drawn faces: Face Mesh finds few of them (docs/speakers.md)
         "rate": rate,
         "channels": array.channels,
         "duration_ms": float(duration_ms),

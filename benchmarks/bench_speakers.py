@@ -1,0 +1,153 @@
+"""Who speaks, found live: each stage's cost and the whole pipeline's real-time factor (docs/speakers.md).
+
+    python benchmarks/bench_speakers.py [--run RUN] [--video VIDEO] [--repeats 20]      (make bench)
+
+1. Each stage alone, median ms, with 1 and 2 threads: voice activity (Silero, WebRTC) per second of
+   audio; the direction (SRP-PHAT, GCC-PHAT; the NAO's 4 microphones) per 1 s stretch; the mouths
+   (Face Mesh, pixels) per person and frame; MediaPipe Pose per 640×480 frame; the paper's network's
+   encoding per frame and decision per window. With the budget they add up to at 12.5 sampled frames/s
+   and two people.
+2. `python -m addressee.estimate` end to end on a synthetic recording with sound and no utterance CSV:
+   speech found inline (voice, direction and mouths), with its OpenPose JSON and with MediaPipe poses, 1
+   and 2 threads: the real-time factor, the per-stage times, and the latency from speech onset to the
+   speaker being named and to the first estimate. `--video`: a real video (its audio and MediaPipe).
+Weights do not change the cost: seeded random ones of the paper's network unless `--run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import tempfile
+from pathlib import Path
+
+import cv2
+import torch
+from timing import median_ms
+
+from addressee.config import compose
+from addressee.data.synthetic import SyntheticConfig
+from addressee.data.synthetic.raw import write_raw_corpus
+from addressee.models import build_model
+from addressee.models.loading import untrained_run
+from addressee.models.parts import split_network
+from addressee.perception.audio import RATE, read_audio
+from addressee.perception.direction import DirectionFinder
+from addressee.perception.microphones import mic_array
+from addressee.perception.mouth import MouthOpening
+from addressee.perception.openpose import index_openpose, read_openpose_json
+from addressee.perception.voice import VoiceActivity, VoiceConfig
+from addressee.serving.cli import estimate
+
+
+def _costs(threads: int, audio, image, person, repeats: int) -> dict[str, float]:
+    """Each stage's median ms at `threads` torch threads."""
+    torch.set_num_threads(threads)
+    ten = audio.samples[:, : RATE * 10].mean(axis=0)
+    stretch = audio.samples[:, RATE * 2 : RATE * 3]
+    out = {}
+    silero, webrtc = VoiceConfig(backend="silero", threads=threads), VoiceConfig(backend="webrtc")
+    out["voice activity (silero), per s of audio"] = median_ms(lambda: VoiceActivity(silero).push(ten, 0.0), 3) / 10
+    out["voice activity (webrtc), per s of audio"] = median_ms(lambda: VoiceActivity(webrtc).push(ten, 0.0), 3) / 10
+    srp, gcc = DirectionFinder(mic_array("nao"), RATE, "srp"), DirectionFinder(mic_array("nao"), RATE, "gcc-phat")
+    out["direction (srp, nao), per 1 s stretch"] = median_ms(lambda: srp.azimuth(stretch), repeats)
+    out["direction (gcc-phat, nao), per 1 s stretch"] = median_ms(lambda: gcc.azimuth(stretch), repeats)
+    facemesh, pixels = MouthOpening(backend="facemesh"), MouthOpening(backend="pixels")
+    out["mouth (facemesh), per person"] = median_ms(lambda: facemesh(image, person, "left"), repeats)
+    out["mouth (pixels), per person"] = median_ms(lambda: pixels(image, person, "left"), repeats)
+    try:
+        from addressee.perception.mediapipe import MediaPipePose
+
+        pose = MediaPipePose()
+        out["MediaPipe Pose, per frame"] = median_ms(lambda: pose(image), repeats)
+    except ImportError:
+        pass
+    torch.manual_seed(0)
+    encoder, temporal = split_network(build_model("intermediate", "three_class").eval())
+    face = torch.randint(0, 256, (1, 50, 50, 3), dtype=torch.uint8)
+    body = torch.rand(1, 18, 3) * 2 - 1
+    with torch.inference_mode():
+        window = encoder(face, body).expand(10, -1)[None].clone()
+        out["encoding (paper's network), per frame"] = median_ms(lambda: encoder(face, body), repeats)
+        out["decision (paper's network), per window"] = median_ms(lambda: temporal(window), repeats)
+    return out
+
+
+def stages(slot: Path, repeats: int) -> None:
+    audio = read_audio(slot / "naovideo.avi")
+    image = cv2.VideoCapture(str(slot / "naovideo.avi")).read()[1]
+    people = read_openpose_json(index_openpose(slot / "openpose")[0], image.shape[1], image.shape[0])
+    print("each stage alone, median ms")
+    print(f"  {'stage':<44}{'1 thread':>10}{'2 threads':>11}")
+    one, two = (_costs(t, audio, image, people[0], repeats) for t in (1, 2))
+    rows = {k: (one[k], two[k]) for k in one}
+    for name, (one, two) in rows.items():
+        print(f"  {name:<44}{one:>10.2f}{two:>11.2f}")
+    per_second = {}
+    for column, threads in ((0, 1), (1, 2)):
+        r = {k: v[column] for k, v in rows.items()}
+        per_second[threads] = (
+            r["voice activity (silero), per s of audio"]
+            + r["direction (srp, nao), per 1 s stretch"]
+            + 12.5 * (r.get("MediaPipe Pose, per frame", 0.0) + 2 * r["mouth (facemesh), per person"])
+            + 12.5 * r["encoding (paper's network), per frame"]
+            + 1.25 * r["decision (paper's network), per window"]
+        )
+    print(
+        "  a second of speech, serially (12.5 frames/s, 2 people: Silero, SRP, MediaPipe, Face Mesh, encoding, "
+        f"decisions): {per_second[1]:.0f} ms at 1 thread, {per_second[2]:.0f} ms at 2 (budget 1000)"
+    )
+
+
+def end_to_end(run: Path, slot: Path, video: Path | None) -> None:
+    print("estimate with speech found inline (no utterance CSV), whole command")
+    print(
+        f"  {'recording':<16}{'poses':<11}{'threads':>8}{'× real time':>13}{'voice':>8}{'dir.':>7}{'mouth':>7}"
+        f"{'pose':>7}{'enc.':>7}   onset→named   onset→first estimate (median ms)"
+    )
+    cases = [("synthetic", "openpose"), ("synthetic", "mediapipe")]
+    if video is not None:
+        cases.append(("--video", "mediapipe"))
+    for name, poses in cases:
+        for threads in (1, 2):
+            with tempfile.TemporaryDirectory() as tmp:
+                target = video if name == "--video" else slot / "naovideo.avi"
+                extra = [f"pose.dir={slot / 'openpose'}"] if poses == "openpose" else ["pose.source=mediapipe"]
+                if name == "synthetic":
+                    extra.append(f"labels={slot / 'utterances.csv'}")
+                cfg = compose(
+                    [f"run={run}", f"video={target}", f"out={Path(tmp) / 'est'}", "annotate=false", "progress=false",
+                     f"threads={threads}", "speech.voice.threads=1", *extra],
+                    "estimate",
+                )  # fmt: skip
+                with contextlib.redirect_stdout(io.StringIO()):
+                    s = estimate(cfg)
+            sp, t = s["speech"], s["speech"]["timings_ms"]
+            named = (sp["latency_ms"]["speaker_named"] or {}).get("median", float("nan"))
+            first = (sp["latency_ms"]["first_estimate"] or {}).get("median", float("nan"))
+            print(
+                f"  {name:<16}{poses:<11}{threads:>8}{s['real_time_factor']:>13.2f}{t['voice']:>8.2f}"
+                f"{t['direction']:>7.1f}{t['mouth']:>7.1f}{s['timings_ms']['pose']:>7.1f}{s['timings_ms']['encode']:>7.1f}"
+                f"   {named:>11.0f}   {first:>20.0f}"
+            )
+    print("  voice: ms per 96 ms audio block; dir.: per stretch; mouth: per frame (2 people); pose, enc.: per frame")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--run", type=Path, help="a trained run (default: seeded random weights)")
+    parser.add_argument("--video", type=Path, help="a real video with sound (MediaPipe poses, its own audio)")
+    parser.add_argument("--repeats", type=int, default=20)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        root = write_raw_corpus(SyntheticConfig(seed=0, scale=0.15, n_slots=1), Path(tmp) / "raw", quiet=True)
+        slot = root / "slot00"
+        run = args.run or untrained_run(Path(tmp) / "run", "intermediate", "three_class", seed=0)
+        stages(slot, args.repeats)
+        end_to_end(run, slot, args.video)
+    torch.set_num_threads(2)
+
+
+if __name__ == "__main__":
+    main()
