@@ -46,12 +46,18 @@ COMPOSITIONS: dict[str, list[list[str]]] = {
     "estimate": [
         ["run=/run", "video=v.mp4", "out=/out", "speaker=left", "pose.dir=/poses"],
         ["run=/run", "video=0", "out=/out", "utterances=u.csv", "pose.source=mediapipe", "threads=2"],
+        ["run=/run", "video=v.mp4", "out=/out", "pose.dir=/p", "labels=l.csv", "speech.direction.microphones=nao"],
+    ],
+    "speakers": [
+        ["video=v.avi", "out=o.csv", "pose.dir=/p"],
+        ["video=v.avi", "out=o.csv", "pose.source=mediapipe", "labels=l.csv", "speech.voice.backend=webrtc",
+         "speech.direction.microphones=[[0,0.1,0],[0,-0.1,0]]", "speech.audio=a.wav", "speech.mouth.backend=pixels"],
     ],
     "explain": [["run=/run"], ["run=/run", "fold=1", "data.source=store", "data.path=/s", "max_sequences=3"]],
     "export": [["run=/run", "out=/out"]],
 }
 #: Distinct leaf keys each command's walk reaches.
-KEYS = {"train": 131, "preprocess": 25, "estimate": 25, "explain": 12, "export": 4, "report": 6}
+KEYS = {"train": 131, "preprocess": 25, "estimate": 45, "explain": 12, "export": 4, "report": 6, "speakers": 37}
 
 
 def configs(command: str) -> list[dict]:
@@ -169,7 +175,10 @@ def test_overrides_of_unknown_keys_are_one_line_before_hydra_runs():
         ("train", ["+trainer.gradient_clip_val=-1"], "trainer.gradient_clip_val: must be a gradient norm"),
         ("estimate", ["threads=abc"], "threads: must be a whole number ≥ 1 or null, not 'abc'"),
         ("estimate", ["max_seconds=-5"], "max_seconds: must be a number of seconds > 0 or null, not -5"),
-        ("estimate", ["speaker=null"], "speaker: give exactly one: an utterance CSV"),
+        ("estimate", ["utterances=u.csv"], "speaker: give at most one: an utterance CSV"),
+        ("estimate", ["speaker=null", "labels=u.csv", "speech.cues=ears"], "speech.cues: is 'ears'; expected auto"),
+        ("speakers", ["speech.voice.offset=0.9"], "speech.voice.offset: is 0.9: the offset threshold must be above"),
+        ("speakers", ["speech.direction.microphones=[[0,0,0]]"], "speech.direction.microphones: must be a microphone"),
         ("estimate", ["pose.dir=null"], "pose.dir: is not set: pose.source=openpose reads an OpenPose JSON folder"),
         ("explain", ["steps=abc"], "steps: must be a number of integration steps ≥ 1, not 'abc'"),
         ("explain", ["max_sequences=0"], "max_sequences: must be a number of sequences ≥ 1 or null, not 0"),

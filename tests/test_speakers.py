@@ -3,18 +3,27 @@ late-named starts, and bad input."""
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
+from scipy.io import wavfile
 
 from addressee.config import compose
+from addressee.data.synthetic import SyntheticConfig
+from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
 from addressee.evaluation.speech import attribution, boundary_errors, detection_error, match
 from addressee.models.loading import untrained_run
-from addressee.perception.speakers import FoundUtterance, SpeechEvent, fuse, plan_cues
+from addressee.perception.speakers import COLUMNS, FoundUtterance, SpeechEvent, fuse, plan_cues
 from addressee.schemas import check
 from addressee.serving import StreamingEstimator
+from addressee.serving.cli import estimate
+from addressee.serving.recording import read_turns
+from addressee.speakers import find_speakers
 
 
 def settings(**changes) -> dict:
@@ -190,3 +199,104 @@ def test_a_speaker_named_late_starts_where_the_speech_did(pose_run):
 def test_push_audio_without_a_tracker_is_refused(pose_run):
     with pytest.raises(AddresseeError, match="push_audio: needs a speech tracker"):
         StreamingEstimator.from_run(pose_run).push_audio(np.zeros(160, np.float32), 0.0)
+
+
+# ------------------------------------------------------------------------------------------ end to end
+
+RAW = SyntheticConfig(seed=0, scale=0.15, n_slots=1)
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory) -> dict[str, Path]:
+    """One synthetic slot with its sound track, and the same slot without one."""
+    root = tmp_path_factory.mktemp("speech")
+    return {
+        "sound": write_raw_corpus(RAW, root / "sound", quiet=True) / "slot00",
+        "silent": write_raw_corpus(RAW, root / "silent", quiet=True, sound=False) / "slot00",
+    }
+
+
+def speakers_cfg(slot: Path, out: Path, *extra: str):
+    return compose(
+        [f"video={slot / 'naovideo.avi'}", f"out={out}", f"pose.dir={slot / 'openpose'}", "progress=false", *extra],
+        "speakers",
+    )
+
+
+@pytest.mark.slow
+def test_who_speaks_is_found_from_sound_and_sight(recordings, tmp_path):
+    slot = recordings["sound"]
+    out = tmp_path / "found.csv"
+    summary = find_speakers(speakers_cfg(slot, out, f"labels={slot / 'utterances.csv'}"))
+    assert summary["cues"] == "sound+sight" and summary["microphones"] == "nao"  # from recording.json
+    scores = summary["scores"]
+    assert scores["matched"] == 1.0 and scores["detection_error_rate"] < 0.3
+    assert scores["onset_median_abs_ms"] < 80
+    attribution = scores["attribution"]
+    assert attribution["sound"]["accuracy"] >= 0.8 and attribution["both"]["accuracy"] >= 0.9
+    assert attribution["sight"]["accuracy"] >= 0.7
+    found = pd.read_csv(out)
+    assert list(found.columns) == list(COLUMNS) and set(found["speaker"]) == {"left", "right"}
+    turns, _ = read_turns(out, {})  # the CSV estimate and preprocessing read
+    assert len(turns) == len(found) == summary["named"]
+    assert json.loads(out.with_suffix(".json").read_text())["scores"]["utterances"] == scores["utterances"]
+
+
+@pytest.mark.slow
+def test_estimate_finds_speech_inline_as_the_speakers_command_does(recordings, tmp_path, pose_run):
+    """The same causal tracker: the utterances estimate streams are those python -m addressee.speakers
+    writes; scored on the annotation's addressees."""
+    slot = recordings["sound"]
+    find_speakers(speakers_cfg(slot, tmp_path / "found.csv"))
+    cfg = compose(
+        [f"run={pose_run}", f"video={slot / 'naovideo.avi'}", f"out={tmp_path / 'est'}",
+         f"pose.dir={slot / 'openpose'}", f"labels={slot / 'utterances.csv'}", "progress=false", "annotate=false"],
+        "estimate",
+    )  # fmt: skip
+    summary = estimate(cfg)
+    inline = pd.read_csv(tmp_path / "est" / "utterances.csv")
+    offline = pd.read_csv(tmp_path / "found.csv")
+    pd.testing.assert_frame_equal(inline, offline)
+    assert summary["who_speaks"] == "found" and summary["stream"]["utterances"] == len(offline)
+    assert summary["scores"] is not None and summary["speech"]["scores"]["annotated_utterances_streamed"] > 0
+    latency = summary["speech"]["latency_ms"]
+    assert 250 < latency["voice_confirmed"]["median"] < latency["speaker_named"]["median"] < 1000
+    assert 700 < latency["first_estimate"]["median"] < 1100  # a window's 800 ms, not the decision's delay on top
+
+
+@pytest.mark.slow
+def test_without_audio_the_mouths_alone_find_who_speaks(recordings, tmp_path):
+    slot = recordings["silent"]
+    summary = find_speakers(speakers_cfg(slot, tmp_path / "found.csv", f"labels={slot / 'utterances.csv'}"))
+    assert summary["cues"] == "sight" and not summary["voice_activity"]
+    scores = summary["scores"]
+    assert scores["matched"] >= 0.8 and scores["attribution"]["sight"]["accuracy"] >= 0.8
+    assert scores["detection_error_rate"] < 0.6  # the mouths' 800 ms window blurs when, not who
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("no audio, sound asked", "naovideo.avi: has no audio track, and speech.cues=sound finds the speaker by sound"),
+        ("mono, direction asked", "mono.wav: has a mono audio track: speech.cues=sound needs two or more"),
+        ("wrong geometry", "naovideo.avi: has 4 audio channel.s. but the microphone geometry 'stereo' has 2"),
+        ("unreadable audio", "noise.wav: is not a readable audio or video file"),
+    ],
+)
+def test_bad_audio_input_is_one_line_and_writes_nothing(recordings, tmp_path, pose_run, case, message):
+    slot = recordings["silent" if case == "no audio, sound asked" else "sound"]
+    extra = {
+        "no audio, sound asked": ["speech.cues=sound"],
+        "mono, direction asked": ["speech.cues=sound", f"speech.audio={tmp_path / 'mono.wav'}"],
+        "wrong geometry": ["speech.direction.microphones=stereo"],
+        "unreadable audio": [f"speech.audio={tmp_path / 'noise.wav'}"],
+    }[case]
+    wavfile.write(tmp_path / "mono.wav", 16000, np.zeros(16000, np.int16))
+    (tmp_path / "noise.wav").write_bytes(b"RIFF" + bytes(range(256)) * 8)
+    with pytest.raises(AddresseeError, match=message):
+        find_speakers(speakers_cfg(slot, tmp_path / "found.csv", *extra))
+    est = [f"run={pose_run}", f"video={slot / 'naovideo.avi'}", f"out={tmp_path / 'est'}"]
+    with pytest.raises(AddresseeError, match=message):
+        estimate(compose([*est, f"pose.dir={slot / 'openpose'}", "progress=false", *extra], "estimate"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mono.wav", "noise.wav"]  # nothing half-written

@@ -225,7 +225,8 @@ def test_no_sound_flag(monkeypatch, tmp_path):
 def test_a_silent_slot_has_no_audio_and_the_same_video(raw_slot, tmp_path):
     slot = tmp_path / "slot00"
     write_raw_slot(SMALL, 0, slot, sound=False)
-    assert not (slot / "naovideo.wav").exists() and not (slot / "recording.json").exists()
+    assert not (slot / "naovideo.wav").exists()
+    assert json.loads((slot / "recording.json").read_text()) == {"camera_hfov_deg": 60.97, "mouth_backend": "pixels"}
     packets = []
     for folder in (slot, raw_slot):
         with av.open(str(folder / "naovideo.avi")) as container:

@@ -339,17 +339,20 @@ class SpeechTracker:
         assert self.motion is not None
         speaking = [side for side in ("left", "right") if self.motion.speaking(side, time_ms)]
         who = speaking[0] if len(speaking) == 1 else None
-        if len(speaking) == 2:
+        if self.speaking_sight in speaking:
+            who = self.speaking_sight  # the one speaking goes on while their mouth moves
+        elif len(speaking) == 2:  # both mouths move: the one moving clearly more, else nobody yet
             scores = {s: self.motion.score(s, time_ms - self.motion.window_ms, time_ms)[0] for s in speaking}
-            who = max(scores, key=lambda s: scores[s])
+            best, other = sorted(speaking, key=lambda s: -scores[s])
+            who = best if scores[best] > 1.5 * scores[other] else None
         out: list[SpeechEvent] = []
         if who == self.speaking_sight:
             return out
-        if self.open is not None:
+        if self.open is not None:  # ended, like it started, half a window back
             u = self.open.utterance
-            u.end_ms = time_ms
+            u.end_ms = max(u.start_ms, time_ms - self.motion.window_ms / 2.0)
             self.found.append(u)
-            out.append(SpeechEvent(None, time_ms, time_ms, u))
+            out.append(SpeechEvent(None, u.end_ms, time_ms, u))
             self.open = None
         if who is not None:
             # dated half a window back, as mouth.segments does: the score's window is centred there

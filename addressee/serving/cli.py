@@ -222,7 +222,9 @@ def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tupl
         "threads": torch.get_num_threads(),
         "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
         "who_speaks": "found" if estimator.speech_tracker is not None else "given",
-        "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops},
+        "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops}
+        if estimator.speech_tracker is None
+        else {"found": estimator.stats["utterances"], "streamed": estimator.stats["utterances"], "dropped": {}},
         "stream": dict(estimator.stats),
         "windows_without_estimate": dict(estimator.missing),
         "scores": None,

@@ -30,10 +30,11 @@ from tqdm import tqdm
 
 from addressee.data.synthetic.corpus import SyntheticConfig, render_slot, slot_scene, sound_key
 from addressee.data.synthetic.scene import HEIGHT, WIDTH
-from addressee.data.synthetic.sound import mux_audio, slot_sound, write_wav
+from addressee.data.synthetic.sound import MOUTH_BACKEND, mux_audio, slot_sound, write_wav
 from addressee.files import atomic_dir
 from addressee.grid import FRAME_MS, HALF_MS
 from addressee.labels import REFERENCE_NAMES
+from addressee.perception.microphones import NAO_CAMERA_HFOV
 
 #: Video codecs the writer offers: FFV1 is lossless (preprocessing gives the direct path's sequences
 #: exactly); MPEG-4 Part 2 is lossy, like a real robot's recordings, and decodes about 10× faster.
@@ -101,6 +102,9 @@ def _render_raw_slot(
     if sound:
         spoken = [(k, sides[k], utterances[k][1], utterances[k][2]) for k in sorted(utterances)]
         _write_sound(config, index, tmp, spoken, duration_ms=state["next"] * FRAME_MS)
+    else:  # no microphones: the camera and the faces only
+        silent = {"camera_hfov_deg": NAO_CAMERA_HFOV, "mouth_backend": MOUTH_BACKEND}
+        (tmp / "recording.json").write_text(json.dumps(silent, indent=2) + "\n")
     return rows
 
 

@@ -41,6 +41,8 @@ _PLAN, _SYNTHESIS, _VOICE, _ROOM = 7, 8, 9, 10  # one generator per purpose, apa
 
 ROOM_M = (6.0, 5.0, 3.0)
 CAMERA_M = (1.4, 2.5, 1.2)  # the robot's camera in the room, looking along +x (its left is +y)
+#: The mouth measure for the drawn faces (recording.json): Face Mesh finds few of them (docs/speakers.md).
+MOUTH_BACKEND = "pixels"
 MAX_ORDER = 25  # image-source reflections: the RIRs' measured T30 within 10 % of the drawn RT60, in ≈ 50 ms
 _MS = 1.0  # the plan's tracks are sampled every millisecond
 
@@ -497,7 +499,7 @@ def slot_sound(
         "camera_hfov_deg": hfov_deg,
         "microphones": array.name,
         "microphone_positions_m": array.positions.round(4).tolist(),
-        "mouth_backend": "pixels",  # the drawn faces: Face Mesh finds few of them (docs/speakers.md)
+        "mouth_backend": MOUTH_BACKEND,
         "rate": rate,
         "channels": array.channels,
         "duration_ms": float(duration_ms),
