@@ -50,8 +50,16 @@ COMPOSITIONS: dict[str, list[list[str]]] = {
     ],
     "speakers": [
         ["video=v.avi", "out=o.csv", "pose.dir=/p"],
-        ["video=v.avi", "out=o.csv", "pose.source=mediapipe", "labels=l.csv", "speech.voice.backend=webrtc",
-         "speech.direction.microphones=[[0,0.1,0],[0,-0.1,0]]", "speech.audio=a.wav", "speech.mouth.backend=pixels"],
+        [
+            "video=v.avi",
+            "out=o.csv",
+            "pose.source=mediapipe",
+            "labels=l.csv",
+            "speech.voice.backend=webrtc",
+            "speech.direction.microphones=[[0,0.1,0],[0,-0.1,0]]",
+            "speech.audio=a.wav",
+            "speech.mouth.backend=pixels",
+        ],
     ],
     "explain": [["run=/run"], ["run=/run", "fold=1", "data.source=store", "data.path=/s", "max_sequences=3"]],
     "export": [["run=/run", "out=/out"]],
