@@ -86,12 +86,12 @@ class SpeechEvent:
     utterance: FoundUtterance
 
 
-def recording_sidecar(video: str | Path | None) -> dict:
+def recording_sidecar(video: str | int | Path | None) -> dict:
     """`recording.json` beside a recording (the synthetic corpus writes one; any recorder may): the camera's
     field of view (`camera_hfov_deg`), the microphones (`microphones`: a preset or positions) and the mouth
     measure that suits its faces (`mouth_backend`), each used where the config leaves it null. {} when
     there is none."""
-    if video is None or str(video).isdigit():
+    if video is None or isinstance(video, int) or str(video).isdigit():
         return {}
     path = Path(video).with_name("recording.json")
     if not path.is_file():
@@ -310,6 +310,7 @@ class SpeechTracker:
         samples = np.concatenate([a for _, a in chunks], axis=1)
         skip = max(0, int(round((from_ms - chunks[0][0]) * self.rate / 1000.0)))
         samples = samples[:, skip:]
+        assert self.direction is not None  # the plan has sound: built in __init__
         if samples.shape[1] < self.direction.nfft * 2:
             return None, 0.0
         start = time.perf_counter()
