@@ -29,6 +29,7 @@ from timing import median_ms
 from addressee.config import compose
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
+from addressee.data.synthetic.sound import mux_audio
 from addressee.models import build_model
 from addressee.models.loading import untrained_run
 from addressee.models.parts import split_network
@@ -74,11 +75,17 @@ def _costs(threads: int, audio, image, person, repeats: int) -> dict[str, float]
     return out
 
 
-def stages(slot: Path, repeats: int) -> None:
+def stages(slot: Path, repeats: int, video: Path | None) -> None:
+    """With `video`, its first frame (real people) for MediaPipe and Face Mesh, posed by MediaPipe."""
     audio = read_audio(slot / "naovideo.avi")
-    image = cv2.VideoCapture(str(slot / "naovideo.avi")).read()[1]
+    image = cv2.VideoCapture(str(video or slot / "naovideo.avi")).read()[1]
     people = read_openpose_json(index_openpose(slot / "openpose")[0], image.shape[1], image.shape[0])
-    print("each stage alone, median ms")
+    if video is not None:
+        from addressee.perception.mediapipe import MediaPipePose
+
+        people = MediaPipePose()(image) or people
+    frame = "the --video's first frame" if video is not None else "a synthetic frame"
+    print(f"each stage alone, median ms (MediaPipe and the mouths on {frame})")
     print(f"  {'stage':<44}{'1 thread':>10}{'2 threads':>11}")
     one, two = (_costs(t, audio, image, people[0], repeats) for t in (1, 2))
     rows = {k: (one[k], two[k]) for k in one}
@@ -103,35 +110,58 @@ def stages(slot: Path, repeats: int) -> None:
 def end_to_end(run: Path, slot: Path, video: Path | None) -> None:
     print("estimate with speech found inline (no utterance CSV), whole command")
     print(
-        f"  {'recording':<16}{'poses':<11}{'threads':>8}{'× real time':>13}{'voice':>8}{'dir.':>7}{'mouth':>7}"
-        f"{'pose':>7}{'enc.':>7}   onset→named   onset→first estimate (median ms)"
+        f"  {'recording':<11}{'poses':<11}{'threads':>8}{'pipeline':>9}{'× real time':>13}{'voice':>7}{'dir.':>7}"
+        f"{'mouth':>7}{'pose':>7}{'enc.':>7}   onset→named  onset→first estimate (median ms)"
     )
-    cases = [("synthetic", "openpose"), ("synthetic", "mediapipe")]
+    cases = [("synthetic", "openpose", t, p) for t in (1, 2) for p in (False, True)]
     if video is not None:
-        cases.append(("--video", "mediapipe"))
-    for name, poses in cases:
-        for threads in (1, 2):
-            with tempfile.TemporaryDirectory() as tmp:
-                target = video if name == "--video" else slot / "naovideo.avi"
-                extra = [f"pose.dir={slot / 'openpose'}"] if poses == "openpose" else ["pose.source=mediapipe"]
-                if name == "synthetic":
-                    extra.append(f"labels={slot / 'utterances.csv'}")
-                cfg = compose(
-                    [f"run={run}", f"video={target}", f"out={Path(tmp) / 'est'}", "annotate=false", "progress=false",
-                     f"threads={threads}", "speech.voice.threads=1", *extra],
-                    "estimate",
-                )  # fmt: skip
-                with contextlib.redirect_stdout(io.StringIO()):
-                    s = estimate(cfg)
-            sp, t = s["speech"], s["speech"]["timings_ms"]
-            named = (sp["latency_ms"]["speaker_named"] or {}).get("median", float("nan"))
-            first = (sp["latency_ms"]["first_estimate"] or {}).get("median", float("nan"))
-            print(
-                f"  {name:<16}{poses:<11}{threads:>8}{s['real_time_factor']:>13.2f}{t['voice']:>8.2f}"
-                f"{t['direction']:>7.1f}{t['mouth']:>7.1f}{s['timings_ms']['pose']:>7.1f}{s['timings_ms']['encode']:>7.1f}"
-                f"   {named:>11.0f}   {first:>20.0f}"
-            )
-    print("  voice: ms per 96 ms audio block; dir.: per stretch; mouth: per frame (2 people); pose, enc.: per frame")
+        cases += [("--video", "mediapipe", t, p) for t in (1, 2) for p in (False, True)]
+    for name, poses, threads, pipeline in cases:
+        with tempfile.TemporaryDirectory() as tmp:
+            if name == "synthetic":
+                target, extra = slot / "naovideo.avi", [f"pose.dir={slot / 'openpose'}"]
+            else:  # real people, no sidecar: the microphones named
+                target, extra = video, ["pose.source=mediapipe", "speech.direction.microphones=nao"]
+            cfg = compose(
+                [f"run={run}", f"video={target}", f"out={Path(tmp) / 'est'}", "annotate=false", "progress=false",
+                 f"threads={threads}", f"pipeline={str(pipeline).lower()}", *extra],
+                "estimate",
+            )  # fmt: skip
+            with contextlib.redirect_stdout(io.StringIO()):
+                s = estimate(cfg)
+        sp, t = s["speech"], s["speech"]["timings_ms"]
+        named = (sp["latency_ms"]["speaker_named"] or {}).get("median", float("nan"))
+        first = (sp["latency_ms"]["first_estimate"] or {}).get("median", float("nan"))
+        print(
+            f"  {name:<11}{poses:<11}{threads:>8}{'yes' if pipeline else 'no':>9}{s['real_time_factor']:>13.2f}"
+            f"{t['voice']:>7.2f}{t['direction']:>7.1f}{t['mouth']:>7.1f}{s['timings_ms']['pose']:>7.1f}"
+            f"{s['timings_ms']['encode']:>7.1f}   {named:>10.0f}   {first:>20.0f}"
+        )
+    print(
+        "  voice: ms per 96 ms audio block; dir.: per stretch; mouth: per frame (both people); pose, enc.: per frame.\n"
+        "  --video: its frames at 12.5 fps, 640×480, looped to 40 s, over the synthetic slot's speech (a load only)"
+    )
+
+
+def with_speech(video: Path, slot: Path, out: Path, seconds: float) -> Path:
+    """`video`'s people with the synthetic slot's speech under them: its frames resized to 640×480 and
+    sampled at 12.5 fps, looped to `seconds`, the slot's 4-channel sound muxed in. A load for the live
+    pipeline on real footage (MediaPipe and Face Mesh find real people): its speech scores mean nothing."""
+    capture = cv2.VideoCapture(str(video))
+    fps, count = capture.get(cv2.CAP_PROP_FPS), int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+    images = []
+    while (frame := capture.read()[1]) is not None:
+        images.append(cv2.resize(frame, (640, 480), interpolation=cv2.INTER_AREA))
+    capture.release()
+    silent = out.with_name("silent.avi")
+    writer = cv2.VideoWriter(str(silent), cv2.VideoWriter_fourcc(*"mp4v"), 12.5, (640, 480))  # type: ignore[attr-defined]
+    n = int(seconds * 12.5)
+    for k in range(n):
+        writer.write(images[int(k * 0.08 * fps) % min(count, len(images))])
+    writer.release()
+    audio = read_audio(slot / "naovideo.wav")
+    mux_audio(silent, audio.samples[:, : int(RATE * n * 0.08)], RATE, out)
+    return out
 
 
 def main() -> None:
@@ -144,8 +174,9 @@ def main() -> None:
         root = write_raw_corpus(SyntheticConfig(seed=0, scale=0.15, n_slots=1), Path(tmp) / "raw", quiet=True)
         slot = root / "slot00"
         run = args.run or untrained_run(Path(tmp) / "run", "intermediate", "three_class", seed=0)
-        stages(slot, args.repeats)
-        end_to_end(run, slot, args.video)
+        video = with_speech(args.video, slot, Path(tmp) / "real.avi", 40.0) if args.video else None
+        stages(slot, args.repeats, video)
+        end_to_end(run, slot, video)
     torch.set_num_threads(2)
 
 

@@ -29,6 +29,7 @@ hop: 10  # frames between estimates: 10 = the paper's non-overlapping 0.8 s wind
 bridge: 0  # frames without the speaker's face or pose bridged by holding the last good frame (0 = none)
 annotate: true  # write annotated.mp4 (skeletons, face box, a bar per class, the running answer)
 threads: null  # torch CPU threads; null = PyTorch's default
+pipeline: true  # a worker thread decodes (and, with MediaPipe, poses) the next frames while this one is encoded
 max_seconds: null  # stop after this much of the video (or, for a camera, of wall-clock time)
 tracking_uri: null  # for runs:/ and models:/ (MLFLOW_TRACKING_URI wins, then this, then the project's store)
 progress: true  # a progress bar over the frames

@@ -65,7 +65,7 @@ COMPOSITIONS: dict[str, list[list[str]]] = {
     "export": [["run=/run", "out=/out"]],
 }
 #: Distinct leaf keys each command's walk reaches.
-KEYS = {"train": 131, "preprocess": 25, "estimate": 45, "explain": 12, "export": 4, "report": 6, "speakers": 37}
+KEYS = {"train": 131, "preprocess": 25, "estimate": 46, "explain": 12, "export": 4, "report": 6, "speakers": 37}
 
 
 def configs(command: str) -> list[dict]:

@@ -22,7 +22,7 @@ from addressee.perception.speakers import COLUMNS, FoundUtterance, SpeechEvent, 
 from addressee.schemas import check
 from addressee.serving import StreamingEstimator
 from addressee.serving.cli import estimate
-from addressee.serving.recording import read_turns
+from addressee.serving.recording import Ahead, read_turns
 from addressee.speakers import find_speakers
 
 
@@ -300,3 +300,27 @@ def test_bad_audio_input_is_one_line_and_writes_nothing(recordings, tmp_path, po
     with pytest.raises(AddresseeError, match=message):
         estimate(compose([*est, f"pose.dir={slot / 'openpose'}", "progress=false", *extra], "estimate"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mono.wav", "noise.wav"]  # nothing half-written
+
+
+def test_frames_decoded_and_posed_ahead_in_a_worker_thread():
+    """`Ahead`: the same frames in order, posed one per 80 ms while wanted, a worker's error raised here."""
+    frames = [(np.full((4, 4, 3), k, np.uint8), 40.0 * k, k) for k in range(12)]  # a 25 fps camera
+    posed: list[int] = []
+
+    def pose(image):
+        posed.append(int(image[0, 0, 0]))
+        return two_people()
+
+    wanted = {"now": True}
+    out = []
+    for _image, _t, k, people in Ahead(frames, pose, lambda: wanted["now"], depth=1):
+        out.append((k, people is not None))
+        wanted["now"] = k < 6
+    assert [k for k, _ in out] == list(range(12))
+    assert posed == [k for k, has in out if has] and posed[:3] == [0, 2, 4] and max(posed) <= 8
+
+    def broken(image):
+        raise AddresseeError("pose", "the pose source failed")
+
+    with pytest.raises(AddresseeError, match="pose: the pose source failed"):
+        list(Ahead(frames, broken))

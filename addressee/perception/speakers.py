@@ -21,7 +21,7 @@ import json
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -165,7 +165,7 @@ class SpeechTracker:
     def __init__(self, settings: dict, plan: Plan, width: int, rate: int = 16000, parts: dict | None = None):
         parts = dict(parts or {})
         self.settings, self.plan, self.width, self.rate = settings, plan, int(width), int(rate)
-        self.decide_ms = float(settings.get("decide_ms", 160))
+        self.decide_ms = float(settings["decide_ms"])
         self.voice = parts.get("voice")
         if self.voice is None and plan.voice:
             from addressee.perception.voice import VoiceActivity, VoiceConfig
@@ -200,7 +200,8 @@ class SpeechTracker:
     def lookback_ms(self) -> float:
         """How far back a speaker named now may start: what the estimator must keep of its frames."""
         if not self.plan.voice:
-            return float(getattr(self.motion, "window_ms", 800.0)) + 200.0
+            assert self.motion is not None  # the mouths alone: the plan has sight
+            return float(self.motion.window_ms) + 200.0
         voice = self.settings["voice"]
         return float(voice["min_speech_ms"]) + 2 * float(voice["pad_ms"]) + self.decide_ms + 2 * 96.0 + 200.0
 
@@ -233,7 +234,7 @@ class SpeechTracker:
         detector's candidate is open, or a stretch is), or always when the mouths alone find speech."""
         if not self.plan.voice:
             return self.plan.sight
-        return self.open is not None or bool(getattr(self.voice, "active", True))
+        return self.open is not None or (self.voice is not None and bool(self.voice.active))
 
     def push_frame(self, image: np.ndarray | None, time_ms: float, people: list[np.ndarray]) -> list[SpeechEvent]:
         """A camera frame and its people's COCO-18 poses in pixels: their bearings, and their mouths."""
@@ -244,14 +245,14 @@ class SpeechTracker:
             assert self.mouth is not None and self.motion is not None
             start = time.perf_counter()
             for side, pose in zip(("left", "right"), ordered[:2], strict=True):
-                opening = self.mouth(image, pose, side) if _takes_side(self.mouth) else self.mouth(image, pose)
+                opening = self.mouth(image, pose, side)  # one Face Mesh tracker per side
                 self.motion.push(side, float(time_ms), np.nan if opening is None else float(opening))
             self.seconds["mouth"] += time.perf_counter() - start
             self.counts["mouth"] += 1
             if not self.plan.voice:
                 out += self._sight_alone(float(time_ms))
         if self.plan.voice:
-            out += self._maybe_decide(max(self.audio_ms, float(time_ms)) if self.voice is None else self.audio_ms)
+            out += self._maybe_decide(self.audio_ms)  # decisions follow the audio's clock
         return out
 
     def close(self, time_ms: float) -> list[SpeechEvent]:
@@ -390,19 +391,3 @@ def fuse(sound: tuple[str | None, float], sight: tuple[str | None, float]) -> tu
     if s_side == m_side:
         return s_side, 1.0 - (1.0 - s_conf) * (1.0 - m_conf), "sound+sight"
     return (s_side, s_conf - m_conf, "sound") if s_conf >= m_conf else (m_side, m_conf - s_conf, "sight")
-
-
-def _takes_side(mouth) -> bool:
-    return bool(getattr(mouth, "per_side", False))
-
-
-@dataclass
-class Found:
-    """What `find_speech` found in a recording, and how long each part took."""
-
-    utterances: list[FoundUtterance] = field(default_factory=list)
-    plan: Plan | None = None
-    frames: int = 0
-    audio_seconds: float = 0.0
-    seconds: float = 0.0
-    timings_ms: dict[str, float] = field(default_factory=dict)

@@ -83,6 +83,7 @@ class Estimate(Schema):
     bridge: Whole(0, f"a number of frames from 0 to {FRAMES_PER_SEQUENCE - 1}", FRAMES_PER_SEQUENCE - 1)
     annotate: Flag()
     threads: Maybe(Whole(1))
+    pipeline: Flag()
     max_seconds: Maybe(Number("a number of seconds > 0", gt=0))
     tracking_uri: Maybe(Text("a tracking URI"))
     progress: Flag()

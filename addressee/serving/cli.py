@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import cast
 
@@ -28,7 +29,16 @@ from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
 from addressee.schemas import check
 from addressee.serving.annotate import annotate
-from addressee.serving.recording import FrameSource, OpenPoseFolder, Turn, read_turns, score_estimates, speech_events
+from addressee.serving.recording import (
+    Ahead,
+    FrameSource,
+    LockedPose,
+    OpenPoseFolder,
+    Turn,
+    read_turns,
+    score_estimates,
+    speech_events,
+)
 from addressee.serving.speech import Microphone, label_turns, open_audio, speech_summary, speech_tracker, write_found
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
@@ -95,6 +105,11 @@ def estimate(cfg: DictConfig) -> dict:
         settings = cast(dict, OmegaConf.to_container(cfg.speech, resolve=True))
         audio = open_audio(settings, cfg.video)
         tracker = speech_tracker(settings, cfg.video, video.width, audio)
+    pose_source = None
+    if cfg.pose.source == "mediapipe" and cfg.pipeline:  # one MediaPipe graph for both threads
+        from addressee.perception.mediapipe import MediaPipePose
+
+        pose_source = LockedPose(MediaPipePose(**cast(dict, mediapipe)))
     estimator = StreamingEstimator.from_run(
         cfg.run,
         tracking_uri=cfg.tracking_uri,
@@ -105,6 +120,7 @@ def estimate(cfg: DictConfig) -> dict:
         mediapipe=mediapipe,
         on_utterance=ended.append,
         speech_tracker=tracker,
+        **({"pose_source": pose_source} if pose_source is not None else {}),
     )
     try:
         with atomic_dir(out) as tmp:
@@ -161,9 +177,14 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
     if total is not None and cfg.max_seconds is not None:
         total = min(total, int(np.ceil(cfg.max_seconds * video.fps)))
     start = time.perf_counter()
-    frames = 0
+    # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
+    source = estimator.pose_source if cfg.pose.source == "mediapipe" else None
+    frames: Iterable[tuple] = (
+        Ahead(video, source, estimator.wants_people) if cfg.pipeline else ((*f, None) for f in video)
+    )
+    played = 0
     with tqdm(total=total, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
-        for image, t, k in video:
+        for image, t, k, ahead in frames:
             while e < len(events) and events[e][0] <= t:  # method §3.1 events due by this frame's time
                 when, i, is_start = events[e]
                 if is_start:
@@ -178,7 +199,7 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
             if audio is not None:  # the sound heard up to this frame, as a microphone would give it
                 for samples, when in audio.until(t):
                     new += estimator.push_audio(samples, when)
-            people = poses(k) if poses is not None else None
+            people = poses(k) if poses is not None else ahead
             new += estimator.push(image, t, people)
             estimates += new
             latest = new[-1] if new else latest
@@ -186,9 +207,9 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
                 shown = people if people is not None else estimator.frames[-1].people
                 speaker = estimator.speaking.speaker if estimator.speaking is not None else None
                 writer.write(annotate(image, shown, speaker, classes, latest))
-            frames += 1
+            played += 1
             bar.update(1)
-            if frames % 25 == 0:
+            if played % 25 == 0:
                 seconds = time.perf_counter() - start
                 bar.set_postfix_str(f"{t / 1000.0 / seconds:.2f}× real time" if seconds else "")
     if audio is not None:
@@ -199,7 +220,10 @@ def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns
             estimates += estimator.speech(None, when)
             current = None
     estimates += estimator.close()
-    return estimates, turn_of, frames, time.perf_counter() - start
+    if isinstance(frames, Ahead):  # poses found ahead count as the estimator's own
+        estimator.seconds["pose"] += frames.pose_seconds
+        estimator.counts["pose"] += frames.posed
+    return estimates, turn_of, played, time.perf_counter() - start
 
 
 def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tuple, estimates, frames, seconds) -> dict:

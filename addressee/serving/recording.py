@@ -4,6 +4,9 @@ speaker throughout), and the labels to score the estimates against when the CSV 
 
 from __future__ import annotations
 
+import math
+import queue
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -17,10 +20,11 @@ import pandas as pd
 from addressee.data.annotations import DEFAULT_MAPPING, Utterance, read_utterance_csv
 from addressee.errors import AddresseeError
 from addressee.evaluation.metrics import score
+from addressee.grid import FRAME_MS
 from addressee.labels import Labeling, encode
 from addressee.perception.frame import SIDES
 from addressee.perception.openpose import index_openpose, read_openpose_json
-from addressee.serving.utterance import Estimate
+from addressee.serving.utterance import Estimate, check_pose
 
 
 @dataclass(frozen=True)
@@ -168,3 +172,63 @@ def score_estimates(
         return None
     table = pd.DataFrame(rows)
     return score(table, classes), table
+
+
+class LockedPose:
+    """A pose source shared by two threads (MediaPipe's graph is not re-entrant): one call at a time."""
+
+    def __init__(self, pose_source):
+        self.pose_source, self.lock = pose_source, threading.Lock()
+
+    def __call__(self, image: np.ndarray) -> list[np.ndarray]:
+        with self.lock:
+            return self.pose_source(image)
+
+
+class Ahead:
+    """The stages overlapped: a worker thread decodes the next frames and, while `wanted()` says the
+    stream needs people (an utterance open, or speech maybe starting), runs the pose source on them, at
+    most one frame per 80 ms grid step, while the main thread encodes and decides. Yields what
+    `FrameSource` does, plus the people (None: not posed ahead; the estimator poses it if it samples it).
+    `depth` frames wait at most. An error in the worker is raised in the main thread."""
+
+    def __init__(self, frames: FrameSource, pose_source=None, wanted=lambda: True, depth: int = 3):
+        self.frames, self.pose_source, self.wanted = frames, pose_source, wanted
+        self.queue: queue.Queue = queue.Queue(maxsize=depth)
+        self.stop = threading.Event()
+        self.pose_seconds, self.posed = 0.0, 0
+        self.thread = threading.Thread(target=self._work, name="decode-and-pose", daemon=True)
+
+    def _work(self) -> None:
+        last = -math.inf
+        try:
+            for image, t, k in self.frames:
+                people = None
+                if self.pose_source is not None and t - last >= FRAME_MS - 1.0 and self.wanted():
+                    began = time.perf_counter()
+                    people = [check_pose(p) for p in self.pose_source(image)]
+                    self.pose_seconds += time.perf_counter() - began
+                    self.posed += 1
+                    last = t
+                while not self.stop.is_set():
+                    try:
+                        self.queue.put((image, t, k, people), timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if self.stop.is_set():
+                    return
+            self.queue.put(None)
+        except BaseException as err:  # noqa: BLE001  # raised again in the main thread
+            self.queue.put(err)
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, float, int, list[np.ndarray] | None]]:
+        self.thread.start()
+        try:
+            while (item := self.queue.get()) is not None:
+                if isinstance(item, BaseException):
+                    raise item
+                yield item
+        finally:
+            self.stop.set()
+            self.thread.join()

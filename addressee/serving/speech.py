@@ -4,6 +4,7 @@ CSV) and `python -m addressee.speakers` (docs/speakers.md): the audio opened, th
 
 from __future__ import annotations
 
+import math
 import queue
 import time
 from collections.abc import Iterator
@@ -16,6 +17,7 @@ from tqdm import tqdm
 
 from addressee.errors import AddresseeError
 from addressee.files import atomic_write_bytes
+from addressee.grid import FRAME_MS
 from addressee.perception.audio import RATE, Audio, read_audio
 from addressee.perception.speakers import COLUMNS, FoundUtterance, Plan, SpeechTracker, plan_cues, recording_sidecar
 from addressee.serving.recording import FrameSource, Turn
@@ -221,13 +223,14 @@ def find_in_recording(video: FrameSource, tracker: SpeechTracker, audio, poses, 
     start = time.perf_counter()
     frames = posed = 0
     pose_seconds = 0.0
-    end_ms = 0.0
+    end_ms, looked = 0.0, -math.inf
     with tqdm(total=total, unit="frame", desc="speakers", disable=not progress) as bar:
         for image, t, k in video:
             if audio is not None:
                 for samples, when in audio.until(t):
                     tracker.push_audio(samples, when)
-            if tracker.wants_frame():
+            if t - looked >= FRAME_MS - 1.0 and tracker.wants_frame():  # a frame per 80 ms, as the stream
+                looked = t
                 began = time.perf_counter()
                 people = poses(k, image)
                 pose_seconds += time.perf_counter() - began

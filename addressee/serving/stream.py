@@ -108,6 +108,7 @@ class StreamingEstimator:
         self.last_end_ms = -math.inf  # the latest end of any utterance so far
         self.speech_tracker = speech_tracker
         self.speech_events: list[SpeechEvent] = []  # what the tracker decided, in order
+        self.tracker_ms: float | None = None  # the last frame the tracker looked at
         # frames kept after they were needed, so that a speaker named late still starts where speech did
         self.keep_ms = 0.0 if speech_tracker is None else speech_tracker.lookback_ms()
         self._warm_up()
@@ -165,6 +166,12 @@ class StreamingEstimator:
             self.stats["utterances"] += 1
         return self._advance(None)
 
+    def wants_people(self) -> bool:
+        """Whether a frame pushed now may need its people: an utterance is open or still sampling, or the
+        speech tracker looks at frames now (for a worker that poses frames ahead: `recording.Ahead`)."""
+        tracker = self.speech_tracker
+        return bool(self.utterances) or (tracker is not None and tracker.wants_frame())
+
     def push_audio(self, samples: np.ndarray, time_ms: float) -> list[Estimate]:
         """Audio [channels, n] at 16 kHz (or [n] mono), its first sample at stream time `time_ms`, for the
         attached speech tracker; returns the estimates its decisions completed (usually none)."""
@@ -198,7 +205,10 @@ class StreamingEstimator:
         out = self._advance(time_ms)  # the grid times before this frame: shown by earlier frames
         self.frames.append(Frame(time_ms, image.copy(), people))
         self.last_ms = time_ms
-        if self.speech_tracker is not None and self.speech_tracker.wants_frame():
+        # the tracker looks at a frame per 80 ms grid step at most (a faster camera's others are skipped)
+        tracker_due = self.tracker_ms is None or time_ms - self.tracker_ms >= FRAME_MS - 1.0
+        if self.speech_tracker is not None and tracker_due and self.speech_tracker.wants_frame():
+            self.tracker_ms = time_ms
             frame = self.frames[-1]
             if frame.people is None:
                 frame.people = self._estimate_poses(frame.image)
