@@ -23,6 +23,7 @@ from addressee.schemas import check
 from addressee.serving import StreamingEstimator
 from addressee.serving.cli import estimate
 from addressee.serving.recording import Ahead, read_turns
+from addressee.serving.speech import open_audio
 from addressee.speakers import find_speakers
 
 
@@ -324,3 +325,21 @@ def test_frames_decoded_and_posed_ahead_in_a_worker_thread():
 
     with pytest.raises(AddresseeError, match="pose: the pose source failed"):
         list(Ahead(frames, broken))
+
+
+def test_a_microphone_without_portaudio_is_one_line(monkeypatch):
+    """Live audio needs PortAudio; where sounddevice cannot load it, `mic:<index>` is refused in one line."""
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_portaudio(name, *args, **kwargs):
+        if name == "sounddevice":
+            raise OSError("PortAudio library not found")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_portaudio)
+    with pytest.raises(AddresseeError, match=r"^mic:0: cannot be opened: PortAudio library not found \(install"):
+        open_audio({"audio": "mic:0"}, 0)
+    with pytest.raises(AddresseeError, match="speech.audio: is 'mic:x'; a microphone is mic:<device index>"):
+        open_audio({"audio": "mic:x"}, 0)

@@ -91,7 +91,8 @@ def estimate(cfg: DictConfig) -> dict:
     check_output(out)
     if cfg.threads is not None:
         torch.set_num_threads(cfg.threads)
-    video = FrameSource(str(cfg.video), cfg.max_seconds)
+    clock = time.monotonic()  # a camera's frames and a live microphone's audio on one clock
+    video = FrameSource(str(cfg.video), cfg.max_seconds, clock)
     poses = None
     if cfg.pose.source == "openpose":  # the schema asks for pose.dir with it
         poses = OpenPoseFolder(cfg.pose.dir, video.width, video.height, bool(cfg.pose.normalised))
@@ -103,7 +104,7 @@ def estimate(cfg: DictConfig) -> dict:
     audio, tracker = None, None
     if found:
         settings = cast(dict, OmegaConf.to_container(cfg.speech, resolve=True))
-        audio = open_audio(settings, cfg.video)
+        audio = open_audio(settings, cfg.video, clock)
         tracker = speech_tracker(settings, cfg.video, video.width, audio)
     pose_source = None
     if cfg.pose.source == "mediapipe" and cfg.pipeline:  # one MediaPipe graph for both threads
@@ -277,6 +278,20 @@ def print_summary(summary: dict, out: Path) -> None:
         f"  {stream['utterances']} utterances, {stream['windows']} windows, {stream['estimates']} estimates "
         f"(without: {missing}; too short: {stream['too_short']}; bridged frames: {stream['bridged']})"
     )
+    speech = summary.get("speech")
+    if speech is not None:
+        latency = speech["latency_ms"]["speaker_named"]
+        print(
+            f"  who speaks, found ({speech['cues'] or 'no cue'}): {speech['stretches']} stretches of speech, "
+            f"{speech['named']} named" + (f", {latency['median']:.0f} ms after they began (median)" if latency else "")
+        )
+        if speech["scores"]:
+            sc, who = speech["scores"], speech["scores"]["attribution"]
+            print(
+                f"  against labels: detection error {sc['detection_error_rate']:.3f}, "
+                f"{sc['annotated_utterances_streamed']} of {sc['annotated_utterances']} utterances streamed; "
+                f"who speaks: " + ", ".join(f"{cue} {a['accuracy']:.3f}" for cue, a in who.items())
+            )
     dropped = {k: v for k, v in summary["utterances"]["dropped"].items() if v}
     if dropped:
         print(f"  utterances not streamed: {', '.join(f'{k} {v}' for k, v in dropped.items())}")
@@ -284,7 +299,7 @@ def print_summary(summary: dict, out: Path) -> None:
         scores = summary[key]
         if scores:
             print(
-                f"  against the CSV's addressees ({what}): accuracy {scores['test/sequence/acc']:.3f}, "
+                f"  against the annotated addressees ({what}): accuracy {scores['test/sequence/acc']:.3f}, "
                 f"weighted F1 sequences {scores['test/sequence/f1_weighted']:.3f}, "
                 f"utterances {scores['test/utterance/f1_weighted']:.3f}, "
                 f"first window {scores['test/first/f1_weighted']:.3f}"

@@ -42,7 +42,10 @@ class FrameSource:
     """A video file or a camera (an integer index) → `(image BGR, time_ms, frame number)` in order.
     A file's frame k is at k / fps; a camera's frames at the wall-clock time they were read."""
 
-    def __init__(self, video: str | int, max_seconds: float | None = None):
+    def __init__(self, video: str | int, max_seconds: float | None = None, clock_start: float | None = None):
+        """`clock_start`: the time.monotonic() a camera's frame times count from (default: when reading
+        starts); a live microphone stamps its audio on the same clock."""
+        self.clock_start = clock_start
         self.camera = isinstance(video, int) or (isinstance(video, str) and video.isdigit())
         self.name = str(video)
         if not self.camera and not Path(str(video)).is_file():
@@ -66,7 +69,7 @@ class FrameSource:
         return None if self.camera else 1000.0 * self.frame_count / self.fps
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, float, int]]:
-        start = time.monotonic()
+        start = self.clock_start if self.clock_start is not None else time.monotonic()
         k = 0
         while True:
             ok, image = self.capture.read()

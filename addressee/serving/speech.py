@@ -58,7 +58,9 @@ class Microphone:
         try:
             import sounddevice
         except OSError as err:  # the package is there, the PortAudio library is not
-            raise AddresseeError(f"mic:{device}", f"cannot be opened: PortAudio is missing ({err})") from None
+            raise AddresseeError(
+                f"mic:{device}", f"cannot be opened: {err} (install it: apt install libportaudio2)"
+            ) from None
         try:
             info = sounddevice.query_devices(device, "input")
             self.channels = int(channels or info["max_input_channels"])
