@@ -72,8 +72,9 @@ clean:  ## remove generated outputs (keeps .venv)
 	rm -rf outputs/* .pytest_cache
 	touch outputs/.gitkeep
 
-figure: $(STAMP)  ## redraw docs/synthetic_corpus.png
+figure: $(STAMP)  ## redraw docs/synthetic_corpus.png and docs/speakers_timeline.png
 	$(BIN)/python docs/make_corpus_figure.py
+	$(BIN)/python docs/make_speakers_figure.py
 
 baseline: $(STAMP)  ## difficulty check: logistic regression on mean pose, fold 0
 	$(BIN)/python benchmarks/baseline_pose_lr.py fold=0

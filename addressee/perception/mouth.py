@@ -321,6 +321,11 @@ class MouthMotion:
         while history and history[0][0] < float(time_ms) - self.keep_ms:
             history.popleft()
 
+    def history(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """The side's kept (times ms [T], openings [T]), for plots."""
+        pairs = np.array(list(self._history.get(side, ())), dtype=np.float64).reshape(-1, 2)
+        return pairs[:, 0], pairs[:, 1]
+
     def openings(self, side: str, start_ms: float, end_ms: float) -> np.ndarray:
         """[T] the side's openings at start_ms ≤ t ≤ end_ms (NaN where none was found)."""
         return np.array([v for t, v in self._history.get(side, ()) if start_ms <= t <= end_ms], dtype=np.float64)
