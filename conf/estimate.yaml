@@ -3,7 +3,7 @@
 defaults:
   - _self_
   - mediapipe@pose.mediapipe: default
-  - speech@speech: default
+  - speech@speech: auto
 
 run: ???  # a run folder (config.yaml + weights.pt), runs:/<run_id> or models:/<name>/<version>
 video: ???  # a video file, or a camera index (0, 1, …)
@@ -12,7 +12,7 @@ out: ???  # output folder: estimates.csv, annotated.mp4, summary.json (+ utteran
 utterances: null  # who speaks when: an utterance CSV as preprocessing reads it (speaker,start_ms,end_ms[,addressee])
 speaker: null  # or one speaker throughout: left | right
 # neither: who speaks when is found by the stream from the recording's sound and the people's mouths
-# (speech, conf/speech/default.yaml, docs/speakers.md)
+# (speech, conf/speech/auto.yaml, docs/speakers.md)
 labels: null  # (found speech) an annotated utterance CSV to score against: found speech's F1 and speech scores
 speakers:  # the CSV's speaker names → where they stand in the robot's view
   person1: left

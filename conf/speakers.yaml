@@ -4,7 +4,7 @@
 defaults:
   - _self_
   - mediapipe@pose.mediapipe: default
-  - speech@speech: default
+  - speech@speech: auto
 
 video: ???  # a video file (its audio track, or speech.audio=WAV)
 out: ???  # the utterance CSV to write (speaker,start_ms,end_ms,confidence,source,…); a summary .json beside it

@@ -1,7 +1,7 @@
-# Who speaks when, found from the recording itself (addressee/perception/speakers.py, docs/speakers.md):
-# voice activity says *when*; the sound's direction and the people's mouths say *who*. Read by
-# `python -m addressee.speakers` and by `python -m addressee.estimate` when it is given neither
-# utterances= nor speaker= (speech found inline).
+# speech=auto: who speaks when, found from the recording itself (addressee/perception/speakers.py,
+# docs/speakers.md): voice activity says *when*; the sound's direction and the people's mouths say *who*,
+# each cue where the recording has it (cues: auto). Read by `python -m addressee.speakers` and by
+# `python -m addressee.estimate` when it is given neither utterances= nor speaker= (speech found inline).
 cues: auto  # auto: direction where the audio has ≥ 2 channels and a microphone geometry, the mouth besides
             # (and alone without audio) | sound: direction only | sight: the mouth only | both: direction and mouth
 audio: null  # null: the video's own audio track | a WAV file recorded with it | (estimate, live) mic:<device index>
