@@ -48,7 +48,7 @@ def find_speakers(cfg: DictConfig) -> dict:
         "threads": torch.get_num_threads(),
         **speech_summary(tracker, labels),
     }
-    summary["unnamed_stretches"] = write_found(tracker.found, out)
+    summary["unnamed_stretches"] = write_found(tracker.found, out, labels)
     atomic_write_bytes(out.with_suffix(".json"), (json.dumps(summary, indent=2, allow_nan=True) + "\n").encode())
     print_summary(summary, out)
     return summary

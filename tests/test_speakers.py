@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -13,12 +14,14 @@ import pytest
 from scipy.io import wavfile
 
 from addressee.config import compose
+from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
 from addressee.evaluation.speech import attribution, boundary_errors, detection_error, match
 from addressee.models.loading import untrained_run
 from addressee.perception.speakers import COLUMNS, FoundUtterance, SpeechEvent, fuse, plan_cues
+from addressee.preprocess.pipeline import preprocess
 from addressee.schemas import check
 from addressee.serving import StreamingEstimator
 from addressee.serving.cli import estimate
@@ -237,9 +240,19 @@ def test_who_speaks_is_found_from_sound_and_sight(recordings, tmp_path):
     assert attribution["sound"]["accuracy"] >= 0.8 and attribution["both"]["accuracy"] >= 0.9
     assert attribution["sight"]["accuracy"] >= 0.7
     found = pd.read_csv(out)
-    assert list(found.columns) == list(COLUMNS) and set(found["speaker"]) == {"left", "right"}
-    turns, _ = read_turns(out, {})  # the CSV estimate and preprocessing read
+    assert list(found.columns) == [*COLUMNS[:3], "addressee", *COLUMNS[3:]]  # with labels=: their addressees
+    assert set(found["speaker"]) == {"left", "right"}
+    turns, _ = read_turns(out, {})  # the CSV estimate reads
     assert len(turns) == len(found) == summary["named"]
+    # and preprocessing: the found timing with the annotated addressees, into a store
+    shutil.copy(out, slot / "found.csv")
+    cfg = compose(
+        [f"corpus.root={slot.parent}", f"output={tmp_path / 'store'}", "annotations.format=csv",
+         "annotations.csv=found.csv", "+speakers.left=left", "+speakers.right=right"],
+        "preprocess",
+    )  # fmt: skip
+    preprocess(cfg)
+    assert len(SequenceStore(tmp_path / "store").sequences) > 0
     assert json.loads(out.with_suffix(".json").read_text())["scores"]["utterances"] == scores["utterances"]
 
 

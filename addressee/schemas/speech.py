@@ -1,4 +1,4 @@
-"""conf/speech/default.yaml: how speech is found from a recording (`python -m addressee.speakers`, and
+"""conf/speech/auto.yaml: how speech is found from a recording (`python -m addressee.speakers`, and
 `python -m addressee.estimate` without an utterance CSV; docs/speakers.md)."""
 
 from pydantic import model_validator

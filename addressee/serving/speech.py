@@ -23,6 +23,8 @@ from addressee.perception.speakers import COLUMNS, FoundUtterance, Plan, SpeechT
 from addressee.serving.recording import FrameSource, Turn
 from addressee.serving.utterance import UtteranceEnd
 
+#: The addressee written for found speech that no annotated utterance overlaps (a false alarm).
+UNMATCHED = "UNMATCHED"
 #: Audio goes to the tracker in blocks of this many ms (a multiple of both VADs' frames: 32 and 30 ms).
 BLOCK_MS = 96
 
@@ -131,13 +133,25 @@ def speech_tracker(settings: dict, video: str | int, width: int, audio, parts: d
     return SpeechTracker(settings, plan, width, RATE, parts)
 
 
-def write_found(found: list[FoundUtterance], path: Path) -> int:
+def write_found(found: list[FoundUtterance], path: Path, labels: list[Turn] | None = None) -> int:
     """The named stretches as the utterance CSV preprocessing and `estimate` read (speaker, start_ms,
-    end_ms) plus how sure and from which cue; returns how many stretches named nobody (left out)."""
+    end_ms) plus how sure and from which cue; with `labels` (an annotation), an `addressee` column too: the
+    addressee of the annotated utterance each overlaps most (`UNMATCHED` where none does: preprocessing
+    counts it as an unknown label). Returns how many stretches named nobody (left out)."""
     named = [u for u in found if u.speaker is not None and u.end_ms is not None]
     table = pd.DataFrame([u.row() for u in named], columns=list(COLUMNS))
+    if labels is not None:
+        spans = [(t.start_ms, t.end_ms) for t in labels]
+        table.insert(3, "addressee", [_addressee(u, spans, labels) for u in named])
     atomic_write_bytes(path, table.to_csv(index=False).encode())
     return len(found) - len(named)
+
+
+def _addressee(u: FoundUtterance, spans: list[tuple[float, float]], labels: list[Turn]) -> str:
+    assert u.end_ms is not None  # only ended stretches are written
+    overlaps = [min(u.end_ms, e) - max(u.start_ms, s) for s, e in spans]
+    best = int(np.argmax(overlaps)) if overlaps else -1
+    return (labels[best].addressee or UNMATCHED) if best >= 0 and overlaps[best] > 0 else UNMATCHED
 
 
 def label_turns(ended: list[UtteranceEnd], labels: list[Turn]) -> dict[int, int]:
