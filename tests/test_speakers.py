@@ -356,3 +356,12 @@ def test_a_microphone_without_portaudio_is_one_line(monkeypatch):
         open_audio({"audio": "mic:0"}, 0)
     with pytest.raises(AddresseeError, match="speech.audio: is 'mic:x'; a microphone is mic:<device index>"):
         open_audio({"audio": "mic:x"}, 0)
+
+
+def test_a_reader_that_stops_early_does_not_hang_the_worker():
+    frames = [(np.zeros((4, 4, 3), np.uint8), 80.0 * k, k) for k in range(50)]
+    ahead = Ahead(frames, None, depth=1)
+    for _image, _t, k, _people in ahead:
+        if k == 2:
+            break  # the worker holds a full queue; stopping must still end it
+    assert not ahead.thread.is_alive()

@@ -213,17 +213,21 @@ class Ahead:
                     self.pose_seconds += time.perf_counter() - began
                     self.posed += 1
                     last = t
-                while not self.stop.is_set():
-                    try:
-                        self.queue.put((image, t, k, people), timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if self.stop.is_set():
+                if not self._put((image, t, k, people)):
                     return
-            self.queue.put(None)
+            self._put(None)
         except BaseException as err:  # noqa: BLE001  # raised again in the main thread
-            self.queue.put(err)
+            self._put(err)
+
+    def _put(self, item) -> bool:
+        """Hand `item` over, unless the main thread has stopped reading (then never block on it)."""
+        while not self.stop.is_set():
+            try:
+                self.queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, float, int, list[np.ndarray] | None]]:
         self.thread.start()
