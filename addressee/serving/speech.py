@@ -16,6 +16,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from addressee.errors import AddresseeError
+from addressee.evaluation.speech import attribution, boundary_errors, detection_error, match
 from addressee.files import atomic_write_bytes
 from addressee.grid import FRAME_MS
 from addressee.perception.audio import RATE, Audio, read_audio
@@ -127,9 +128,7 @@ def speech_tracker(settings: dict, video: str | int, width: int, audio, parts: d
     channels = 0 if audio is None else audio.channels
     sidecar = recording_sidecar(video)
     where = str(settings.get("audio") or video)
-    plan: Plan = plan_cues(settings, channels, sidecar, where)
-    if not plan.voice and not plan.sight:
-        raise AddresseeError(where, "has no audio track and speech.cues leaves out the mouths: nothing can find speech")
+    plan: Plan = plan_cues(settings, channels, sidecar, where)  # without audio the mouths always run
     return SpeechTracker(settings, plan, width, RATE, parts)
 
 
@@ -141,29 +140,22 @@ def write_found(found: list[FoundUtterance], path: Path, labels: list[Turn] | No
     named = [u for u in found if u.speaker is not None and u.end_ms is not None]
     table = pd.DataFrame([u.row() for u in named], columns=list(COLUMNS))
     if labels is not None:
-        spans = [(t.start_ms, t.end_ms) for t in labels]
-        table.insert(3, "addressee", [_addressee(u, spans, labels) for u in named])
+        best = match([(u.start_ms, float(u.end_ms or u.start_ms)) for u in named], _spans(labels))
+        addressees = [UNMATCHED if i is None else labels[i].addressee or UNMATCHED for i in best]
+        table.insert(3, "addressee", addressees)
     atomic_write_bytes(path, table.to_csv(index=False).encode())
     return len(found) - len(named)
 
 
-def _addressee(u: FoundUtterance, spans: list[tuple[float, float]], labels: list[Turn]) -> str:
-    assert u.end_ms is not None  # only ended stretches are written
-    overlaps = [min(u.end_ms, e) - max(u.start_ms, s) for s, e in spans]
-    best = int(np.argmax(overlaps)) if overlaps else -1
-    return (labels[best].addressee or UNMATCHED) if best >= 0 and overlaps[best] > 0 else UNMATCHED
+def _spans(turns: list[Turn]) -> list[tuple[float, float]]:
+    return [(t.start_ms, t.end_ms) for t in turns]
 
 
 def label_turns(ended: list[UtteranceEnd], labels: list[Turn]) -> dict[int, int]:
     """Each streamed utterance → the annotated turn it overlaps most (any speaker: a wrongly named
     speaker is scored on the annotated utterance's addressee, through the wrong person's face)."""
-    out: dict[int, int] = {}
-    for u in ended:
-        overlaps = [min(u.end_ms, t.end_ms) - max(u.start_ms, t.start_ms) for t in labels]
-        best = int(np.argmax(overlaps)) if overlaps else -1
-        if best >= 0 and overlaps[best] > 0:
-            out[u.utterance] = best
-    return out
+    best = match([(u.start_ms, u.end_ms) for u in ended], _spans(labels))
+    return {u.utterance: i for u, i in zip(ended, best, strict=True) if i is not None}
 
 
 def _stats(values: list[float]) -> dict[str, float] | None:
@@ -181,8 +173,6 @@ def speech_summary(
 ) -> dict:
     """summary.json's `speech`: what was found with which cues, how late, and — with an annotation — how
     well (docs/speakers.md's definitions, addressee/evaluation/speech.py)."""
-    from addressee.evaluation.speech import attribution, boundary_errors, detection_error
-
     found = [u for u in tracker.found if u.end_ms is not None]
     named = [u for u in found if u.speaker is not None]
     plan = tracker.plan
@@ -207,7 +197,7 @@ def speech_summary(
         "scores": None,
     }
     if labels:
-        reference = [(t.start_ms, t.end_ms) for t in labels]
+        reference = _spans(labels)
         segments = [(u.start_ms, float(u.end_ms)) for u in found if u.end_ms is not None]
         truth = [(t.speaker, t.start_ms, t.end_ms) for t in labels]
         per_cue = {
