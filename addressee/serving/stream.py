@@ -219,8 +219,7 @@ class StreamingEstimator:
 
     def close(self) -> list[Estimate]:
         """The stream ended: every utterance ends (at the last frame's end), its last windows come out."""
-        if self.speech_tracker is not None:
-            self._speech(self.speech_tracker.close(self._stream_end()))
+        out = self._speech(self.speech_tracker.close(self._stream_end())) if self.speech_tracker is not None else []
         if self.speaking is not None:
             end = self.speaking.pause_ms if self.speaking.pause_ms is not None else self._stream_end()
             self._end(self.speaking, end)
@@ -230,7 +229,7 @@ class StreamingEstimator:
             utterance.end_ms = min(
                 utterance.end_ms, utterance.start_ms + FRAME_MS * grid.samples_before(utterance.start_ms, stream_end)
             )
-        out = self._advance(math.inf)
+        out += self._advance(math.inf)
         self.frames.clear()
         return out
 
@@ -249,10 +248,8 @@ class StreamingEstimator:
         if time_ms is None or self.last_ms is None:
             return self._now(time_ms)
         floor = self.frames[0].time_ms if self.frames else self.last_ms
-        ended = [u.end_ms for u in self.utterances if u.end_ms is not None]
-        if self.speaking is not None and self.speaking.pause_ms is not None:
-            ended.append(self.speaking.pause_ms)
-        return max([float(time_ms), floor, self.last_end_ms, *ended])
+        paused = self.speaking.pause_ms if self.speaking is not None else None
+        return max(float(time_ms), floor, self.last_end_ms, paused if paused is not None else -math.inf)
 
     def _stream_end(self) -> float:
         return (self.last_ms + self.interval_ms) if self.last_ms is not None else 0.0
