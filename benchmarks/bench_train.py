@@ -1,6 +1,7 @@
-"""Training cost per fusion on this machine: one step (10 sequences) and one epoch.
+"""Training cost per fusion on this machine: one step (10 sequences) and one epoch, then a per-part
+roofline of one model's step.
 
-    python benchmarks/bench_train.py [--epoch] [Hydra overrides]      (make bench)
+    python benchmarks/bench_train.py [--epoch] [--roofline FUSION|none] [--no-steps] [Hydra overrides]      (make bench)
 
 Each fusion is built exactly as `python train.py` builds it (`addressee.training.build`: datamodule,
 LightningModule with its input transform, optimisers and scheduler from conf/optim, the configured
@@ -9,10 +10,19 @@ fusion parameters) and trained by a real Lightning `Trainer`: a step is the modu
 included.
 The epoch time is measured by running a full training epoch when `--epoch` is given (minutes per face
 model on a CPU), otherwise estimated as steps-per-epoch × step time, and printed as such.
+
+The roofline (`benchmarks/roofline.py`; `--roofline intermediate` by default) takes one real batch of the
+fold's training split through the model as `train.py` builds it, under its precision (`trainer=cpu_fast`, bf16
+autocast, unless the overrides name a trainer), and prints per part — each face convolution, pooling and activation,
+the 18,496 → 4,624 linear, the pose encoder, the LSTM, the heads, the optimisers' step, the input
+transform and the data loader — its forward and backward time, FLOPs, bytes moved and the fraction of this
+CPU's peak (a bf16 and an fp32 matmul and a copy, measured in the same run) it reaches.
+`--no-steps` prints the roofline alone.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import statistics
 import sys
@@ -23,10 +33,25 @@ from pathlib import Path
 
 import lightning as L
 import torch
+import torch.nn.functional as F
+
+from roofline import (
+    Row,
+    capture_inputs,
+    measure_peaks,
+    median_s,
+    optimizer_row,
+    part_row,
+    print_roofline,
+    transform_row,
+)
+from torch import nn
 
 from addressee.config import compose
 from addressee.models import FUSIONS
+from addressee.models.network import AddresseeNet
 from addressee.training.build import build_datamodule, build_module, build_trainer
+from addressee.training.memory import keep_freed_memory
 
 
 class StepTimer(L.Callback):
@@ -58,17 +83,120 @@ def run_steps(overrides: list[str], fusion: str, steps: int | None) -> StepTimer
     return timer
 
 
+def describe(module: nn.Module) -> str:
+    if isinstance(module, nn.Conv2d):
+        k = "×".join(map(str, module.kernel_size))
+        return f"conv {module.in_channels}→{module.out_channels} {k}"
+    if isinstance(module, nn.Linear):
+        return f"linear {module.in_features:,}→{module.out_features:,}"
+    if isinstance(module, nn.LSTM):
+        return f"LSTM {module.input_size:,}→{module.hidden_size}"
+    if isinstance(module, nn.MaxPool2d):
+        return "max-pool 2"
+    return type(module).__name__
+
+
+def parts_of(net: nn.Module) -> dict[str, nn.Module]:
+    """The roofline's parts: for the 2023 network each layer of the face encoder, the pose encoder whole,
+    each LSTM and linear layer of the fusion, the head whole; for a composed network its five parts."""
+    if not isinstance(net, AddresseeNet):
+        return {name: child for name, child in net.named_children() if name != "transform"}
+    parts: dict[str, nn.Module] = {}
+    if net.face_encoder is not None:
+        layers = [*net.face_encoder.features, *net.face_encoder.project]
+        parts |= {f"face {describe(m)}": m for m in layers if not isinstance(m, nn.Flatten | nn.LeakyReLU)}
+        # the activations by position: several have the same description
+        for i, m in enumerate(layers):
+            if isinstance(m, nn.LeakyReLU):
+                parts[f"face leaky-relu after #{i}"] = m
+    if net.pose_encoder is not None:
+        parts["pose encoder (4 conv, 2 linear)"] = net.pose_encoder
+    for name, m in net.fusion.named_modules():
+        if isinstance(m, nn.LSTM | nn.Linear):
+            parts[f"fusion {name} {describe(m)}"] = m
+    parts["head (leaky-relu, linear, log-softmax)"] = net.head
+    return parts
+
+
+def roofline(overrides: list[str], fusion: str, repeats: int = 5) -> None:
+    """The per-part roofline of `fusion`'s training step as `train.py` builds it (see the module's doc)."""
+    fast = [] if any(o.startswith("trainer=") for o in overrides) else ["trainer=cpu_fast"]
+    cfg = compose([*fast, *overrides, f"fusion={fusion}", "logger=none"])
+    L.seed_everything(cfg.seed, verbose=False)
+    dm = build_datamodule(cfg, quiet=True)
+    dm.setup("fit")
+    loader = dm.train_dataloader()
+    batches = iter(loader)
+    batch = next(batches)
+    module = build_module(cfg).train()
+    configured = module.configure_optimizers()
+    optimizers = list(configured[0] if isinstance(configured, tuple) else configured)
+    precision = str(cfg.trainer.precision)
+    autocast = torch.bfloat16 if precision.startswith("bf16") else None
+    if precision not in ("bf16-mixed", "32-true", "32"):
+        sys.exit(f"the roofline runs the CPU's precisions (bf16-mixed, 32-true), not trainer.precision={precision}")
+    cast = (lambda: torch.autocast("cpu", dtype=autocast)) if autocast else contextlib.nullcontext
+    if cfg.trainer.keep_freed_memory:
+        keep_freed_memory()  # as build_trainer does for a run
+    net = module.net
+    inputs = module._inputs(batch)
+
+    def forward():
+        with cast():
+            return F.nll_loss(net(*inputs).float(), batch["label"])
+
+    parts = parts_of(net)
+    captured = capture_inputs(net, parts, forward)
+    rows = [part_row(name, part, captured[name], autocast, repeats) for name, part in parts.items()]
+    # the whole step, together: forward, backward, the optimisers (their state exists after the first)
+    timings: dict[str, list[float]] = {"forward": [], "backward": [], "optimiser step": []}
+    for i in range(repeats + 2):
+        for opt in optimizers:
+            opt.zero_grad()
+        t0 = time.perf_counter()
+        loss = forward()
+        t1 = time.perf_counter()
+        loss.backward()
+        t2 = time.perf_counter()
+        for opt in optimizers:
+            opt.step()
+        t3 = time.perf_counter()
+        if i >= 2:
+            for key, seconds in zip(timings, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+                timings[key].append(seconds)
+    rows.append(optimizer_row(optimizers, repeats))
+    rows.append(transform_row("input transform (augment, resize)", lambda: module._inputs(batch), repeats))
+    load = median_s(lambda: next(batches, None) or next(iter(loader)), repeats)
+    rows.append(Row(f"data loader ({loader.num_workers} workers)", load, 0.0, 0, 0, torch.float32))
+    whole = {key: statistics.median(v) for key, v in timings.items()}
+    peaks = measure_peaks()
+    names = " + ".join(type(o).__name__ + ("(fused)" if o.defaults.get("fused") else "") for o in optimizers)
+    title = (
+        f"roofline: {fusion} fusion, trainer.precision={precision}, channels-last {bool(cfg.trainer.channels_last)}, "
+        f"freed memory kept {bool(cfg.trainer.keep_freed_memory)}, batch {len(batch['label'])}, optimisers {names}"
+    )
+    print_roofline(rows, peaks, title, whole)
+
+
 def main(argv: list[str]) -> None:
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)  # one line per fusion, not Lightning's
     warnings.filterwarnings("ignore", module="lightning")
     full_epoch = "--epoch" in argv
-    overrides = [a for a in argv if a != "--epoch"]
+    roofline_fusion = "intermediate"
+    if "--roofline" in argv:
+        at = argv.index("--roofline")
+        if at + 1 >= len(argv) or argv[at + 1] not in (*FUSIONS, "none"):
+            sys.exit(f"--roofline takes a fusion ({', '.join(FUSIONS)}) or none")
+        roofline_fusion = argv[at + 1]
+        argv = argv[:at] + argv[at + 2 :]
+    steps = "--no-steps" not in argv
+    overrides = [a for a in argv if a not in ("--epoch", "--no-steps")]
     cfg = compose(overrides)
     dm = build_datamodule(cfg, quiet=True)
     dm.setup("fit")
     steps_per_epoch = len(dm.train_dataloader())
     print(f"{torch.get_num_threads()} CPU threads, {steps_per_epoch} steps per epoch (fold {dm.fold})")
-    for fusion in FUSIONS:
+    for fusion in FUSIONS if steps else ():
         times = run_steps(overrides, fusion, 8).times[3:]  # the first steps warm up (optimiser state)
         step_s = statistics.median(times)
         if full_epoch:
@@ -77,6 +205,8 @@ def main(argv: list[str]) -> None:
             epoch = f"{step_s * steps_per_epoch:7.0f} s estimated"
         batch = cfg.data.batch_size
         print(f"{fusion:<13} step {step_s:6.2f} s ({batch / step_s:5.1f} sequences/s)   epoch {epoch}")
+    if roofline_fusion != "none":
+        roofline(overrides, roofline_fusion)
 
 
 if __name__ == "__main__":

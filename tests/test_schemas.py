@@ -221,7 +221,7 @@ def test_the_names_listed_by_hand_are_the_codes():
     assert set(get_args(Accelerator)) == AcceleratorRegistry.available_accelerators() | {"auto", "gpu"}
     set_by_the_run = {"self", "callbacks", "logger", "default_root_dir", "enable_checkpointing"}
     trainer_arguments = set(inspect.signature(lightning.Trainer.__init__).parameters) - set_by_the_run
-    assert set(Trainer.model_fields) == trainer_arguments | {"channels_last"}
+    assert set(Trainer.model_fields) == trainer_arguments | {"channels_last", "keep_freed_memory"}
     parts = {name for name, _ in build_model("intermediate", "binary", image_size=26).named_children()}
     assert set(get_args(NetworkPart)) == parts
 

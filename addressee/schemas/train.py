@@ -3,6 +3,8 @@ Lightning arguments: schemas/trainer.py). Checked by `training.checks.check_conf
 built; what needs files or Hydra's state (a checkpoint to resume, DDP in a multirun, the face CNN's
 minimum size) is checked there, after this."""
 
+import importlib
+import inspect
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -121,6 +123,27 @@ class Optimizer(Schema):
     eps: Number("an epsilon > 0", gt=0) = None
     amsgrad: Flag() = None
     maximize: Flag() = None
+    fused: Flag() = None  # one fused kernel per step (SGD, Adam, AdamW on the CPU): docs/training.md
+    foreach: Flag() = None  # the multi-tensor implementation, for an optimiser without a fused one (RMSprop)
+
+    @model_validator(mode="after")
+    def _fused_where_torch_has_it(self):
+        if self.fused and self.foreach:
+            raise refuse("is true beside foreach: true; torch runs one implementation, so set one of them", "fused")
+        if self.fused and not has_argument(self.target, "fused"):
+            raise refuse(f"is true but {self.target} has no fused implementation; use foreach: true", "fused")
+        return self
+
+
+def has_argument(target: str, name: str) -> bool:
+    """Whether the class at `target` (a torch.optim path) takes the keyword `name`; an unknown path is
+    left for instantiation to refuse."""
+    module, _, attribute = target.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), attribute)
+    except (ImportError, AttributeError, ValueError):
+        return True
+    return name in inspect.signature(cls).parameters
 
 
 class FaceOptimizer(Optimizer):

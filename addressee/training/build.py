@@ -21,6 +21,7 @@ from addressee.evaluation.callback import TestEvaluation
 from addressee.models import build_model
 from addressee.models.composed import build_composed, is_composed
 from addressee.models.module import AddresseeModule, OptimizerGroup
+from addressee.training.memory import keep_freed_memory
 from addressee.tracking import resolve_uri
 
 
@@ -127,6 +128,8 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
     arguments = cast(dict[str, Any], OmegaConf.to_container(cfg.trainer, resolve=True))
     arguments.pop("channels_last", None)  # the face CNN's memory format (build_module), not a Trainer argument
+    if arguments.pop("keep_freed_memory", False):  # the process's allocator, not a Trainer argument
+        keep_freed_memory()
     return L.Trainer(
         **arguments,
         callbacks=callbacks,

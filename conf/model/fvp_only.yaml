@@ -27,19 +27,19 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 2.451015998181543e-05}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 2.451015998181543e-05, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.7040027286489734}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.002531552429262647}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.002531552429262647, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.5655703412911935}
     merge:
       parts: [fusion.merge]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 9.132820980623058e-05}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 9.132820980623058e-05, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.6881760734314196}
     temporal:
       parts: [fusion.temporal, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.0015692335670628003}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.0015692335670628003, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.6870177811515157}
 
 data:

@@ -24,15 +24,15 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 1.573412377990971e-05}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 1.573412377990971e-05, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9885493012716524}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.003571488805052918}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.003571488805052918, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.6521010094542268}
     temporal:
       parts: [fusion, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.004611480725933471}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.004611480725933471, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.6204113849369908}
 
 data:

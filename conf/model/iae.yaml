@@ -18,15 +18,15 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.00018}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.00018, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.75}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.01}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.01, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9725}
     temporal:
       parts: [fusion, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 9e-05}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 9e-05, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.5}
 
 data:

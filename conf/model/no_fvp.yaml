@@ -25,15 +25,15 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 1.463139710565001e-05}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 1.463139710565001e-05, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.7826448220657637}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.003745058952164801}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.003745058952164801, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9968216314529336}
     temporal:
       parts: [fusion, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 9.75770287145608e-06}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 9.75770287145608e-06, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9768888736304692}
 
 data:

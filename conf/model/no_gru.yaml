@@ -28,19 +28,19 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 1.141263694798195e-05}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 1.141263694798195e-05, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.515198764538405}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.007395801210552163}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.007395801210552163, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.882474752727352}
     merge:
       parts: [fusion.merge]
-      optimizer: {_target_: torch.optim.SGD, _partial_: true, lr: 1.770229281745425e-05}
+      optimizer: {_target_: torch.optim.SGD, _partial_: true, lr: 1.770229281745425e-05, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.835524861287599}
     temporal:
       parts: [fusion.temporal, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.0006808440783860434}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.0006808440783860434, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9665343663087594}
 
 data:

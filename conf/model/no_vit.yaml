@@ -28,19 +28,19 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 6.2434569476523e-06}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 6.2434569476523e-06, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9648575321102906}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.0011578616259374792}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.0011578616259374792, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.8559861452524555}
     merge:
       parts: [fusion.merge]
-      optimizer: {_target_: torch.optim.SGD, _partial_: true, lr: 4.674371395607875e-05}
+      optimizer: {_target_: torch.optim.SGD, _partial_: true, lr: 4.674371395607875e-05, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.7731060538976027}
     temporal:
       parts: [fusion.temporal, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.001354478374500362}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.001354478374500362, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.568631393621717}
 
 data:

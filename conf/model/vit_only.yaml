@@ -24,15 +24,15 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 4.884681028313674e-05}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 4.884681028313674e-05, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.7903465352816105}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.0022428527727894145}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.0022428527727894145, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.7781619849495032}
     temporal:
       parts: [fusion, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.00016485855004184032}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 0.00016485855004184032, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9117016673619333}
 
 data:

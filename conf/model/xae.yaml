@@ -31,19 +31,19 @@ model:
   optimizers:  # one per part, each with its ExponentialLR stepped per epoch
     face:
       parts: [face_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 3.791e-05}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 3.791e-05, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.70807}
     pose:
       parts: [pose_encoder]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.00117708}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.00117708, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.96882}
     merge:
       parts: [fusion.merge]
-      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.00185}
+      optimizer: {_target_: torch.optim.RMSprop, _partial_: true, lr: 0.00185, foreach: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.51241}
     temporal:
       parts: [fusion.temporal, head]
-      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 6.085e-05}
+      optimizer: {_target_: torch.optim.Adam, _partial_: true, lr: 6.085e-05, fused: true}
       scheduler: {_target_: torch.optim.lr_scheduler.ExponentialLR, _partial_: true, gamma: 0.9274}
 
 data:

@@ -12,3 +12,4 @@ limit_train_batches: null
 limit_val_batches: null
 limit_test_batches: null
 channels_last: false  # not a Trainer argument: the face CNN's memory format (training/build.py)
+keep_freed_memory: true  # not a Trainer argument: freed large blocks reused, not page-faulted anew (training/memory.py)

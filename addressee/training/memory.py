@@ -1,0 +1,38 @@
+"""Freed memory kept for the next step (`trainer.keep_freed_memory`, docs/training.md#the-cpu-fast-path).
+
+glibc's malloc hands every block over 32 MB straight back to the kernel when it is freed (mmap, then
+munmap). A training step of the 2023 model frees and asks again for several such blocks — the face
+linear's gradient (342 MB in fp32), its bf16 weight copy under autocast (171 MB) and their temporaries —
+so each step gets them as fresh pages, which the kernel faults in and zeroes one 4 KB page at a time:
+about 170,000 page faults and half of that layer's time in a step. `keep_freed_memory()` asks glibc
+(mallopt) to serve large blocks from its heap and to keep what is freed there, so the next step reuses
+the same pages. The process then holds its peak memory until it exits, as a caching allocator does; the
+arithmetic is untouched (the same metrics, bit for bit).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import platform
+
+# mallopt parameters (glibc's malloc.h)
+M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_MAX = -1, -2, -4
+TOP_PAD = 64 << 20  # grow the heap 64 MB at a time: fewer brk calls for the step's first large blocks
+
+
+def glibc() -> ctypes.CDLL | None:
+    """The C library, where it is glibc (Linux); None elsewhere (macOS, musl): there is nothing to set."""
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return None
+    return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+
+
+def keep_freed_memory() -> bool:
+    """Large blocks from glibc's heap, none given back to the kernel; True where it took effect."""
+    libc = glibc()
+    if libc is None:
+        return False
+    # M_MMAP_MAX 0: no block of its own mapping; the trim threshold at its maximum: the heap never shrinks
+    settings = ((M_MMAP_MAX, 0), (M_TRIM_THRESHOLD, 2**31 - 1), (M_TOP_PAD, TOP_PAD))
+    return all(libc.mallopt(parameter, value) == 1 for parameter, value in settings)

@@ -1,0 +1,134 @@
+"""Fused optimiser steps in every preset, the same update as the per-parameter loop to float rounding, and
+freed memory kept for the next step (docs/training.md#fused-optimiser-steps)."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import torch
+from helpers import ONE_SHORT_EPOCH
+
+from addressee.config import compose
+from addressee.errors import AddresseeError
+from addressee.paths import PROJECT_DIR
+from addressee.training.build import build_datamodule, build_module, build_trainer
+from addressee.training.checks import check_config
+from addressee.training.memory import glibc, keep_freed_memory
+
+#: Every model preset: the 2023 model (conf/optim) and each composed one (its own optimiser groups).
+MODELS = ["model=paper2023"] + [f"model={p.stem}" for p in sorted((PROJECT_DIR / "conf/model").glob("*.yaml"))
+                                if p.stem != "paper2023"]  # fmt: skip
+
+
+def optimizers(overrides: list[str]) -> list[torch.optim.Optimizer]:
+    configured = build_module(compose(overrides)).configure_optimizers()
+    return list(configured[0] if isinstance(configured, tuple) else configured)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_every_preset_steps_fused_where_torch_has_it(model):
+    """SGD, Adam and AdamW take the fused kernel; RMSprop, which has none, the multi-tensor one."""
+    for opt in optimizers([model, "optim=reference_late"] if model == "model=paper2023" else [model]):
+        if "fused" in inspect.signature(type(opt)).parameters:
+            assert opt.defaults["fused"], f"{model}: {type(opt).__name__} is not fused"
+        else:
+            assert opt.defaults["foreach"], f"{model}: {type(opt).__name__} is neither fused nor foreach"
+
+
+def _steps(kind, fused: bool, steps: int = 6, **options) -> list[torch.Tensor]:
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(37, 64), torch.nn.LeakyReLU(), torch.nn.Linear(64, 5))
+    opt = kind(net.parameters(), **options, **({"fused": True} if fused else {"foreach": False}))
+    data = torch.Generator().manual_seed(1)
+    for _ in range(steps):
+        x, y = torch.randn(16, 37, generator=data), torch.randint(0, 5, (16,), generator=data)
+        opt.zero_grad()
+        torch.nn.functional.cross_entropy(net(x), y).backward()
+        opt.step()
+    return [p.detach().clone() for p in net.parameters()]
+
+
+@pytest.mark.parametrize(
+    "kind, options",
+    [
+        (torch.optim.SGD, {"lr": 1e-2, "momentum": 0.9, "weight_decay": 5e-3}),  # the paper's face optimiser
+        (torch.optim.Adam, {"lr": 1e-3}),  # the paper's other one, the follow-up models' temporal one
+        (torch.optim.AdamW, {"lr": 1e-3, "weight_decay": 1e-2}),
+    ],
+)
+def test_fused_step_is_the_loop_step_to_float_rounding(kind, options):
+    fused, loop = _steps(kind, True, **options), _steps(kind, False, **options)
+    start = _steps(kind, False, steps=0, **options)
+    for a, b, s in zip(fused, loop, start, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+        assert not torch.equal(a, s)  # both moved the weights
+
+
+@pytest.mark.slow
+def test_fused_training_is_the_loop_training_to_float_rounding(tiny_data_overrides, tmp_path):
+    """Two steps of the 2023 model through its own module and Trainer settings, fused and not."""
+
+    def weights(fused: str):
+        overrides = [*tiny_data_overrides, *ONE_SHORT_EPOCH, "input.image_size=48", f"optim.face.fused={fused}",
+                     f"optim.other.fused={fused}", "logger=none", "trainer.enable_progress_bar=false"]  # fmt: skip
+        cfg = compose(overrides)
+        torch.manual_seed(cfg.seed)
+        module, dm = build_module(cfg), build_datamodule(cfg, quiet=True)
+        build_trainer(cfg, [], False, tmp_path / fused).fit(module, datamodule=dm)
+        return {n: p.detach().clone() for n, p in module.net.named_parameters()}
+
+    fused, loop = weights("true"), weights("false")
+    for name in fused:
+        torch.testing.assert_close(fused[name], loop[name], rtol=1e-5, atol=1e-6, msg=name)
+
+
+@pytest.mark.parametrize(
+    "overrides, problem",
+    [
+        (["+model.optimizers.pose.optimizer.fused=true", "model.optimizers.pose.optimizer.foreach=false"],
+         "model.optimizers.pose.optimizer.fused: is true but torch.optim.RMSprop has no fused implementation"),
+        (["+model.optimizers.temporal.optimizer.foreach=true"],
+         "model.optimizers.temporal.optimizer.fused: is true beside foreach: true"),
+        (["+optim.face.foreach=true"], "optim.face.fused: is true beside foreach: true"),
+    ],
+)  # fmt: skip
+def test_a_fused_step_torch_lacks_is_one_clear_line(overrides, problem):
+    model = [] if overrides[0].startswith("+optim") else ["model=iae"]
+    with pytest.raises(AddresseeError) as err:
+        check_config(compose([*model, *overrides]))
+    assert str(err.value).startswith(problem) and "\n" not in str(err.value)
+
+
+PROBE = textwrap.dedent(
+    """
+    import resource, sys, torch
+    from addressee.training.memory import keep_freed_memory
+    if sys.argv[1] == "keep":
+        assert keep_freed_memory()
+    for _ in range(2):
+        torch.ones(64 << 18)  # 64 MB: a block glibc would give its own mapping
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(10):
+        torch.ones(64 << 18)
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    """
+)
+
+
+@pytest.mark.slow
+def test_kept_memory_is_reused_not_faulted_in_again():
+    """Ten 64 MB tensors one after another: 10 × 16,384 fresh pages without the setting, ~none with it
+    (glibc, as on every Linux machine the project runs on; elsewhere the setting does nothing)."""
+    assert glibc() is not None
+
+    def faults(mode: str) -> int:
+        done = subprocess.run([sys.executable, "-c", PROBE, mode], capture_output=True, text=True, check=True)
+        return int(done.stdout)
+
+    assert faults("default") > 100_000
+    assert faults("keep") < 1_000
+    assert keep_freed_memory()  # and it may be called again
