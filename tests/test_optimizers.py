@@ -109,7 +109,7 @@ PROBE = textwrap.dedent(
     from addressee.training.memory import keep_freed_memory
     if sys.argv[1] == "keep":
         assert keep_freed_memory()
-    for _ in range(2):
+    for _ in range(30):  # the heap settles: the first blocks are carved up by small allocations around them
         torch.ones(64 << 18)  # 64 MB: a block glibc would give its own mapping
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(10):
@@ -121,8 +121,8 @@ PROBE = textwrap.dedent(
 
 @pytest.mark.slow
 def test_kept_memory_is_reused_not_faulted_in_again():
-    """Ten 64 MB tensors one after another: 10 × 16,384 fresh pages without the setting, ~none with it
-    (glibc, as on every Linux machine the project runs on; elsewhere the setting does nothing)."""
+    """Ten 64 MB tensors one after another, once the heap has settled: 10 × 16,384 fresh pages without
+    the setting, ~none with it (glibc, as on every Linux machine the project runs on; elsewhere the setting does nothing)."""
     assert glibc() is not None
 
     def faults(mode: str) -> int:

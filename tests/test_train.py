@@ -98,12 +98,14 @@ def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
 
 
 @pytest.mark.slow
-def test_same_seed_same_metrics(tiny_data_overrides, tmp_path):
+@pytest.mark.parametrize("trainer", ["cpu", "cpu_fast"])  # fp32 and bf16, both with fused optimiser steps
+def test_same_seed_same_metrics(tiny_data_overrides, tmp_path, trainer):
     def run(name):
         cfg = compose(
             [
                 *tiny_data_overrides,
                 *FAST,
+                f"trainer={trainer}",
                 "trainer.limit_test_batches=2",
                 "logger=none",
                 f"output_dir={tmp_path / name}",
