@@ -10,12 +10,13 @@ MP_STAMP := $(VENV)/.mediapipe
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
 
+# CPU torch first, with pip (docs/dependencies.md): pip finds the CPU wheel where the machine keeps it, and a
+# bare `torch` requirement would pull a multi-GB CUDA build. Then the package and the rest with uv, which
+# resolves the same versions from PyPI as pip would, in parallel (≈ 6 s instead of ≈ 55 s).
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	# CPU torch first (docs/dependencies.md): a bare `torch` requirement would pull a multi-GB CUDA build.
-	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q torch==2.13.0 'uv>=0.5,<1'
+	$(BIN)/uv pip install -q --python $(BIN)/python -e '.[dev]'
 	touch $(STAMP)
 
 install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev tools)
