@@ -17,7 +17,7 @@ from addressee.errors import AddresseeError
 from addressee.paths import PROJECT_DIR
 from addressee.training.build import build_datamodule, build_module, build_trainer
 from addressee.training.checks import check_config
-from addressee.training.memory import glibc, keep_freed_memory
+from addressee.training.memory import KeptMemory, glibc
 
 #: Every model preset: the 2023 model (conf/optim) and each composed one (its own optimiser groups).
 MODELS = ["model=paper2023"] + [f"model={p.stem}" for p in sorted((PROJECT_DIR / "conf/model").glob("*.yaml"))
@@ -106,7 +106,11 @@ def test_a_fused_step_torch_lacks_is_one_clear_line(overrides, problem):
 PROBE = textwrap.dedent(
     """
     import resource, sys, torch
-    from addressee.training.memory import keep_freed_memory
+    from addressee.training.memory import give_back_memory, keep_freed_memory
+
+    def rss_mb():
+        return int(open("/proc/self/statm").read().split()[1]) * 4096 >> 20
+
     if sys.argv[1] == "keep":
         assert keep_freed_memory()
     for _ in range(30):  # the heap settles: the first blocks are carved up by small allocations around them
@@ -114,21 +118,34 @@ PROBE = textwrap.dedent(
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(10):
         torch.ones(64 << 18)
-    print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+    held = rss_mb()
+    assert give_back_memory()
+    print(faults, held - rss_mb())
     """
 )
 
 
 @pytest.mark.slow
-def test_kept_memory_is_reused_not_faulted_in_again():
+def test_kept_memory_is_reused_then_given_back():
     """Ten 64 MB tensors one after another, once the heap has settled: 10 × 16,384 fresh pages without
-    the setting, ~none with it (glibc, as on every Linux machine the project runs on; elsewhere the setting does nothing)."""
+    the setting, ~none with it; and what the heap kept goes back to the kernel when training ends
+    (glibc, as on every Linux machine the project runs on; elsewhere the setting does nothing)."""
     assert glibc() is not None
 
-    def faults(mode: str) -> int:
+    def probe(mode: str) -> tuple[int, int]:
         done = subprocess.run([sys.executable, "-c", PROBE, mode], capture_output=True, text=True, check=True)
-        return int(done.stdout)
+        faults, returned_mb = done.stdout.split()
+        return int(faults), int(returned_mb)
 
-    assert faults("default") > 100_000
-    assert faults("keep") < 1_000
-    assert keep_freed_memory()  # and it may be called again
+    assert probe("default")[0] > 100_000
+    faults, returned_mb = probe("keep")
+    assert faults < 1_000 and returned_mb >= 64  # at least the last block's pages left the process
+
+
+def test_every_trainer_keeps_memory_while_it_runs_and_only_then():
+    cfg = compose(["logger=none"])
+    trainer = build_trainer(cfg, [], False, PROJECT_DIR / "outputs")
+    assert any(isinstance(c, KeptMemory) for c in trainer.callbacks)
+    cfg = compose(["logger=none", "trainer.keep_freed_memory=false"])
+    assert not any(isinstance(c, KeptMemory) for c in build_trainer(cfg, [], False, PROJECT_DIR / "outputs").callbacks)

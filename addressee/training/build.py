@@ -21,8 +21,8 @@ from addressee.evaluation.callback import TestEvaluation
 from addressee.models import build_model
 from addressee.models.composed import build_composed, is_composed
 from addressee.models.module import AddresseeModule, OptimizerGroup
-from addressee.training.memory import keep_freed_memory
 from addressee.tracking import resolve_uri
+from addressee.training.memory import KeptMemory
 
 
 def build_datamodule(cfg: DictConfig, quiet: bool = False) -> AddresseeDataModule:
@@ -129,7 +129,7 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     arguments = cast(dict[str, Any], OmegaConf.to_container(cfg.trainer, resolve=True))
     arguments.pop("channels_last", None)  # the face CNN's memory format (build_module), not a Trainer argument
     if arguments.pop("keep_freed_memory", False):  # the process's allocator, not a Trainer argument
-        keep_freed_memory()
+        callbacks = [*callbacks, KeptMemory()]
     return L.Trainer(
         **arguments,
         callbacks=callbacks,
