@@ -66,7 +66,7 @@ class _BF16Linear(torch.autograd.Function):
 def _fp32_product(a16: torch.Tensor, b16: torch.Tensor) -> torch.Tensor:
     """a16 @ b16 (both bf16) with fp32 accumulation and an fp32 result: oneDNN's bf16 arithmetic for an
     fp32 product, whose operands (upcast bf16) it reads back exactly."""
-    flags = torch.backends.mkldnn.matmul
+    flags = torch.backends.mkldnn.matmul  # type: ignore[attr-defined]  # torch 2.13 has it; its stubs lack it
     before = flags.fp32_precision
     flags.fp32_precision = "bf16"
     try:
