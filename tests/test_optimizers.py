@@ -1,5 +1,5 @@
 """Fused optimiser steps in every preset, the same update as the per-parameter loop to float rounding, and
-freed memory kept for the next step (docs/training.md#fused-optimiser-steps)."""
+freed memory kept for the next step (docs/training.md#fused-optimiser-steps-and-kept-memory)."""
 
 from __future__ import annotations
 

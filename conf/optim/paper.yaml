@@ -1,6 +1,6 @@
 # method §7: SGD for the face encoder, Adam for everything else, both StepLR(40, 0.1) stepped per epoch.
 # Built by addressee.training.build.build_module (AddresseeModule's face_optimizer / other_optimizer).
-# fused: torch's one-kernel step (the same update to float rounding; docs/training.md#fused-optimiser-steps).
+# fused: torch's one-kernel step (the same update to float rounding; docs/training.md#fused-optimiser-steps-and-kept-memory).
 face:
   _target_: torch.optim.SGD
   _partial_: true
