@@ -48,7 +48,6 @@ from torch import nn
 
 from addressee.config import compose
 from addressee.models import FUSIONS
-from addressee.models.mixed import MixedLinear
 from addressee.models.network import AddresseeNet
 from addressee.training.build import build_datamodule, build_module, build_trainer
 from addressee.training.memory import keep_freed_memory
@@ -148,12 +147,6 @@ def roofline(overrides: list[str], fusion: str, repeats: int = 5) -> None:
     parts = parts_of(net)
     captured = capture_inputs(net, parts, forward)
     rows = [part_row(name, part, captured[name], autocast, repeats) for name, part in parts.items()]
-    compared = []  # each MixedLinear beside a plain nn.Linear with its weights, on the same input
-    for name, part in parts.items():
-        if isinstance(part, MixedLinear):
-            plain = nn.Linear(part.in_features, part.out_features, bias=part.bias is not None)
-            plain.load_state_dict(part.state_dict())
-            compared.append(part_row(f"{name} as nn.Linear", plain, captured[name], autocast, repeats))
     # the whole step, together: forward, backward, the optimisers (their state exists after the first)
     timings: dict[str, list[float]] = {"forward": [], "backward": [], "optimiser step": []}
     for i in range(repeats + 2):
@@ -182,9 +175,6 @@ def roofline(overrides: list[str], fusion: str, repeats: int = 5) -> None:
         f"freed memory kept {bool(cfg.trainer.keep_freed_memory)}, batch {len(batch['label'])}, optimisers {names}"
     )
     print_roofline(rows, peaks, title, whole)
-    if compared and autocast:
-        print("for comparison, not in the sums (models/mixed.py: the weight gradient straight into fp32):")
-        print_roofline(compared, peaks, "", None, header=False)
 
 
 def main(argv: list[str]) -> None:

@@ -223,29 +223,23 @@ def optimizer_row(optimizers: list[torch.optim.Optimizer], repeats: int = 5) -> 
     return Row("optimiser step", seconds, 0.0, flops.get_total_flops(), moved.bytes, torch.float32)
 
 
-def print_roofline(
-    rows: list[Row], peaks: Peaks, title: str, whole: dict[str, float] | None = None, header: bool = True
-) -> None:
-    """The table; `header=False` prints rows only, without their share of a step."""
-    if header:
-        print(
-            f"\n{title}\npeaks measured here: bf16 matmul {peaks.bf16_flops / 1e9:.0f} GFLOP/s, fp32 matmul "
-            f"{peaks.fp32_flops / 1e9:.0f} GFLOP/s, copy {peaks.bandwidth / 1e9:.1f} GB/s"
-        )
-        columns = f"{'part':<40}{'fwd ms':>8}{'bwd ms':>8}{'share':>7}{'GFLOP':>8}{'MB':>8}{'FLOP/B':>8}{'GFLOP/s':>9}"
-        print(columns + f"{'% peak':>8}{'% roof':>8}  bound")
+def print_roofline(rows: list[Row], peaks: Peaks, title: str, whole: dict[str, float] | None = None) -> None:
+    print(
+        f"\n{title}\npeaks measured here: bf16 matmul {peaks.bf16_flops / 1e9:.0f} GFLOP/s, fp32 matmul "
+        f"{peaks.fp32_flops / 1e9:.0f} GFLOP/s, copy {peaks.bandwidth / 1e9:.1f} GB/s"
+    )
+    columns = f"{'part':<40}{'fwd ms':>8}{'bwd ms':>8}{'share':>7}{'GFLOP':>8}{'MB':>8}{'FLOP/B':>8}{'GFLOP/s':>9}"
+    print(columns + f"{'% peak':>8}{'% roof':>8}  bound")
     total = sum(r.seconds for r in rows)
     for r in rows:
         rate, of_roof, bound = r.achieved(peaks)
-        share = f"{100 * r.seconds / total:6.1f}%" if header else f"{'-':>7}"
+        share = f"{100 * r.seconds / total:6.1f}%"
         of_peak = f"{100 * rate * 1e9 / peaks.flops(r.dtype):7.1f}%" if r.flops else f"{'-':>8}"
         intensity = f"{r.flops / max(r.bytes, 1):8.1f}" if r.flops else f"{'-':>8}"
         print(
             f"{r.part:<40}{1000 * r.forward_s:8.1f}{1000 * r.backward_s:8.1f}{share}"
             f"{r.flops / 1e9:8.2f}{r.bytes / 1e6:8.0f}{intensity}{rate:9.0f}{of_peak}{100 * of_roof:7.1f}%  {bound}"
         )
-    if not header:
-        return
     flops = sum(r.flops for r in rows)
     forward, backward = 1000 * sum(r.forward_s for r in rows), 1000 * sum(r.backward_s for r in rows)
     moved = sum(r.bytes for r in rows) / 1e6

@@ -17,7 +17,6 @@ import torch
 from torch import nn
 
 from addressee.labels import CLASSES, Labeling, class_names
-from addressee.models.mixed import MixedLinear
 
 if TYPE_CHECKING:
     from addressee.models.loading import TrainedRun
@@ -49,8 +48,7 @@ class FaceEncoder(nn.Module):
         )
         with torch.no_grad():  # flatten size from the input size (16·34·34 = 18,496 at 160)
             flat = self.features(torch.zeros(1, 3, image_size, image_size)).shape[1]
-        # MixedLinear: nn.Linear; under bf16 autocast its weight gradient goes straight to fp32 (models/mixed.py)
-        self.project = nn.Sequential(MixedLinear(flat, hidden), nn.LeakyReLU(), nn.Linear(hidden, embedding))
+        self.project = nn.Sequential(nn.Linear(flat, hidden), nn.LeakyReLU(), nn.Linear(hidden, embedding))
         self.image_size, self.out_features = image_size, embedding
         self.channels_last = False
 
