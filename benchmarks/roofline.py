@@ -26,20 +26,14 @@ from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 
 import torch
+from timing import median_ms
 from torch import nn
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils.flop_counter import FlopCounterMode
 
 
 def median_s(fn: Callable[[], object], repeats: int = 7, warm_up: int = 2) -> float:
-    for _ in range(warm_up):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return median_ms(fn, repeats, warm_up) / 1000
 
 
 @dataclass(frozen=True)
