@@ -20,9 +20,10 @@ import platform
 
 import lightning as L
 
-# mallopt parameters and glibc's defaults for them (malloc.h, malloc.c)
+# mallopt parameters (malloc.h) and the defaults mallopt(3) gives for them; once set, glibc no longer adapts
+# its mmap threshold to the program, so the restored values are the defaults, not where it had moved it
 M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_MAX = -1, -2, -4
-DEFAULTS = ((M_MMAP_MAX, 65536), (M_TRIM_THRESHOLD, 128 * 1024), (M_TOP_PAD, 0))
+DEFAULTS = ((M_MMAP_MAX, 65536), (M_TRIM_THRESHOLD, 128 * 1024), (M_TOP_PAD, 128 * 1024))  # mallopt(3)
 TOP_PAD = 64 << 20  # grow the heap 64 MB at a time: fewer brk calls for the step's first large blocks
 
 
