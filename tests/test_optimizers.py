@@ -15,6 +15,7 @@ from helpers import ONE_SHORT_EPOCH
 from addressee.config import compose
 from addressee.errors import AddresseeError
 from addressee.paths import PROJECT_DIR
+from addressee.training import memory
 from addressee.training.build import build_datamodule, build_module, build_trainer
 from addressee.training.checks import check_config
 from addressee.training.memory import KeptMemory, glibc
@@ -141,6 +142,24 @@ def test_kept_memory_is_reused_then_given_back():
     assert probe("default")[0] > 100_000
     faults, returned_mb = probe("keep")
     assert faults < 1_000 and returned_mb >= 64  # at least the last block's pages left the process
+
+
+@pytest.mark.slow
+def test_a_run_that_raises_gives_the_memory_back(tiny_data_overrides, tmp_path, monkeypatch):
+    """Lightning skips the teardown hooks when a step raises; the setting must not outlive the run."""
+    given_back, real = [], memory.give_back_memory
+    monkeypatch.setattr(memory, "give_back_memory", lambda: given_back.append(real()))
+    cfg = compose([*tiny_data_overrides, *ONE_SHORT_EPOCH, "fusion=pose", "logger=none",
+                   "trainer.enable_progress_bar=false"])  # fmt: skip
+    module, dm = build_module(cfg), build_datamodule(cfg, quiet=True)
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("a step that fails")
+
+    monkeypatch.setattr(module, "training_step", fail)
+    with pytest.raises(RuntimeError, match="a step that fails"):
+        build_trainer(cfg, [], False, tmp_path).fit(module, datamodule=dm)
+    assert given_back == [True]
 
 
 def test_every_trainer_keeps_memory_while_it_runs_and_only_then():

@@ -55,10 +55,14 @@ def give_back_memory() -> bool:
 
 
 class KeptMemory(L.Callback):
-    """`keep_freed_memory()` while the Trainer fits, validates or tests; `give_back_memory()` after each."""
+    """`keep_freed_memory()` while the Trainer fits, validates or tests; `give_back_memory()` after each,
+    and when one of them raises (Lightning then skips the teardown hooks)."""
 
     def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
         keep_freed_memory()
 
     def teardown(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
+        give_back_memory()
+
+    def on_exception(self, trainer: L.Trainer, pl_module: L.LightningModule, exception: BaseException) -> None:
         give_back_memory()
