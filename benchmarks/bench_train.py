@@ -91,7 +91,9 @@ def describe(module: nn.Module) -> str:
     if isinstance(module, nn.LSTM):
         return f"LSTM {module.input_size:,}→{module.hidden_size}"
     if isinstance(module, nn.MaxPool2d):
-        return "max-pool 2"
+        return f"max-pool {module.kernel_size}"
+    if isinstance(module, nn.LeakyReLU):
+        return "leaky-relu"
     return type(module).__name__
 
 
@@ -103,11 +105,8 @@ def parts_of(net: nn.Module) -> dict[str, nn.Module]:
     parts: dict[str, nn.Module] = {}
     if net.face_encoder is not None:
         layers = [*net.face_encoder.features, *net.face_encoder.project]
-        parts |= {f"face {describe(m)}": m for m in layers if not isinstance(m, nn.Flatten | nn.LeakyReLU)}
-        # the activations by position: several have the same description
-        for i, m in enumerate(layers):
-            if isinstance(m, nn.LeakyReLU):
-                parts[f"face leaky-relu after #{i}"] = m
+        # numbered in network order: the two max-pools (and the activations) would share a description
+        parts |= {f"face {i} {describe(m)}": m for i, m in enumerate(layers) if not isinstance(m, nn.Flatten)}
     if net.pose_encoder is not None:
         parts["pose encoder (4 conv, 2 linear)"] = net.pose_encoder
     for name, m in net.fusion.named_modules():
@@ -121,6 +120,10 @@ def roofline(overrides: list[str], fusion: str, repeats: int = 5) -> None:
     """The per-part roofline of `fusion`'s training step as `train.py` builds it (see the module's doc)."""
     fast = [] if any(o.startswith("trainer=") for o in overrides) else ["trainer=cpu_fast"]
     cfg = compose([*fast, *overrides, f"fusion={fusion}", "logger=none"])
+    precision = str(cfg.trainer.precision)
+    if precision not in ("bf16-mixed", "32-true", "32"):
+        sys.exit(f"the roofline runs the CPU's precisions (bf16-mixed, 32-true), not trainer.precision={precision}")
+    autocast = torch.bfloat16 if precision == "bf16-mixed" else None
     L.seed_everything(cfg.seed, verbose=False)
     dm = build_datamodule(cfg, quiet=True)
     dm.setup("fit")
@@ -130,10 +133,6 @@ def roofline(overrides: list[str], fusion: str, repeats: int = 5) -> None:
     module = build_module(cfg).train()
     configured = module.configure_optimizers()
     optimizers = list(configured[0] if isinstance(configured, tuple) else configured)
-    precision = str(cfg.trainer.precision)
-    autocast = torch.bfloat16 if precision.startswith("bf16") else None
-    if precision not in ("bf16-mixed", "32-true", "32"):
-        sys.exit(f"the roofline runs the CPU's precisions (bf16-mixed, 32-true), not trainer.precision={precision}")
     cast = (lambda: torch.autocast("cpu", dtype=autocast)) if autocast else contextlib.nullcontext
     if cfg.trainer.keep_freed_memory:
         keep_freed_memory()  # as build_trainer does for a run
