@@ -16,17 +16,13 @@ OmegaConf.register_new_resolver("outputs_dir", lambda: str(outputs_dir()), repla
 OmegaConf.register_new_resolver(
     "multirun_dir", lambda name: f"sweeps/{name}" if name not in (None, "", "None") else "multirun", replace=True
 )
-# `${model_label:${model.name},${fusion.name}}`: a run folder's model word — the 2023 model's fusion, or the
-# composed model's name.
-OmegaConf.register_new_resolver(
-    "model_label", lambda model, fusion: fusion if model in (None, "paper2023") else model, replace=True
-)
 
 
 #: Override spellings of earlier versions → today's (old command lines and scripts keep working). `sweep`
 #: used to have no default, so choosing one took `+sweep=`; it now defaults to null, where Hydra refuses
-#: the `+`. The rest moved when stopping rules and checkpoints became config groups and the face
-#: transform became the model's (docs/training.md, "Renamed keys").
+#: the `+`. The rest moved when stopping rules and checkpoints became config groups, the face transform
+#: became the model's, and the 2023 fusions became parts (docs/training.md, "Renamed keys"): the
+#: repetition is the merge's, every other fusion setting the temporal part's.
 RENAMED: tuple[tuple[str, str], ...] = (
     ("+sweep=", "sweep="),
     ("data.image_size=", "input.image_size="),
@@ -35,6 +31,8 @@ RENAMED: tuple[tuple[str, str], ...] = (
     ("stopping.patience=", "callbacks.stopping.patience="),
     ("checkpoint.test_weights=", "callbacks/checkpoint="),
     ("logger.experiment=", "logger.experiment_name="),
+    ("fusion.params.pose_repeat=", "model.merge.pose_repeat="),
+    ("fusion.params.", "model.temporal."),
 )
 
 

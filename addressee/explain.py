@@ -17,7 +17,8 @@ from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.evaluation.explanations import explain_network
 from addressee.models.loading import TrainedRun
-from addressee.models.network import AddresseeNet
+from addressee.models.loading import load_network
+from addressee.models.protocol import Network
 from addressee.models.registry import logged_model
 from addressee.paths import CONF_DIR
 from addressee.schemas import check
@@ -26,7 +27,7 @@ from addressee.training.journal import read_run_record
 
 def explain(cfg: DictConfig) -> dict:
     check("explain", cfg)
-    net = AddresseeNet.from_run(cfg.run, cfg.tracking_uri)
+    net = load_network(cfg.run, cfg.tracking_uri)
     assert net.run is not None  # from_run always says where the network came from
     out = Path(cfg.out) if cfg.out else net.run.folder / "explain"
     return explain_network(net, net.run.cfg, cfg, out, net.title, mlflow_target(cfg, net.run))

@@ -1,15 +1,15 @@
 # `python train.py` (method §10). Groups map one-to-one onto code, each built with hydra.utils.instantiate:
-#   data      → addressee.data.datamodule.AddresseeDataModule   fusion, head → addressee/models/network.py
-#   optim     → the optimisers of addressee/models/module.py     callbacks/*  → Lightning callbacks
-#   trainer   → lightning.Trainer arguments                      logger       → MLFlowLogger (or none)
-#   input     → the input transform (conf/input)                  model        → 2023 (fusion/head/optim) or a composed model (conf/model)
+#   data      → addressee.data.datamodule.AddresseeDataModule   callbacks/*  → Lightning callbacks
+#   model     → the network, five parts each a _target_ of addressee/models/blocks/ (conf/model/<part>/),
+#               and its optimiser groups: paper2023 (whose parts come with fusion=, its optimisers with
+#               optim=), iae, xae and XAE's ablations
+#   head      → the labelling the classifier predicts               trainer → lightning.Trainer arguments
+#   input     → the input transform (conf/input)                    logger  → MLFlowLogger (or none)
 #   experiment → whole-setup presets;  sweep → the paper's experiments as multiruns (sweeps/)
 # addressee/training/build.py puts them together.
 defaults:
   - data: synthetic
-  - fusion: intermediate
   - head: three_class
-  - optim: paper
   - callbacks/stopping: paper
   - callbacks/checkpoint: last
   - trainer: cpu
@@ -46,7 +46,7 @@ hydra:
     sweep:
       _target_: addressee.training.sweeps.SweepCallback
   run:
-    dir: ${outputs_dir:}/runs/${now:%Y-%m-%d_%H-%M-%S}_${model_label:${model.name},${fusion.name}}_${head.name}_fold${fold}
+    dir: ${outputs_dir:}/runs/${now:%Y-%m-%d_%H-%M-%S}_${oc.select:fusion.name,${model.name}}_${head.name}_fold${fold}
   sweep:  # a named sweep's runs go under outputs/sweeps/<name>/, any other multirun under outputs/multirun/
     dir: ${outputs_dir:}/${multirun_dir:${sweep.name}}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${model_label:${model.name},${fusion.name}}_${head.name}_fold${fold}
+    subdir: ${hydra.job.num}_${oc.select:fusion.name,${model.name}}_${head.name}_fold${fold}

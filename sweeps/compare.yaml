@@ -6,15 +6,14 @@
 #   python -m addressee.report --sweep compare
 # A reduced run (docs/models.md): e.g. python train.py -m sweep=compare 'fold=range(3)' 'seed=range(2)'
 defaults:
-  - override /fusion: intermediate
-  - override /head: three_class
+  - override /head: three_class  # the 2023 model with its default fusion, intermediate
 
 sweep:
   name: compare
 
 hydra:
   sweep:
-    subdir: ${hydra.job.num}_${model_label:${model.name},${fusion.name}}_fold${fold}_seed${seed}
+    subdir: ${hydra.job.num}_${oc.select:fusion.name,${model.name}}_fold${fold}_seed${seed}
   sweeper:
     params:
       model: paper2023,iae,xae

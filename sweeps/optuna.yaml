@@ -23,4 +23,4 @@ hydra:
     params:
       optim.face.lr: tag(log, interval(1e-4, 1e-2))
       optim.other.lr: tag(log, interval(1e-4, 1e-2))
-      fusion.params.hidden: choice(256, 512)
+      model.temporal.hidden: choice(256, 512)

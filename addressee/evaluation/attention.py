@@ -28,7 +28,6 @@ import torch
 from torch import nn
 
 from addressee.evaluation.sanity import RESEEDS, rank_correlation
-from addressee.models.transform import InputTransform
 
 PHASES = ("start", "middle", "end")
 
@@ -47,7 +46,7 @@ class Attention:
 
 def attend(net: nn.Module, faces: torch.Tensor, poses: torch.Tensor, batch_size: int = 32) -> Attention:
     """Store-format sequences (uint8 faces [N, T, 50, 50, 3], poses [N, T, 18, 3]) → their attention."""
-    transform = InputTransform.for_network(net).eval()
+    transform = net.eval_transform()
     got: dict[str, list[np.ndarray]] = {"modality": [], "frames": [], "face_attention": []}
     with torch.inference_mode():
         for i in range(0, len(faces), batch_size):

@@ -1,6 +1,6 @@
 """Which inputs decided: Captum attributions of a sequence's prediction to its face crops and poses.
 
-    faces uint8 [B, T, 50, 50, 3], poses [B, T, 18, 3] ─ InputTransform (eval) ─ network inputs
+    faces uint8 [B, T, 50, 50, 3], poses [B, T, 18, 3] ─ the input transform (eval) ─ network inputs
         ─ attributions of the predicted class's log-probability f, against one baseline per modality
 
 Baselines: a zero face (the normalised mean image: no face information) and a zero pose (every
@@ -32,8 +32,7 @@ import numpy as np
 import torch
 from captum.attr import FeatureAblation, IntegratedGradients, ShapleyValues
 
-from addressee.models.network import AddresseeNet
-from addressee.models.transform import InputTransform
+from addressee.models.protocol import Network
 
 
 @dataclass
@@ -96,11 +95,11 @@ def _joint_shares(forward: Callable[..., torch.Tensor], inputs: tuple[torch.Tens
 
 
 def attribute(
-    net: AddresseeNet, faces: torch.Tensor, poses: torch.Tensor, steps: int = 32, internal_batch_size: int | None = None
+    net: Network, faces: torch.Tensor, poses: torch.Tensor, steps: int = 32, internal_batch_size: int | None = None
 ) -> Attributions:
     """Attributions of each sequence's predicted class, inputs in store format (method §13's inputs)."""
     net = net.eval()
-    transform = InputTransform.for_network(net).eval()
+    transform = net.eval_transform()
     with torch.no_grad():
         face_in, pose_in = transform(faces, poses)
     uses = (net.face_encoder is not None, net.pose_encoder is not None)

@@ -1,7 +1,9 @@
-"""Models: the 2023 network (encoders, fusion strategies, heads) and the composed follow-up models (composed.py,
-blocks/), their input transforms and the LightningModule."""
+"""Models: every network one composition of five parts (network.py; the parts in blocks/, built from the
+model config by assembly.py), their input transforms (transform.py, transform50.py), the LightningModule
+(module.py) and the one loader (loading.py)."""
 
-from addressee.models.network import FUSIONS, HEADS, AddresseeNet, build_model, count_parameters
-from addressee.models.transform import InputTransform
+from addressee.models.assembly import build_model, build_network
+from addressee.models.network import AddresseeNet, count_parameters
+from addressee.models.protocol import Network
 
-__all__ = ["FUSIONS", "HEADS", "AddresseeNet", "InputTransform", "build_model", "count_parameters"]
+__all__ = ["AddresseeNet", "Network", "build_model", "build_network", "count_parameters"]

@@ -51,9 +51,9 @@ def main(argv: list[str] | None = None) -> None:
         fresh = " (modality attention left freshly initialised)" if args.fresh_merge else ""
         print(f"imported {args.folder} as the {variant} model{fresh} → {out} (config.yaml, weights.pt)")
         return
-    from addressee.models.loading import from_run
+    from addressee.models.loading import load_network
 
-    net = from_run(args.run)
+    net = load_network(args.run)
     if net.run is None or not hasattr(net.fusion, "merge"):
         raise AddresseeError(args.run, "is not a composed model's run (the 2023 model has no XAE-code layout)")
     written = xae_checkpoints.export_checkpoints(net, args.folder)

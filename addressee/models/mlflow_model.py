@@ -27,25 +27,25 @@ from mlflow.pyfunc import PythonModel
 from mlflow.types import Schema, TensorSpec
 
 from addressee.errors import AddresseeError
-from addressee.models.network import AddresseeNet
+from addressee.models.loading import load_network
+from addressee.models.protocol import Network
 from addressee.models.registry import MODEL_FILES, MODEL_NAME
-from addressee.models.transform import InputTransform
 
 T, FACE, KEYPOINTS = 10, 50, 18  # frames per sequence (method §3.7), crop side, COCO-18 keypoints
 
 
-def load_network(config: str | Path, weights: str | Path) -> AddresseeNet:
+def network_from_artifacts(config: str | Path, weights: str | Path) -> Network:
     """The logged model's artifacts `config.yaml` and `weights.pt` (one folder) → its network."""
     folder = Path(config).parent
     if Path(weights).parent != folder:
         raise AddresseeError(weights, f"is not beside {config}: a logged model keeps both in one folder")
-    return AddresseeNet.from_run(folder)
+    return load_network(folder)
 
 
-def probabilities(net: AddresseeNet, faces: np.ndarray, poses: np.ndarray) -> pd.DataFrame:
+def probabilities(net: Network, faces: np.ndarray, poses: np.ndarray) -> pd.DataFrame:
     """faces uint8 [B, 10, 50, 50, 3], poses float32 [B, 10, 18, 3] → one `prob_<CLASS>` column per class,
     through the evaluation input transform (method §5: resize, normalise; no augmentation)."""
-    transform = InputTransform.for_network(net).eval()
+    transform = net.eval_transform()
     with torch.inference_mode():
         x_faces, x_poses = transform(torch.as_tensor(np.asarray(faces, np.uint8)), torch.as_tensor(poses).float())
         log_probs = net(x_faces, x_poses if net.pose_encoder is not None else None)
@@ -56,7 +56,7 @@ class AddresseeModel(PythonModel):
     """The pyfunc model: rebuilds the network from its artifacts `config` and `weights`."""
 
     def load_context(self, context) -> None:
-        self.net = load_network(context.artifacts["config"], context.artifacts["weights"])
+        self.net = network_from_artifacts(context.artifacts["config"], context.artifacts["weights"])
 
     def predict(self, context, model_input, params=None) -> pd.DataFrame:
         """`model_input`: a dict (or a DataFrame, one sequence a row) with `faces` and `poses`."""
@@ -68,7 +68,7 @@ class AddresseeModel(PythonModel):
         return probabilities(self.net, faces, poses)
 
 
-def signature(net: AddresseeNet) -> ModelSignature:
+def signature(net: Network) -> ModelSignature:
     """What the UI shows of the model: its inputs' names, dtypes and shapes, and its output columns.
 
     No input example is logged: one blank sequence is 2.3 MB of JSON as MLflow writes it (more than a
@@ -90,7 +90,7 @@ def requirements() -> list[str]:
     return [f"torch=={torch.__version__.split('+')[0]}", f"cloudpickle=={cloudpickle.__version__}", "omegaconf"]
 
 
-def log_model(client: mlflow.MlflowClient, run_id: str, folder: Path, net: AddresseeNet) -> str:
+def log_model(client: mlflow.MlflowClient, run_id: str, folder: Path, net: Network) -> str:
     """Log the run folder's `config.yaml` + `weights.pt` as the MLflow model `model` of run `run_id`;
     returns its `models:/<model_id>` URI.
 

@@ -1,5 +1,6 @@
-"""The LightningModule: manual optimisation with one optimiser per group of parts — the 2023 paper's two
-(method §7), or the follow-up models' one per part (method §14)."""
+"""The LightningModule: manual optimisation with one optimiser per group of parts, as the model config
+declares them (`model.optimizers`) — the 2023 paper's two (method §7), the follow-up models' one per part
+(method §14)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ import torch.nn.functional as F
 from torch import nn
 
 from addressee.models.network import AddresseeNet, count_parameters
-from addressee.models.transform import InputTransform
 
 #: Per-epoch metric keys (method §10) this module logs; stopping rules and checkpoints monitor VAL_LOSS.
 TRAIN_LOSS, VAL_LOSS, VAL_ACC = "train/loss", "val/loss", "val/acc"
@@ -35,14 +35,14 @@ class OptimizerGroup:
 
 
 class AddresseeModule(L.LightningModule):
-    """The 2023 model: SGD for the face encoder, Adam for everything else; one NLL loss, one backward, both
-    step; both learning rates stepped per epoch (StepLR). A network without a face encoder uses Adam only.
-    Any model: `groups`, one optimiser per group of parts with its own scheduler (the follow-up models'
-    four); every trained parameter must fall in exactly one group.
+    """`groups`: one optimiser per group of parts, each with its own per-epoch scheduler; one NLL loss, one
+    backward, every optimiser steps. Every trained parameter falls in exactly one group; a group with
+    nothing to train (the 2023 face group of a pose-only network) is left out. The 2023 model is the
+    two-group case: SGD for the face encoder, Adam for everything else, both StepLR (method §7).
 
     Batches arrive as the store holds them (uint8 crops, raw poses); `transform` turns them into network
     inputs, with the online augmentation while training (method §5). Parameters under a `frozen` prefix
-    (e.g. "fusion", "head") are left out of both optimisers: they keep their initial weights, as in the
+    (e.g. "fusion", "head") are left out of every optimiser: they keep their initial weights, as in the
     reference's late fusion (method §12, `optim=reference_late`).
 
     Test outputs (log-probabilities and the batch's slot/speaker/utterance/position) are kept in
@@ -52,24 +52,16 @@ class AddresseeModule(L.LightningModule):
     def __init__(
         self,
         net: AddresseeNet,
-        face_optimizer: OptimizerFactory | None = None,
-        other_optimizer: OptimizerFactory | None = None,
-        scheduler: SchedulerFactory | None = None,
+        groups: list[OptimizerGroup],
         transform: nn.Module | None = None,
         frozen: tuple[str, ...] | list[str] = (),
-        groups: list[OptimizerGroup] | None = None,
     ):
         super().__init__()
         self.automatic_optimization = False  # several optimisers, one backward (method §7)
         self.net = net
-        self.transform = transform if transform is not None else InputTransform.for_network(net)
-        if groups is None:
-            if face_optimizer is None or other_optimizer is None:
-                raise ValueError("give face_optimizer and other_optimizer, or the optimiser groups")
-            groups = [
-                OptimizerGroup("face", ("face_encoder",), face_optimizer, scheduler),
-                OptimizerGroup("other", None, other_optimizer, scheduler),
-            ]
+        self.transform = transform if transform is not None else net.input_transform()
+        if not groups:
+            raise ValueError("a network needs at least one optimiser group")
         self.groups = groups
         self.frozen = tuple(f"{name}." for name in frozen)  # module names → parameter-name prefixes
         self.n_params = count_parameters(net)

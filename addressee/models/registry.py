@@ -1,6 +1,6 @@
 """Trained models in MLflow: the one a training run logged (`runs:/<run_id>`), registered versions
 (`models:/<name>/<version>`, `@alias`, `models:/<model_id>`), and a local copy of either — the folder of
-`config.yaml` + `weights.pt` that `AddresseeNet.from_run` loads. The model itself: `mlflow_model.py`."""
+`config.yaml` + `weights.pt` that `load_network` loads. The model itself: `mlflow_model.py`."""
 
 from __future__ import annotations
 

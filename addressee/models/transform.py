@@ -7,14 +7,9 @@ device the batch is on.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, cast
-
 import torch
 import torch.nn.functional as F
 from torch import nn
-
-if TYPE_CHECKING:
-    from addressee.models.network import AddresseeNet
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -38,18 +33,6 @@ class InputTransform(nn.Module):
         super().__init__()
         self.image_size, self.faces, self.pose_shift = int(image_size), bool(faces), bool(pose_shift)
         self.invert_p, self.sharpness_p, self.sharpness_factor = invert_p, sharpness_p, sharpness_factor
-
-    @classmethod
-    def for_network(cls, net: nn.Module) -> nn.Module:
-        """The input transform `net` was trained with, as evaluation uses it: a composed network's own
-        (`eval_transform`), else method §5 defaults at the image size the 2023 face encoder was built for
-        (no faces without one)."""
-        own = getattr(net, "eval_transform", None)
-        if own is not None:
-            return own()
-        net = cast("AddresseeNet", net)
-        face = net.face_encoder
-        return cls(face.image_size if face is not None else 160, faces=face is not None)
 
     def forward(self, faces: torch.Tensor | None, poses: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         """faces uint8 [B, T, 50, 50, 3], poses float32 [B, T, 18, 3] → faces float [B, T, 3, S, S] (None

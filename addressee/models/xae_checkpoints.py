@@ -126,12 +126,36 @@ def to_theirs(net: nn.Module) -> dict[str, dict[str, torch.Tensor]]:
 def model_config(variant: str, overrides: list[str] = ()) -> DictConfig:  # type: ignore[assignment]
     """The run config of model preset `variant` (conf/model/<variant>.yaml) with `overrides`."""
     from addressee.config import compose
-    from addressee.paths import CONF_DIR
+    from addressee.models.assembly import group_choices
 
-    presets = sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml") if p.stem != "paper2023")
+    presets = [name for name in group_choices("model") if name != "paper2023"]
+    if variant == "paper2023":
+        raise AddresseeError("variant=paper2023", "is the 2023 model, which the XAE code does not save")
     if variant not in presets:
         raise AddresseeError(f"variant={variant}", f"is not a model preset; expected one of {', '.join(presets)}")
     return compose([f"model={variant}", *overrides])  # a bad override: compose's one-line error
+
+
+def is_checkpoint_folder(folder: Path) -> bool:
+    """Whether `folder` holds the XAE code's saved sub-networks (its post-fusion file) rather than a run."""
+    return (folder / FILES["post_fusion"]).is_file() and not (folder / "config.yaml").is_file()
+
+
+def read_state(folder: Path, cfg: DictConfig, net: nn.Module, fresh_merge: bool = False) -> dict[str, torch.Tensor]:
+    """Their checkpoint folder → the state dict of `net` (built from `cfg`). `fresh_merge`: the modality
+    attention as freshly initialised (seed 0) instead of `self_attention_net_model.pth` — how the XAE code's
+    statistics script scored XAE, which never loads that file (docs/models.md). The file must still be
+    there and fit."""
+    from addressee.models.assembly import build_network
+
+    if not folder.is_dir():
+        raise AddresseeError(folder, "is not a folder of the XAE code's saved state dicts")
+    state = to_ours(folder, net)
+    if fresh_merge:
+        torch.manual_seed(0)
+        fresh = build_network(cfg).state_dict()
+        state.update({k: v for k, v in fresh.items() if k.startswith("fusion.merge.")})
+    return state
 
 
 def import_checkpoints(
@@ -141,26 +165,13 @@ def import_checkpoints(
     overrides: list[str] = (),  # type: ignore[assignment]
     fresh_merge: bool = False,
 ) -> Path:
-    """Their checkpoint folder → our run folder `out` (config.yaml + weights.pt), written whole or not at all.
-
-    `fresh_merge`: keep the modality attention as freshly initialised (seed 0) instead of loading
-    `self_attention_net_model.pth` — how the XAE code's statistics script scored XAE, which never loads
-    that file (docs/models.md). The file must still be there and fit."""
-    from addressee.models.loading import network_for
+    """Their checkpoint folder → our run folder `out` (config.yaml + weights.pt), written whole or not at all."""
+    from addressee.models.assembly import build_network
 
     folder, out = Path(folder), Path(out)
-    if not folder.is_dir():
-        raise AddresseeError(folder, "is not a folder of the XAE code's saved state dicts")
-    if variant == "paper2023":
-        raise AddresseeError("variant=paper2023", "is the 2023 model, which the XAE code does not save")
     cfg = model_config(variant, list(overrides))
-    net = network_for(cfg)
-    state = to_ours(folder, net)
-    if fresh_merge:
-        torch.manual_seed(0)
-        fresh = network_for(cfg).state_dict()
-        state.update({k: v for k, v in fresh.items() if k.startswith("fusion.merge.")})
-    net.load_state_dict(state)
+    net = build_network(cfg)
+    net.load_state_dict(read_state(folder, cfg, net, fresh_merge))
     with atomic_dir(out) as tmp:
         OmegaConf.save(cfg, tmp / "config.yaml", resolve=True)
         torch.save(net.state_dict(), tmp / "weights.pt")

@@ -10,6 +10,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from addressee.labels import Labeling
+from addressee.paths import CONF_DIR
 from addressee.schemas.fields import (
     Check,
     Choice,
@@ -29,10 +30,10 @@ from addressee.schemas.fields import (
 from addressee.schemas.serving import ExplainOptions
 from addressee.schemas.trainer import Trainer
 
-#: The fusions of addressee/models/network.py (`FUSIONS`; a test holds the two equal).
-FusionName = Literal["intermediate", "late", "face", "pose"]
-#: The network's parts an optimiser can leave out (`AddresseeNet`'s modules; a test holds them equal).
-NetworkPart = Literal["face_encoder", "pose_encoder", "fusion", "head"]
+#: The 2023 model's fusions: the options of the `fusion` group, as its files under conf/fusion/ name them.
+FUSIONS = tuple(sorted(path.stem for path in (CONF_DIR / "fusion").glob("*.yaml")))
+#: The network's modules an optimiser group takes or `frozen` leaves out (`AddresseeNet`; a test holds them).
+NetworkPart = Literal["face_encoder", "pose_encoder", "fusion", "fusion.merge", "fusion.temporal", "head"]
 
 Target = Text("a class path")
 Seed = Whole(0, "a whole number ≥ 0")
@@ -77,32 +78,10 @@ class Data(Schema):
         return self
 
 
-class IntermediateParams(Schema):
-    pose_repeat: Whole(1, "a number of repetitions ≥ 1")
-    hidden: Units
-    out: Units
+class Fusion(Schema):
+    """conf/fusion/<name>.yaml: the 2023 model's fusion, by the name of its file (its parts are the model's)."""
 
-
-class LateParams(Schema):
-    face_hidden: Units
-    pose_hidden: Units
-    out: Units
-
-
-class OneModalityParams(Schema):
-    hidden: Units
-    out: Units
-
-
-def fusion(name: str, params: type[Schema]) -> type[Schema]:
-    fields = {"__annotations__": {"name": Choice(name), "params": params}, "__module__": __name__}
-    return type(f"{name.title()}Fusion", (Schema,), fields)
-
-
-FUSION_PARAMS: dict[str, type[Schema]] = {
-    "intermediate": IntermediateParams, "late": LateParams, "face": OneModalityParams, "pose": OneModalityParams
-}  # fmt: skip
-Fusion = Variants("name", {n: fusion(n, p) for n, p in FUSION_PARAMS.items()}, lambda block: block.get("name"))
+    name: Choice(*FUSIONS)
 
 
 class Head(Schema):
@@ -158,6 +137,8 @@ class StepLR(Schema):
 
 
 class Optim(Schema):
+    """conf/optim/<name>.yaml: the 2023 model's two optimiser groups' settings (conf/model/paper2023.yaml)."""
+
     face: FaceOptimizer
     other: Optimizer
     scheduler: StepLR | None
@@ -258,7 +239,7 @@ class Input(Schema):
 
 
 class Input50(Schema):
-    """The follow-up models' input transform (conf/input/faces50.yaml, addressee/models/augment.py, method §14)."""
+    """The follow-up models' input transform (conf/input/faces50.yaml, addressee/models/transform50.py, method §14)."""
 
     target: Target = Field(alias="_target_")
     mean: ListOf(Probability(), "a list of three channel means from 0 to 1", empty=False)
@@ -274,7 +255,7 @@ class Input50(Schema):
 
 
 Inputs = Variants("_target_", {"addressee.models.transform.InputTransform": Input,
-                               "addressee.models.augment.FaceTransform50": Input50}, by_target)  # fmt: skip
+                               "addressee.models.transform50.FaceTransform50": Input50}, by_target)  # fmt: skip
 
 
 def is_part(value) -> bool:
@@ -288,10 +269,6 @@ def is_part(value) -> bool:
 Part = Check(
     "a part: a _target_ class of addressee.models.blocks and its arguments", is_part, "abc", {"_target_": "os.system"}
 ).field()
-#: The module names of a composed network an optimiser group can take (`ComposedNet`; a test holds them).
-ComposedPart = Literal["face_encoder", "pose_encoder", "fusion", "fusion.merge", "fusion.temporal", "head"]
-
-
 class GroupOptimizer(Optimizer):
     weight_decay: Number("a weight decay ≥ 0", ge=0) = None  # torch's default (0) unless set
 
@@ -303,51 +280,25 @@ class ExponentialLR(Schema):
 
 
 class OptimizerGroup(Schema):
-    parts: ListOf(Choice(ComposedPart), "a list of network parts (face_encoder, …, fusion.merge, head)", empty=False)
+    """One optimiser over the network modules it names (`parts: null`: every parameter no other group takes)."""
+
+    parts: Maybe(ListOf(Choice(NetworkPart), "a list of network parts (face_encoder, …, fusion.merge, head)", empty=False))
     optimizer: GroupOptimizer
-    scheduler: ExponentialLR | None
+    scheduler: StepLR | ExponentialLR | None
 
 
-class OptimizerGroups(Schema):
-    """A composed model's optimisers, one per part it names (conf/model/<name>.yaml)."""
-
-    face: OptimizerGroup | None = None
-    pose: OptimizerGroup | None = None
-    merge: OptimizerGroup | None = None
-    temporal: OptimizerGroup | None = None
-
-
-class PaperModel(Schema):
-    """conf/model/paper2023.yaml: the 2023 network, built from conf/fusion and conf/head."""
-
-    name: Choice("paper2023")
-
-
-class ComposedModel(Schema):
-    """conf/model/<name>.yaml: a composed network (addressee/models/composed.py)."""
+class Model(Schema):
+    """conf/model/<name>.yaml: the network's five parts (addressee/models/network.py; an encoder may be null,
+    for a model that does not use that modality) and its optimiser groups, by name."""
 
     name: Text("a model name")
-    face: Part
-    pose: Part
+    face: Maybe(Part)
+    pose: Maybe(Part)
     merge: Part
     temporal: Part
     classifier: Part
-    optimizers: OptimizerGroups
-
-
-#: A composed model's parts (`addressee.models.composed.PARTS`; a test holds them equal).
-PARTS = ("face", "pose", "merge", "temporal", "classifier")
-COMPOSED = "the name of a composed model with its parts (conf/model)"
-
-
-def model_variant(block: dict) -> str | None:
-    """The 2023 model by its name; a composed one by its parts (a block with neither is refused on `name`)."""
-    if block.get("name") == "paper2023":
-        return "paper2023"
-    return COMPOSED if set(block) & set(PARTS) else None
-
-
-Model = Variants("name", {"paper2023": PaperModel, COMPOSED: ComposedModel}, model_variant)
+    optimizers: dict[str, OptimizerGroup]
+    frozen: ListOf(Choice(NetworkPart), "a list of network parts (face_encoder, pose_encoder, fusion, head)") = None
 
 
 class Checkpoint(Schema):
@@ -372,16 +323,16 @@ class Train(Schema):
     # the run's own keys first: a bad `seed` is named as `seed`, not as the `data.seed` that follows it
     fold: Slot
     seed: Seed
-    model: Model.field()
+    model: Model
     input: Inputs.field()
     checkpoint: Checkpoint
     output_dir: Maybe(Text("a folder"))
     evaluation: Evaluation
     sweep: Sweep
     data: Data
-    fusion: Fusion.field()
+    fusion: Fusion | None = None  # the 2023 model's (conf/model/paper2023.yaml includes conf/fusion)
     head: Head
-    optim: Optim
+    optim: Optim | None = None  # likewise
     callbacks: Callbacks
     trainer: Trainer
     logger: Logger.field(nullable=True)

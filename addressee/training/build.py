@@ -1,5 +1,5 @@
 """The pieces of a run, each built from its config group with `hydra.utils.instantiate`: the datamodule
-(conf/data), the network and its LightningModule (conf/fusion, conf/head, conf/optim, `input`), the
+(conf/data), the network and its LightningModule (conf/model: its parts and optimiser groups), the
 callbacks (conf/callbacks), the logger (conf/logger) and the Trainer (conf/trainer). `train.py`, the
 benchmarks and the tests all build from here, so none of them re-implements a training step."""
 
@@ -18,8 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from addressee.data.datamodule import AddresseeDataModule
 from addressee.errors import AddresseeError
 from addressee.evaluation.callback import TestEvaluation
-from addressee.models import build_model
-from addressee.models.composed import build_composed, is_composed
+from addressee.models.assembly import build_network
 from addressee.models.module import AddresseeModule, OptimizerGroup
 from addressee.tracking import resolve_uri
 from addressee.training.memory import KeptMemory
@@ -59,34 +58,22 @@ def is_primary() -> bool:
 
 
 def build_module(cfg: DictConfig) -> AddresseeModule:
-    """The network, its input transform (conf/input) and its optimisers: for the 2023 model from conf/fusion,
-    conf/head and conf/optim; for a composed model (conf/model) from its parts and its optimiser groups."""
-    if is_composed(cfg):
-        return build_composed_module(cfg)
-    net = build_model(cfg.fusion.name, cfg.head.name, image_size=cfg.input.image_size, **cfg.fusion.params)
-    if cfg.trainer.channels_last and net.face_encoder is not None:
-        net.face_encoder.use_channels_last()
-    transform = instantiate(cfg.input, faces=net.face_encoder is not None)
-    optim = cfg.optim
-    scheduler = instantiate(optim.scheduler) if optim.scheduler else None
-    return AddresseeModule(
-        net, instantiate(optim.face), instantiate(optim.other), scheduler, transform, list(optim.frozen)
-    )
-
-
-def build_composed_module(cfg: DictConfig) -> AddresseeModule:
-    """conf/model → `ComposedNet`; its `optimizers` → one optimiser group each (method §14)."""
-    net = build_composed(cfg.model, cfg.head.name, cfg.input)
+    """conf/model → the network (its five parts, models/assembly.py) and its LightningModule: one optimiser
+    per group of `model.optimizers` (the parts it names; `parts: null` takes every other parameter), each
+    with its scheduler, and `model.frozen` left out of all of them."""
+    net = build_network(cfg)
+    if cfg.trainer.channels_last:
+        net.use_channels_last()
     groups = [
         OptimizerGroup(
-            name,
-            tuple(group.parts),
+            str(name),
+            tuple(group.parts) if group.parts is not None else None,
             instantiate(group.optimizer),
             instantiate(group.scheduler) if group.get("scheduler") else None,
         )
         for name, group in cfg.model.optimizers.items()
     ]
-    return AddresseeModule(net, transform=instantiate(cfg.input, faces=True), groups=groups)
+    return AddresseeModule(net, groups, net.input_transform(), list(cfg.model.get("frozen") or []))
 
 
 def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestEvaluation]:

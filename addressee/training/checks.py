@@ -12,8 +12,7 @@ import torch
 from omegaconf import DictConfig
 
 from addressee.errors import AddresseeError, writing
-from addressee.models.composed import build_composed, is_composed
-from addressee.models.network import FUSIONS, MIN_IMAGE_SIZE
+from addressee.models.assembly import build_network
 from addressee.paths import outputs_dir
 from addressee.schemas import check
 from addressee.training.multirun import multirun_launcher
@@ -23,13 +22,7 @@ def check_config(cfg: DictConfig) -> None:
     """The composed config, before anything is built: its schema (every key's type and range,
     addressee/schemas), then what needs the network's code, Hydra's state or a file."""
     check("train", cfg)
-    if not is_composed(cfg) and "face" in FUSIONS[cfg.fusion.name].uses and cfg.input.image_size < MIN_IMAGE_SIZE:
-        raise AddresseeError(
-            "input.image_size",
-            f"is {cfg.input.image_size}: the face CNN's convolutions need at least {MIN_IMAGE_SIZE} pixels",
-        )
-    if is_composed(cfg):  # a part's arguments are its class's to check: build the (small) network once
-        build_composed(cfg.model, cfg.head.name, cfg.input)
+    build_network(cfg, check_only=True)  # a part's arguments are its class's to check: built on the meta device
     if "ddp" in str(cfg.trainer.get("strategy") or "") and multirun_launcher() in ("basic", "joblib"):
         raise AddresseeError(
             "trainer.strategy",

@@ -9,7 +9,7 @@ from typing import Any, cast
 from omegaconf import DictConfig, OmegaConf
 
 from addressee.evaluation.keys import BUCKET_NAMES, bucket_key, class_key, level_key
-from addressee.models.composed import describe_model, model_name
+from addressee.models.assembly import describe_model, model_name
 
 
 def describe(cfg: DictConfig) -> str:

@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from addressee import tracking
 from addressee.errors import AddresseeError, writing
 from addressee.files import atomic_file
-from addressee.models.composed import describe_model, model_name
+from addressee.models.assembly import describe_model, model_name
 from addressee.models.module import VAL_LOSS
 from addressee.tracking import check_server, git_commit, opening_store, resolve_uri
 from addressee.training.build import (

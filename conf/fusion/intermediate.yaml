@@ -1,6 +1,13 @@
-# Exp. 1.a, the paper's model: face ⊕ 29 × pose per frame, one LSTM (addressee/models/network.py)
-name: intermediate
-params:
-  pose_repeat: 29  # the ablation knob: 578 + 29·20 = 1,158 LSTM inputs
-  hidden: 512
-  out: 128
+# @package _global_
+# Exp. 1.a, the paper's model (method §6): per frame the face embedding ⊕ the pose embedding repeated 29
+# times, one LSTM over both. The 2023 model's parts, chosen with fusion= (conf/model/paper2023.yaml).
+defaults:
+  - /model/face@model.face: cnn160
+  - /model/pose@model.pose: cnn
+  - /model/merge@model.merge: repeat_concat
+  - /model/temporal@model.temporal: lstm
+  - /model/classifier@model.classifier: paper2023
+  - _self_
+
+fusion:
+  name: intermediate

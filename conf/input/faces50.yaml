@@ -1,7 +1,7 @@
-# The follow-up models' input transform (addressee/models/augment.py, method §14): the 50×50 crop as it
+# The follow-up models' input transform (addressee/models/transform50.py, method §14): the 50×50 crop as it
 # is, normalised with the Vernissage face statistics; in training, per frame: rotation, colour jitter,
 # Gaussian blur; per sequence: the horizontal pose shift.
-_target_: addressee.models.augment.FaceTransform50
+_target_: addressee.models.transform50.FaceTransform50
 mean: [0.5709, 0.4786, 0.4259]
 std: [0.2066, 0.2014, 0.1851]
 pose_shift: true

@@ -4,5 +4,5 @@ _target_: addressee.training.journal.JournaledMLFlowLogger  # Lightning's MLFlow
 experiment_name: addressee
 tracking_uri: null  # null = sqlite:///<outputs>/mlflow.db
 artifact_location: ${outputs_dir:}/mlartifacts  # used when the experiment is first created
-run_name: ${fusion.name}-${head.name}-fold${fold}
+run_name: ${oc.select:fusion.name,${model.name}}-${head.name}-fold${fold}
 tags: {}  # extra tags; fusion, head, fold, data, git_commit (and sweep membership) are always set

@@ -1,4 +1,5 @@
-"""Face encoders on the stored 50×50 crops (method §14). The ViT is in `vit.py`."""
+"""Face encoders: the 2023 CNN on the crop resized to 160×160 (method §6) and the follow-up models' CNN on
+the stored 50×50 crop (method §14). The ViT is in `vit.py`."""
 
 from __future__ import annotations
 
@@ -49,4 +50,48 @@ class FaceCNN50(nn.Module):
         self.image_size, self.out_features = image_size, out_features
 
     def forward(self, faces: torch.Tensor) -> torch.Tensor:
+        return self.project(self.features(faces))
+
+
+#: The smallest face size FaceCNN160's convolutions and pools leave a feature map for: ((S − 10) // 2 − 6) // 2 ≥ 1.
+MIN_IMAGE_SIZE = 26
+
+
+class FaceCNN160(nn.Module):
+    """The 2023 face encoder (method §6): [N, 3, S, S] → [N, 578], S = 160 in the paper. No activation after
+    the first convolution of each block; the flatten size follows S (16·34·34 = 18,496 at 160)."""
+
+    def __init__(self, image_size: int = 160, hidden: int = 4624, embedding: int = 578):
+        super().__init__()
+        if image_size < MIN_IMAGE_SIZE:
+            raise ValueError(
+                f"image_size {image_size} is below the face CNN's minimum of {MIN_IMAGE_SIZE} pixels (input.image_size sets it)"
+            )
+        self.features = nn.Sequential(
+            nn.Conv2d(3, 6, 7),
+            nn.Conv2d(6, 8, 5),
+            nn.LeakyReLU(),
+            nn.MaxPool2d(2),
+            nn.Conv2d(8, 12, 5),
+            nn.Conv2d(12, 16, 3),
+            nn.LeakyReLU(),
+            nn.MaxPool2d(2),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = self.features(torch.zeros(1, 3, image_size, image_size)).shape[1]
+        self.project = nn.Sequential(nn.Linear(flat, hidden), nn.LeakyReLU(), nn.Linear(hidden, embedding))
+        self.image_size, self.out_features = image_size, embedding
+        self.channels_last = False
+
+    def use_channels_last(self) -> FaceCNN160:
+        """Convolutions in channels-last memory format (NHWC): oneDNN's fast layout on CPUs, no reorders
+        around every convolution and pooling. Same parameters, same state dict."""
+        self.features.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch's stubs lack it
+        self.channels_last = True
+        return self
+
+    def forward(self, faces: torch.Tensor) -> torch.Tensor:
+        if self.channels_last:
+            faces = faces.contiguous(memory_format=torch.channels_last)
         return self.project(self.features(faces))

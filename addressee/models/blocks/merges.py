@@ -1,11 +1,16 @@
-"""Merges: per frame, the face and pose embeddings [B, T, F], [B, T, P] → one vector [B, T, M].
+"""Merges: per frame, the face and pose embeddings [B, T, F], [B, T, P] → what the temporal part reads,
+usually one vector [B, T, M].
 
 Each merge is built as `Merge(face_features, pose_features, **its YAML's params)` and says its
-`out_features`; `forward_with_weights` also returns its explanation (None for a merge that has none)."""
+`out_features` and the modalities it `uses` (a network builds only those encoders); `forward_with_weights`
+also returns its explanation (None for a merge that has none). The 2023 fusions (method §6) are merges
+too: the intermediate fusion repeats the pose, the one-modality fusions select one, and the late fusion
+keeps the two apart for a temporal part per modality (blocks/temporal.py, `TwoStreamLSTM`)."""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 from torch import nn
@@ -13,7 +18,19 @@ from torch import nn
 from addressee.models.blocks.activations import activation
 
 
-class Concat(nn.Module):
+BOTH = ("face", "pose")
+
+
+class Unweighted(nn.Module):
+    """A merge without an explanation of its own."""
+
+    uses: tuple[str, ...] = BOTH
+
+    def forward_with_weights(self, face: torch.Tensor | None, pose: torch.Tensor | None) -> tuple[Any, None]:
+        return self(face, pose), None
+
+
+class Concat(Unweighted):
     """face ⊕ pose: M = F + P (the IAE model and the ablations without the face-versus-pose attention)."""
 
     def __init__(self, face_features: int, pose_features: int):
@@ -23,8 +40,57 @@ class Concat(nn.Module):
     def forward(self, face: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         return torch.cat([face, pose], dim=-1)
 
-    def forward_with_weights(self, face: torch.Tensor, pose: torch.Tensor) -> tuple[torch.Tensor, None]:
-        return self(face, pose), None
+
+class RepeatConcat(Unweighted):
+    """The 2023 intermediate fusion's merge (method §6, Exp. 1.a): face ⊕ the pose repeated `pose_repeat`
+    times, M = F + pose_repeat · P (578 + 29·20 = 1,158). The repetition gives the 20-d pose as much room
+    as the 578-d face."""
+
+    def __init__(self, face_features: int, pose_features: int, pose_repeat: int = 29):
+        super().__init__()
+        self.pose_repeat = pose_repeat
+        self.out_features = face_features + pose_repeat * pose_features
+
+    def forward(self, face: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+        return torch.cat([face, pose.repeat(1, 1, self.pose_repeat)], dim=-1)
+
+
+class FaceOnly(Unweighted):
+    """The face embedding alone (the 2023 face-only fusion, Exp. 1.c): M = F; no pose encoder is built."""
+
+    uses = ("face",)
+
+    def __init__(self, face_features: int, pose_features: int | None = None):
+        super().__init__()
+        self.out_features = face_features
+
+    def forward(self, face: torch.Tensor, pose: None = None) -> torch.Tensor:
+        return face
+
+
+class PoseOnly(Unweighted):
+    """The pose embedding alone (the 2023 pose-only fusion, Exp. 1.d): M = P; no face encoder is built."""
+
+    uses = ("pose",)
+
+    def __init__(self, face_features: int | None, pose_features: int):
+        super().__init__()
+        self.out_features = pose_features
+
+    def forward(self, face: None, pose: torch.Tensor) -> torch.Tensor:
+        return pose
+
+
+class Apart(Unweighted):
+    """Both embeddings kept apart, (face [B, T, F], pose [B, T, P]), for a temporal part per modality (the
+    2023 late fusion, Exp. 1.b); `out_features` is the pair (F, P)."""
+
+    def __init__(self, face_features: int, pose_features: int):
+        super().__init__()
+        self.out_features = (face_features, pose_features)
+
+    def forward(self, face: torch.Tensor, pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return face, pose
 
 
 class ModalityAttention(nn.Module):
@@ -35,6 +101,8 @@ class ModalityAttention(nn.Module):
 
     Initialised as the reference module: the inner weights uniform in ±1/√key_features, its bias standard
     normal, the scoring vector uniform in ±1/√F."""
+
+    uses = BOTH
 
     def __init__(
         self,

@@ -1,4 +1,5 @@
-"""Pose encoders on the 18 × (x, y, confidence) keypoints (method §14)."""
+"""Pose encoders on the 18 × (x, y, confidence) keypoints: the 2023 CNN (method §6) and the follow-up
+models' MLP (method §14)."""
 
 from __future__ import annotations
 
@@ -21,3 +22,27 @@ class PoseMLP(nn.Module):
 
     def forward(self, poses: torch.Tensor) -> torch.Tensor:
         return self.project(poses.flatten(1))
+
+
+class PoseCNN(nn.Module):
+    """The 2023 pose encoder (method §6): [N, 1, 18, 3] → [N, 20], convolutions along the keypoint axis."""
+
+    def __init__(self, embedding: int = 20):
+        super().__init__()
+        self.features = nn.Sequential(
+            nn.Conv2d(1, 16, (3, 1)),
+            nn.Conv2d(16, 16, (3, 1)),
+            nn.LeakyReLU(),
+            nn.MaxPool2d((2, 1)),
+            nn.Conv2d(16, 32, (3, 1)),
+            nn.Conv2d(32, 32, (3, 1)),
+            nn.LeakyReLU(),
+            nn.MaxPool2d(2),
+            nn.Flatten(),
+        )
+        flat = self.features(torch.zeros(1, 1, 18, 3)).shape[1]
+        self.project = nn.Sequential(nn.Linear(flat, 24), nn.LeakyReLU(), nn.Linear(24, embedding))
+        self.out_features = embedding
+
+    def forward(self, poses: torch.Tensor) -> torch.Tensor:
+        return self.project(self.features(poses))

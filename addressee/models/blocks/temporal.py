@@ -1,7 +1,9 @@
 """Temporal parts: the T merged frame vectors [B, T, M] → one vector per sequence [B, out_features].
 
-Each is built as `Temporal(in_features, **its YAML's params)`; `forward_with_weights` also returns the
-weights over the frames [B, T] (None for a part that has none)."""
+Each is built as `Temporal(in_features, **its YAML's params)`, `in_features` being the merge's
+`out_features`; `forward_with_weights` also returns the weights over the frames [B, T] (None for a part
+that has none). The 2023 ones (method §6): an LSTM's last step and a projection (`LSTMLast`), and the
+late fusion's one per modality, merged after (`TwoStreamLSTM`)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,43 @@ from torch import nn
 from addressee.models.blocks.activations import activation
 
 INITIAL_STATES = ("zeros", "random")
+
+
+class LSTMLast(nn.Module):
+    """LSTM(M → hidden) over the T frames, the output of the last step, then Linear(hidden → out)."""
+
+    def __init__(self, in_features: int, hidden: int = 512, out: int = 128):
+        super().__init__()
+        self.lstm = nn.LSTM(in_features, hidden, num_layers=1, batch_first=True)
+        self.project = nn.Linear(hidden, out)
+        self.out_features = out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:  # [B, T, M] → [B, out]
+        output, _ = self.lstm(x)
+        return self.project(output[:, -1])
+
+    def forward_with_weights(self, x: torch.Tensor) -> tuple[torch.Tensor, None]:
+        return self(x), None
+
+
+class TwoStreamLSTM(nn.Module):
+    """The 2023 late fusion (Exp. 1.b) after its merge `Apart`: an `LSTMLast` per modality, their outputs
+    concatenated and merged by Linear(2·out → out). `in_features` is the pair (F, P)."""
+
+    def __init__(self, in_features: tuple[int, int], face_hidden: int = 512, pose_hidden: int = 256, out: int = 128):
+        super().__init__()
+        face_features, pose_features = in_features
+        self.face = LSTMLast(face_features, face_hidden, out)
+        self.pose = LSTMLast(pose_features, pose_hidden, out)
+        self.merge = nn.Linear(2 * out, out)
+        self.out_features = out
+
+    def forward(self, x: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        face, pose = x
+        return self.merge(torch.cat([self.face(face), self.pose(pose)], dim=-1))
+
+    def forward_with_weights(self, x: tuple[torch.Tensor, torch.Tensor]) -> tuple[torch.Tensor, None]:
+        return self(x), None
 
 
 class GRULast(nn.Module):

@@ -5,7 +5,7 @@
 
 `FrameEncoder` holds the evaluation input transform (§5: resize, normalise) and the per-frame CNNs; its
 embedding is the face embedding followed by the pose embedding (either absent when the fusion does not
-use it). `TemporalHead` is the fusion and the head. Both share the weights of the `AddresseeNet` they
+use it). `TemporalHead` is the fusion and the head. Both share the weights of the network they
 are cut from, and together compute exactly its forward pass: a live stream encodes each frame once, when
 it arrives, and runs only the temporal part when a window is complete. `SequenceModel` is the input
 transform and the whole network in one, as the offline test runs it (the export's third graph).
@@ -16,17 +16,16 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from addressee.models.network import AddresseeNet
-from addressee.models.transform import InputTransform
+from addressee.models.protocol import Network
 
 
 class FrameEncoder(nn.Module):
     """Store-format frames → embeddings [N, F]: F = 578 (face) + 20 (pose), or one of the two."""
 
-    def __init__(self, net: AddresseeNet):
+    def __init__(self, net: Network):
         super().__init__()
         self.face_encoder, self.pose_encoder = net.face_encoder, net.pose_encoder
-        self.transform = InputTransform.for_network(net).eval()
+        self.transform = net.eval_transform()
         self.face_features = net.face_encoder.out_features if net.face_encoder is not None else 0
         self.pose_features = net.pose_encoder.out_features if net.pose_encoder is not None else 0
         self.out_features: int = self.face_features + self.pose_features
@@ -46,7 +45,7 @@ class FrameEncoder(nn.Module):
 class TemporalHead(nn.Module):
     """Frame embeddings [B, T, F] (as `FrameEncoder` makes them) → log-probabilities [B, C]."""
 
-    def __init__(self, net: AddresseeNet, face_features: int):
+    def __init__(self, net: Network, face_features: int):
         super().__init__()
         self.fusion, self.head = net.fusion, net.head
         self.uses_face, self.uses_pose = net.face_encoder is not None, net.pose_encoder is not None
@@ -58,7 +57,7 @@ class TemporalHead(nn.Module):
         return self.head(self.fusion(face, pose))
 
 
-def split_network(net: AddresseeNet) -> tuple[FrameEncoder, TemporalHead]:
+def split_network(net: Network) -> tuple[FrameEncoder, TemporalHead]:
     """`net` as its per-frame and temporal parts (sharing its weights), both in evaluation mode."""
     encoder = FrameEncoder(net).eval()
     return encoder, TemporalHead(net, encoder.face_features).eval()
@@ -68,10 +67,10 @@ class SequenceModel(nn.Module):
     """Store-format sequences → log-probabilities: the evaluation input transform and the whole network,
     as the offline test runs them (one graph, for runtimes that score whole sequences)."""
 
-    def __init__(self, net: AddresseeNet):
+    def __init__(self, net: Network):
         super().__init__()
         self.net = net
-        self.transform = InputTransform.for_network(net).eval()
+        self.transform = net.eval_transform()
 
     def forward(self, faces: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
         """faces uint8 [B, T, 50, 50, 3] RGB, poses float32 [B, T, 18, 3] → log-probabilities [B, C]."""

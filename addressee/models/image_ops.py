@@ -1,4 +1,5 @@
-"""The follow-up models' face augmentation, batched in torch, and their 50×50 input transform.
+"""The follow-up models' face augmentation, batched in torch: torchvision's rotation, colour jitter and
+Gaussian blur as batched tensor ops (their 50×50 input transform, which draws them: transform50.py).
 
 Those models train on the stored 50×50 RGB crops with torchvision's RandomRotation(25) → ColorJitter(0.2, 0.4,
 0.45, 0.135) → GaussianBlur(7, (0.1, 0.8)) applied to each frame's image with its own random draws, then
@@ -25,12 +26,8 @@ import math
 
 import torch
 import torch.nn.functional as F
-from torch import nn
 
-from addressee.models.transform import shift_poses
 
-FACE_MEAN = (0.5709, 0.4786, 0.4259)
-FACE_STD = (0.2066, 0.2014, 0.1851)
 #: ITU-R 601-2 luma, the weights of PIL's convert("L").
 GRAY_WEIGHTS = (0.299, 0.587, 0.114)
 #: The colour-jitter ops by index in an order [N, 4].
@@ -279,7 +276,7 @@ def color_jitter(
 # --- blur -------------------------------------------------------------------------------------------------------
 
 
-def _blur(
+def blur_normalised(
     images: torch.Tensor,
     kernel_size: int,
     sigmas: torch.Tensor,
@@ -308,10 +305,10 @@ def blur(images: torch.Tensor, kernel_size: int, sigmas: torch.Tensor) -> torch.
     """torchvision's gaussian_blur with a square kernel on images [N, C, H, W], one sigma per image (sigmas
     [N]): weights exp(−x²/2σ²) at x = −k//2 … k//2, normalised; reflect padding; a separable depthwise
     convolution (a row pass, then a column pass). Returns [N, C, H, W]."""
-    return _blur(images, kernel_size, sigmas)
+    return blur_normalised(images, kernel_size, sigmas)
 
 
-def _blur_sigmas(
+def blur_sigmas(
     n: int, sigma_range: tuple[float, float], device: torch.device, generator: torch.Generator | None
 ) -> torch.Tensor:
     """[n] sigmas uniform in sigma_range."""
@@ -331,99 +328,4 @@ def gaussian_blur(
     uniform in sigma_range. `kernel_size=1` returns the images unchanged."""
     if kernel_size == 1:
         return images
-    return _blur(images, kernel_size, _blur_sigmas(images.shape[0], sigma_range, images.device, generator))
-
-
-# --- the input transform ----------------------------------------------------------------------------------------
-
-
-def transform_faces50(
-    faces: torch.Tensor,
-    train: bool,
-    mean: tuple[float, float, float] = FACE_MEAN,
-    std: tuple[float, float, float] = FACE_STD,
-    rotation: float = 25.0,
-    brightness: float = 0.2,
-    contrast: float = 0.4,
-    saturation: float = 0.45,
-    hue: float = 0.135,
-    blur_kernel: int = 7,
-    blur_sigma: tuple[float, float] = (0.1, 0.8),
-    generator: torch.Generator | None = None,
-) -> torch.Tensor:
-    """uint8 faces [B, T, H, W, 3] RGB → normalised float32 [B, T, 3, H, W] (no resize).
-
-    Training: each of the B·T images gets its own rotation, colour jitter and blur (drawn in that order); then
-    (x − mean) / std per channel. The rotation runs on the uint8 pixels (it only moves them); the normalisation
-    is folded into the blur's second pass when the blur is on."""
-    b, t, h, w, c = faces.shape
-    images = faces.reshape(b * t, h, w, c).permute(0, 3, 1, 2).contiguous()
-    mean_t = torch.tensor(mean, device=images.device, dtype=torch.float32)
-    std_t = torch.tensor(std, device=images.device, dtype=torch.float32)
-    if train:
-        images = random_rotation(images, rotation, generator)
-    out = images.float().div_(255.0)
-    if train:
-        out = color_jitter(out, brightness, contrast, saturation, hue, generator)
-        if blur_kernel != 1:
-            sigmas = _blur_sigmas(out.shape[0], blur_sigma, out.device, generator)
-            return _blur(out, blur_kernel, sigmas, 1.0 / std_t, -mean_t / std_t).reshape(b, t, c, h, w)
-    return ((out - mean_t.view(1, 3, 1, 1)) / std_t.view(1, 3, 1, 1)).reshape(b, t, c, h, w)
-
-
-class FaceTransform50(nn.Module):
-    """Store tensors → the follow-up models' inputs, called like `InputTransform`: faces uint8
-    [B, T, 50, 50, 3] → normalised float [B, T, 3, 50, 50] (None with `faces=False` or no faces), poses
-    [B, T, 18, 3] → [B, T, 1, 18, 3].
-
-    Training mode (`module.train()`) draws per image rotation → colour jitter → blur, then the per-sequence
-    pose shift (faces first, then poses: the order of the random draws is part of a seeded run); evaluation
-    mode only normalises, deterministic. `rotation=0`, all four jitter amounts 0, `blur_kernel=1` switch an op
-    off."""
-
-    def __init__(
-        self,
-        mean: tuple[float, float, float] = FACE_MEAN,
-        std: tuple[float, float, float] = FACE_STD,
-        faces: bool = True,
-        pose_shift: bool = True,
-        rotation: float = 25.0,
-        brightness: float = 0.2,
-        contrast: float = 0.4,
-        saturation: float = 0.45,
-        hue: float = 0.135,
-        blur_kernel: int = 7,
-        blur_sigma: tuple[float, float] = (0.1, 0.8),
-    ):
-        super().__init__()
-        self.image_size = 50
-        if len(mean) != 3 or len(std) != 3:
-            raise ValueError("mean and std take one value per RGB channel")
-        self.mean = (float(mean[0]), float(mean[1]), float(mean[2]))
-        self.std = (float(std[0]), float(std[1]), float(std[2]))
-        self.faces, self.pose_shift = bool(faces), bool(pose_shift)
-        self.rotation, self.blur_kernel = float(rotation), int(blur_kernel)
-        self.brightness, self.contrast, self.saturation, self.hue = brightness, contrast, saturation, hue
-        self.blur_sigma = (float(blur_sigma[0]), float(blur_sigma[1]))
-
-    def forward(self, faces: torch.Tensor | None, poses: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
-        """faces uint8 [B, T, 50, 50, 3], poses float32 [B, T, 18, 3] → faces float [B, T, 3, 50, 50] (None
-        without faces), poses [B, T, 1, 18, 3]."""
-        out_faces = None
-        if self.faces and faces is not None:
-            out_faces = transform_faces50(
-                faces,
-                self.training,
-                self.mean,
-                self.std,
-                self.rotation,
-                self.brightness,
-                self.contrast,
-                self.saturation,
-                self.hue,
-                self.blur_kernel,
-                self.blur_sigma,
-            )
-        if self.training and self.pose_shift:
-            poses = shift_poses(poses)
-        return out_faces, poses.unsqueeze(2)
+    return blur_normalised(images, kernel_size, blur_sigmas(images.shape[0], sigma_range, images.device, generator))
