@@ -20,16 +20,10 @@ from addressee.data.__main__ import main as data_main
 from addressee.data.synthetic import SyntheticConfig, corpus, raw, render_slot
 from addressee.data.synthetic.corpus import slot_scene, sound_key
 from addressee.data.synthetic.raw import write_raw_slot
-from addressee.data.synthetic.sound import (
-    MAX_GAP_MS,
-    RATE,
-    plan_speech,
-    slot_sound,
-    speaker_voice,
-    utterance_sound,
-    utterance_speech,
-)
+from addressee.data.synthetic.sound import slot_sound, speaker_voice, utterance_sound, utterance_speech
+from addressee.data.synthetic.speech_plan import MAX_GAP_MS, plan_speech
 from addressee.grid import FRAME_MS
+from addressee.perception.audio.track import RATE
 
 SMALL = SyntheticConfig(seed=0, scale=0.05, n_slots=1)  # one slot of about 20 s
 KEY = sound_key(SMALL, 0)

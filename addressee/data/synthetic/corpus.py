@@ -33,11 +33,12 @@ from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
 from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
-from addressee.data.synthetic.sound import SlotKey, Speech, speaker_voice, utterance_speech
+from addressee.data.synthetic.sound import SlotKey, speaker_voice, utterance_speech
+from addressee.data.synthetic.speech_plan import Speech
 from addressee.files import atomic_write_bytes
 from addressee.grid import FRAME_MS, sample_ms
 from addressee.paths import cache_dir
-from addressee.perception.frame import MISSING_FACE, speaker_frame
+from addressee.perception.vision.frame import MISSING_FACE, speaker_frame
 
 GENERATOR_VERSION = 8  # bump when the generator's output changes: invalidates every cache
 #: The seed of each slot's random stream. It stays at the version that last changed what the stream draws

@@ -28,13 +28,14 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from addressee.data.synthetic.audio_files import mux_audio, write_wav
 from addressee.data.synthetic.corpus import SyntheticConfig, render_slot, slot_scene, sound_key
 from addressee.data.synthetic.scene import HEIGHT, WIDTH
-from addressee.data.synthetic.sound import MOUTH_BACKEND, mux_audio, slot_sound, write_wav
+from addressee.data.synthetic.sound import MOUTH_BACKEND, slot_sound
 from addressee.files import atomic_dir
 from addressee.grid import FRAME_MS, HALF_MS
 from addressee.labels import REFERENCE_NAMES
-from addressee.perception.microphones import NAO_CAMERA_HFOV
+from addressee.perception.audio.microphones import NAO_CAMERA_HFOV
 
 #: Video codecs the writer offers: FFV1 is lossless (preprocessing gives the direct path's sequences
 #: exactly); MPEG-4 Part 2 is lossy, like a real robot's recordings, and decodes about 10× faster.
