@@ -28,8 +28,8 @@ from timing import median_ms
 
 from addressee.config import compose
 from addressee.data.synthetic import SyntheticConfig
+from addressee.data.synthetic.audio_files import mux_audio
 from addressee.data.synthetic.raw import write_raw_corpus
-from addressee.data.synthetic.sound import mux_audio
 from addressee.models import build_model
 from addressee.models.loading import untrained_run
 from addressee.models.parts import split_network
