@@ -1,6 +1,7 @@
-"""The report's comparison of models on the same folds and seeds (`addressee/report/compare.py`): the
-protocol score and the paired bootstrap difference on hand-made tables with known answers, and
-`python -m addressee.report` on a small fake sweep logged to a SQLite MLflow store."""
+"""The report's comparison of models on the same folds and seeds (`addressee/report/compare.py`, its
+statistics in `protocol_stats.py`): the protocol score and the paired bootstrap difference on hand-made
+tables with known answers, and `python -m addressee.report` on a small fake sweep logged to a SQLite
+MLflow store."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from mlflow import MlflowClient
 from mlflow.entities import Metric, Param
 
 from addressee import tracking
-from addressee.report import compare
+from addressee.report import compare, protocol_stats
 from addressee.report.__main__ import main, sweep_section
 from addressee.report.collect import SweepRuns, load_sweep
 from addressee.training import sweep_runs
@@ -27,7 +28,7 @@ def grid(model: str, values: dict[tuple[int, int], float], sizes: dict[int, floa
     for (fold, seed), value in values.items():
         row = {"model": model, "fold": fold, "seed": seed, "head": "three_class", SEQ: value, UTT: value, FIRST: value}
         if sizes is not None:
-            row[compare.SEQUENCES_KEY] = sizes[fold]
+            row[protocol_stats.SEQUENCES_KEY] = sizes[fold]
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -40,34 +41,36 @@ def test_a_constant_difference_is_its_own_estimate_and_interval():
     rng = np.random.default_rng(1)
     base = full(4, 3, lambda f, s: 0.5 + 0.3 * rng.random())
     runs = pd.concat([grid("A", base), grid("B", {k: v + 0.05 for k, v in base.items()})])
-    d = compare.paired_difference(runs, "B", "A", "sequence", compare.fold_weights(runs))
+    d = protocol_stats.paired_difference(runs, "B", "A", "sequence", protocol_stats.fold_weights(runs))
     assert d.estimate == pytest.approx(5.0) and d.low == pytest.approx(5.0) and d.high == pytest.approx(5.0)
     assert (d.n_folds, d.n_seeds, d.n_pairs, d.n_left_out) == (4, 3, 12, 0)
     assert d.statement() == "B − A, sequences: +5.0 points [+5.0, +5.0] (4 folds × 3 seeds)"
-    reverse = compare.paired_difference(runs, "A", "B", "first", compare.fold_weights(runs))
+    reverse = protocol_stats.paired_difference(runs, "A", "B", "first", protocol_stats.fold_weights(runs))
     assert reverse.statement() == "A − B, first 0.8 s: −5.0 points [−5.0, −5.0] (4 folds × 3 seeds)"
 
 
 def test_fold_sizes_weight_the_mean_over_folds_within_each_seed():
     values = {(0, 0): 0.6, (0, 1): 0.7, (1, 0): 0.8, (1, 1): 0.9}
     weighted = grid("A", values, sizes={0: 100, 1: 300})
-    score = compare.protocol_score(compare.units(weighted, "A", SEQ), compare.fold_weights(weighted))
+    score = protocol_stats.protocol_score(
+        protocol_stats.units(weighted, "A", SEQ), protocol_stats.fold_weights(weighted)
+    )
     # seed 0: (100·0.6 + 300·0.8) / 400 = 0.75; seed 1: (100·0.7 + 300·0.9) / 400 = 0.85
     assert (score.mean, score.std, score.over) == (pytest.approx(80.0), pytest.approx(5.0), "seeds")
     assert (score.n_runs, score.n_folds, score.n_seeds) == (4, 2, 2)
     equal = grid("A", values)  # no test/sequences: folds weigh the same
-    weights = compare.fold_weights(equal)
-    score = compare.protocol_score(compare.units(equal, "A", SEQ), weights)
+    weights = protocol_stats.fold_weights(equal)
+    score = protocol_stats.protocol_score(protocol_stats.units(equal, "A", SEQ), weights)
     assert (score.mean, score.std) == (pytest.approx(75.0), pytest.approx(5.0))  # seeds: 0.7 and 0.8
     assert not weights.weighted and "4 of the 4 runs compared lack `test/sequences`" in weights.describe()
     one_lacks = weighted.copy()
-    one_lacks.loc[0, compare.SEQUENCES_KEY] = np.nan
-    assert not compare.fold_weights(one_lacks).weighted
+    one_lacks.loc[0, protocol_stats.SEQUENCES_KEY] = np.nan
+    assert not protocol_stats.fold_weights(one_lacks).weighted
 
 
 def test_with_one_seed_the_std_is_over_folds():
     runs = grid("A", {(0, 0): 0.6, (1, 0): 0.8}, sizes={0: 100, 1: 300})
-    score = compare.protocol_score(compare.units(runs, "A", SEQ), compare.fold_weights(runs))
+    score = protocol_stats.protocol_score(protocol_stats.units(runs, "A", SEQ), protocol_stats.fold_weights(runs))
     # mean (100·0.6 + 300·0.8) / 400 = 0.75; std √((100·0.15² + 300·0.05²) / 400) = √0.0075
     assert (score.mean, score.std, score.over) == (pytest.approx(75.0), pytest.approx(100 * 0.0075**0.5), "folds")
 
@@ -76,7 +79,7 @@ def test_a_unit_without_a_pair_is_left_out_and_counted():
     a = full(3, 2, lambda f, s: 0.5)
     b = {k: 0.5 + 0.01 * (k[0] + 1) + 0.1 * k[1] for k in a if k != (1, 1)}
     runs = pd.concat([grid("a", a), grid("b", b)])
-    d = compare.paired_difference(runs, "b", "a", "sequence", compare.fold_weights(runs))
+    d = protocol_stats.paired_difference(runs, "b", "a", "sequence", protocol_stats.fold_weights(runs))
     # seed 0: folds 0–2 → 0.01, 0.02, 0.03 (mean 0.02); seed 1: folds 0 and 2 → 0.11, 0.13 (mean 0.12)
     assert d.estimate == pytest.approx(7.0)
     assert (d.n_folds, d.n_seeds, d.n_pairs, d.n_left_out) == (3, 2, 5, 1)
@@ -84,7 +87,7 @@ def test_a_unit_without_a_pair_is_left_out_and_counted():
     assert d.statement().endswith(
         "(5 pairs over 3 folds × 2 seeds; 1 run without a pair left out: fold 1 seed 1: only a)"
     )
-    alone = compare.paired_difference(grid("a", {(0, 0): 0.5}), "a", "b", "sequence", compare.Weights({}))
+    alone = protocol_stats.paired_difference(grid("a", {(0, 0): 0.5}), "a", "b", "sequence", protocol_stats.Weights({}))
     assert alone.n_pairs == 0 and alone.n_left_out == 1 and "not compared" in alone.statement()
 
 
@@ -100,10 +103,12 @@ def noisy_pair(shift: float, noise: float, seed: int = 3) -> pd.DataFrame:
 
 def test_the_bootstrap_is_deterministic_and_its_seed_matters():
     runs = noisy_pair(0.03, 0.02)
-    weights = compare.fold_weights(runs)
-    first = compare.paired_difference(runs, "B", "A", "sequence", weights)
-    again = compare.paired_difference(runs, "B", "A", "sequence", weights)
-    other = compare.paired_difference(runs, "B", "A", "sequence", weights, seed=compare.BOOTSTRAP_SEED + 1)
+    weights = protocol_stats.fold_weights(runs)
+    first = protocol_stats.paired_difference(runs, "B", "A", "sequence", weights)
+    again = protocol_stats.paired_difference(runs, "B", "A", "sequence", weights)
+    other = protocol_stats.paired_difference(
+        runs, "B", "A", "sequence", weights, seed=protocol_stats.BOOTSTRAP_SEED + 1
+    )
     assert (first.estimate, first.low, first.high) == (again.estimate, again.low, again.high)
     assert other.estimate == first.estimate and (other.low, other.high) != (first.low, first.high)
     assert first.low < first.estimate < first.high
@@ -111,10 +116,12 @@ def test_the_bootstrap_is_deterministic_and_its_seed_matters():
 
 def test_the_interval_covers_a_known_noisy_difference():
     runs = noisy_pair(0.03, 0.02)
-    d = compare.paired_difference(runs, "B", "A", "sequence", compare.fold_weights(runs))
+    d = protocol_stats.paired_difference(runs, "B", "A", "sequence", protocol_stats.fold_weights(runs))
     assert d.low < 3.0 < d.high and d.low > 0  # the true shift is 3 points; 50 pairs make it clear of 0
     assert 0.3 < d.high - d.low < 4.0
-    flat = compare.paired_difference(noisy_pair(0.0, 0.02), "B", "A", "sequence", compare.fold_weights(runs))
+    flat = protocol_stats.paired_difference(
+        noisy_pair(0.0, 0.02), "B", "A", "sequence", protocol_stats.fold_weights(runs)
+    )
     assert flat.low < 0 < flat.high
 
 
@@ -123,7 +130,7 @@ def test_the_protocol_statistic_of_a_resample_counts_repeated_folds_and_seeds():
     weights = np.array([1.0, 3.0])
     fold_counts = np.array([[1.0, 1.0], [2.0, 0.0], [0.0, 2.0]])
     seed_counts = np.array([[1.0, 1.0], [0.0, 2.0], [0.0, 2.0]])
-    stats = compare.protocol_statistic(matrix, weights, fold_counts, seed_counts)
+    stats = protocol_stats.protocol_statistic(matrix, weights, fold_counts, seed_counts)
     # the full data: seed 0 (0.1 + 3·0.3) / 4 = 0.25, seed 1 0.2 → 0.225; fold 0 twice, seed 1 twice → 0.2;
     # fold 1 twice, seed 1 twice: no value at all → NaN
     assert stats[:2] == pytest.approx([0.225, 0.2]) and np.isnan(stats[2])
@@ -211,7 +218,7 @@ def log_fake_sweep(uri: str, name: str, artifacts: str) -> None:
         params = {"model": model, "fusion": MODELS[model], "head": "three_class", "fold": fold, "seed": seed}
         params |= {"data": "synthetic", "trainer.max_epochs": 8}
         value = score(model, fold, seed)
-        metrics = {SEQ: value, UTT: value + 0.01, FIRST: value - 0.02, compare.SEQUENCES_KEY: SIZES[fold]}
+        metrics = {SEQ: value, UTT: value + 0.01, FIRST: value - 0.02, protocol_stats.SEQUENCES_KEY: SIZES[fold]}
         metrics |= {f"test/sequence/{c}/f1": value for c in ("ROBOT", "LEFT", "RIGHT")}
         metrics |= {f"test/incremental/{b}/f1_weighted": value for b in ("0.8s", "1.6s", "2.4s", "over2.4s")}
         client.log_batch(
