@@ -1,12 +1,13 @@
 """The report's comparison of models on the same folds and seeds (`addressee/report/compare.py`, its
 statistics in `protocol_stats.py`): the protocol score and the paired bootstrap difference on hand-made
 tables with known answers, and `python -m addressee.report` on a small fake sweep logged to a SQLite
-MLflow store."""
+MLflow store, its interval recomputed resample by resample."""
 
 from __future__ import annotations
 
 import re
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
@@ -230,6 +231,33 @@ def log_fake_sweep(uri: str, name: str, artifacts: str) -> None:
     client.set_terminated(parent, "FINISHED")
 
 
+COMPARED = [("iae", "intermediate"), ("xae", "intermediate"), ("xae", "iae")]  # later − earlier, same head
+
+
+def bootstrap_by_hand(
+    diff: dict[tuple[int, int], float], sizes: dict[int, float], resamples: int, seed: int
+) -> tuple[float, float]:
+    """The 95 % two-stage bootstrap interval (points) of the per-unit differences `diff`, by its
+    definition one resample at a time: the folds drawn with replacement, then the seeds (numpy's
+    generator from `seed`, folds first); per drawn seed the size-weighted mean over the drawn folds it
+    has, each draw counted; the mean over the drawn seeds that have any."""
+    folds, seeds = sorted({f for f, _ in diff}), sorted({s for _, s in diff})
+    rng = np.random.default_rng(seed)
+    fold_draws = rng.integers(0, len(folds), size=(resamples, len(folds)))
+    seed_draws = rng.integers(0, len(seeds), size=(resamples, len(seeds)))
+    stats = []
+    for drawn_folds, drawn_seeds in zip(fold_draws, seed_draws, strict=True):
+        means = []
+        for j in drawn_seeds:
+            found = [(folds[i], seeds[j]) for i in drawn_folds if (folds[i], seeds[j]) in diff]
+            if found:
+                means.append(sum(sizes[f] * diff[(f, s)] for f, s in found) / sum(sizes[f] for f, _ in found))
+        if means:
+            stats.append(sum(means) / len(means))
+    low, high = np.percentile(stats, [2.5, 97.5])
+    return 100 * float(low), 100 * float(high)
+
+
 @pytest.mark.slow  # a new MLflow store and the report's figures: about 8 s on the 2-core CPU
 def test_report_compares_the_models_of_a_sweep_on_shared_folds_and_seeds(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
@@ -259,12 +287,14 @@ def test_report_compares_the_models_of_a_sweep_on_shared_folds_and_seeds(tmp_pat
     assert "they are no evidence about how the models do on people" in markdown
     assert "| iae | ⚠ 5 of 6 |" in markdown  # the model with a run missing, in the comparison's table
     assert "⚠ 3 (5 of 6 runs; fold 2 seed 1: missing)" in markdown  # and in Table II's folds column
-    for name in ("compare_models.csv", "compare_differences.csv", "compare_differences.png"):
-        assert (out / name).stat().st_size > 0
-    assert (out / "compare_differences.png").stat().st_size > 10_000
-
-    # the CSVs and the printed numbers are compare.py's, and the protocol's mean is computed by hand
     differences = pd.read_csv(out / "compare_differences.csv")
+    compared = [(a, b, level) for a, b in COMPARED for level in ("sequence", "utterance", "first")]
+    assert list(zip(differences["a"], differences["b"], differences["level"], strict=True)) == compared
+    # the forest plot: 7 in wide, 0.32 in per difference + 1.2 in tall, at 130 dpi — one row per difference
+    assert plt.imread(out / "compare_differences.png").shape[:2] == (round((0.32 * 9 + 1.2) * 130), 7 * 130)
+
+    # the CSVs and the printed numbers are compare.py's, and the protocol's mean and interval are computed
+    # by hand
     row = differences[(differences["a"] == "iae") & (differences["b"] == "intermediate")]
     row = row[row["level"] == "sequence"].iloc[0]
     ours = next(d for d in expected.differences if (d.a, d.b, d.level) == ("iae", "intermediate", "sequence"))
@@ -279,6 +309,10 @@ def test_report_compares_the_models_of_a_sweep_on_shared_folds_and_seeds(tmp_pat
         mine = [(f, score("iae", f, s) - score("paper2023", f, s)) for f, s in units if s == seed]
         per_seed.append(sum(SIZES[f] * d for f, d in mine) / sum(SIZES[f] for f, _ in mine))
     assert ours.estimate == pytest.approx(100 * np.mean(per_seed))
+    by_unit = {(f, s): score("iae", f, s) - score("paper2023", f, s) for f, s in units}
+    low, high = bootstrap_by_hand(by_unit, SIZES, protocol_stats.RESAMPLES, protocol_stats.BOOTSTRAP_SEED)
+    assert (ours.low, ours.high) == pytest.approx((low, high), abs=1e-9)
+    assert (round(low, 1), round(high, 1)) == (-1.1, 2.0)  # the interval docs/sweeps.md shows
     models = pd.read_csv(out / "compare_models.csv").set_index(["model", "level"])
     for seed_means in [[sum(SIZES[f] * score("paper2023", f, s) for f in range(3)) / 300 for s in (0, 1)]]:
         assert models.loc[("intermediate", "sequence"), "mean"] == pytest.approx(100 * np.mean(seed_means))
