@@ -1,4 +1,4 @@
-# Local hooks: the same checks as `make lint`, run with the project's own .venv (make install).
+# Local hooks: the checks of `make lint` but its module-size line, run with the project's own .venv (make install).
 # pre-commit itself is not a project dependency: install it where you like, then `pre-commit install`.
 repos:
   - repo: local
