@@ -8,6 +8,8 @@ folds" statistic here is over folds, not over runs (the protocol's mean ± std o
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pandas as pd
 
@@ -86,11 +88,20 @@ def _model_rows(sweep: SweepRuns, model: str) -> pd.DataFrame:
     return fold_means(rows)
 
 
-def _fusion_head(sweep: SweepRuns, model: str) -> tuple[str | None, str | None]:
-    rows = _model_rows(sweep, model)
-    if rows.empty:
-        return None, None
-    return rows["fusion"].iloc[0], rows["head"].iloc[0]
+def _models(sweep: SweepRuns, *heads: str | None) -> Iterator[tuple[str, str | None, str | None, pd.DataFrame]]:
+    """(model, fusion, head, rows) for each model of the sweep, `rows` its `_model_rows`; when `heads` are
+    given, only the models with one of them (None: a model without a finished run)."""
+    for model in sweep.models():
+        rows = _model_rows(sweep, model)
+        fusion, head = (None, None) if rows.empty else (rows["fusion"].iloc[0], rows["head"].iloc[0])
+        if not heads or head in heads:
+            yield model, fusion, head, rows
+
+
+def _records(fixed: dict, column: str, stats: dict) -> list[dict]:
+    """The CSV rows of `summarise`'s `stats`: the `fixed` columns, then each label under `column` with its
+    mean, std and number of folds."""
+    return [{**fixed, column: label, "mean": mean, "std": std, "folds": n} for label, (mean, std, n) in stats.items()]
 
 
 def _column(rows: pd.DataFrame, key: str) -> pd.Series:
@@ -104,11 +115,7 @@ def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFra
         "|---|---|" + "---|" * (2 * len(LEVELS)),
     ]
     data = []
-    for model in sweep.models():
-        fusion, model_head = _fusion_head(sweep, model)
-        if model_head not in (head, None):
-            continue
-        rows = _model_rows(sweep, model)
+    for model, fusion, _, rows in _models(sweep, head, None):
         stats = summarise(rows, {level: level_key(level) for level in LEVELS})
         ours = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.TABLE2.get(fusion, {}) if head == "three_class" and fusion is not None else {}
@@ -119,8 +126,7 @@ def table2(sweep: SweepRuns, head: str = "three_class") -> tuple[str, pd.DataFra
             + " | ".join(paper_cell(theirs.get(level)) for level in LEVELS)
             + " |"
         )
-        for level, (mean, std, n) in stats.items():
-            data.append({"model": model, "level": level, "mean": mean, "std": std, "folds": n})
+        data += _records({"model": model}, "level", stats)
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "level", "mean", "std", "folds"])
 
 
@@ -131,11 +137,7 @@ def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
         "|---|---|---|---|---|---|",
     ]
     data = []
-    for model in sweep.models():
-        fusion, head = _fusion_head(sweep, model)
-        if head != "three_class":
-            continue
-        rows = _model_rows(sweep, model)
+    for model, fusion, _, rows in _models(sweep, "three_class"):
         for name in CLASSES["three_class"]:
             stats = summarise(rows, {m: class_key(name, m) for m in METRICS})
             cells = [cell(v, len(rows)) for v in stats.values()]
@@ -145,8 +147,7 @@ def table3(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
                 + " | ".join(cells)
                 + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
             )
-            for metric, (mean, std, n) in stats.items():
-                data.append({"model": model, "class": name, "metric": metric, "mean": mean, "std": std, "folds": n})
+            data += _records({"model": model, "class": name}, "metric", stats)
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "class", "metric", "mean", "std", "folds"])
 
 
@@ -158,17 +159,14 @@ def incremental(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
         "|---|" + "---|" * (len(BUCKET_NAMES) + 1),
     ]
     data = []
-    for model in sweep.models():
-        fusion, head = _fusion_head(sweep, model)
-        rows = _model_rows(sweep, model)
+    for model, fusion, head, rows in _models(sweep):
         stats = summarise(rows, {b: bucket_key(b) for b in BUCKET_NAMES})
         cells = [cell(v, len(rows)) for v in stats.values()]
         theirs = paper.INCREMENTAL.get(fusion) if head == "three_class" and fusion is not None else None
         lines.append(
             f"| {model} | " + " | ".join(cells) + f" | {' / '.join(f'{v:.2f}' for v in theirs) if theirs else '—'} |"
         )
-        for bucket, (mean, std, n) in stats.items():
-            data.append({"model": model, "bucket": bucket, "mean": mean, "std": std, "folds": n})
+        data += _records({"model": model}, "bucket", stats)
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "bucket", "mean", "std", "folds"])
 
 
@@ -190,19 +188,14 @@ def exp2(sweep: SweepRuns) -> tuple[str, pd.DataFrame]:
     }
     lines = ["| model | folds | " + " | ".join(keys) + " |", "|---|---|" + "---|" * len(keys)]
     data = []
-    for model in sweep.models():
-        fusion, head = _fusion_head(sweep, model)
-        if head != "binary":
-            continue
-        rows = _model_rows(sweep, model)
+    for model, fusion, _, rows in _models(sweep, "binary"):
         stats = summarise(rows, keys)
         lines.append(
             f"| {model} | {folds_cell(sweep, model)} | " + " | ".join(cell(v, len(rows)) for v in stats.values()) + " |"
         )
         if fusion == "intermediate":
             lines.append("| paper (intermediate) | 10 | " + " | ".join(paper_cell(v) for v in theirs.values()) + " |")
-        for name, (mean, std, n) in stats.items():
-            data.append({"model": model, "score": name, "mean": mean, "std": std, "folds": n})
+        data += _records({"model": model}, "score", stats)
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "score", "mean", "std", "folds"])
 
 
@@ -250,8 +243,7 @@ def explanations(sweep: SweepRuns) -> tuple[str, pd.DataFrame] | None:
     header = " | ".join(f"face share, {g}" for g in groups)
     lines = [f"| model | folds explained | {header} | peak frame |", "|---|---|" + "---|" * (len(groups) + 1)]
     data = []
-    for model in sweep.models():
-        rows = _model_rows(sweep, model)
+    for model, _, _, rows in _models(sweep):
         if key not in rows or rows[key].isna().all():
             continue
         stats = summarise(rows, groups)
@@ -261,7 +253,6 @@ def explanations(sweep: SweepRuns) -> tuple[str, pd.DataFrame] | None:
         lines.append(
             f"| {model} | {n} of {len(rows)} | " + " | ".join(cell(v, n) for v in stats.values()) + f" | {peak} |"
         )
-        for name, (mean, std, count) in {**stats, **profile}.items():
-            kind = "frame" if name.startswith("frame_") else "face share"
-            data.append({"model": model, "what": kind, "group": name, "mean": mean, "std": std, "folds": count})
+        data += _records({"model": model, "what": "face share"}, "group", stats)
+        data += _records({"model": model, "what": "frame"}, "group", profile)
     return "\n".join(lines), pd.DataFrame(data, columns=["model", "what", "group", "mean", "std", "folds"])
