@@ -27,18 +27,15 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import warnings
 from pathlib import Path
 
-import lightning as L
 import torch
 
 from addressee.config import compose
-from addressee.training.build import build_datamodule, build_module, build_trainer
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_train import StepTimer  # noqa: E402
+from bench_train import fit_steps  # noqa: E402
 
 #: (label, train.py overrides): the models as train.py runs them; fp32 unless the row says bf16.
 MODELS = (
@@ -91,18 +88,9 @@ print(json.dumps({"step_s": statistics.median(times[3:]), "batch": b}))
 
 
 def our_step(overrides: list[str], steps: int) -> tuple[float, int, int]:
-    """(median step seconds, batch size, training steps per epoch) of a model through train.py's pieces."""
-    run = [
-        *overrides,
-        "trainer.max_epochs=1",
-        f"trainer.limit_train_batches={steps + 3}",
-        "trainer.limit_val_batches=0",
-    ]
-    cfg = compose([*run, "trainer.enable_progress_bar=false", "logger=none", "callbacks/stopping=none"])
-    L.seed_everything(cfg.seed, verbose=False)
-    dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), StepTimer()
-    with tempfile.TemporaryDirectory() as out:
-        build_trainer(cfg, [timer], False, Path(out)).fit(module, datamodule=dm)
+    """(median step seconds, batch size, training steps per epoch) of a model through train.py's pieces;
+    the first 3 steps warm up."""
+    timer, cfg, dm = fit_steps(overrides, steps + 3)
     return statistics.median(timer.times[3:]), int(cfg.data.batch_size), len(dm.train_dataloader())
 
 

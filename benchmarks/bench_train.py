@@ -34,6 +34,7 @@ from pathlib import Path
 import lightning as L
 import torch
 import torch.nn.functional as F
+from omegaconf import DictConfig
 from roofline import (
     Row,
     capture_inputs,
@@ -47,6 +48,7 @@ from roofline import (
 from torch import nn
 
 from addressee.config import compose
+from addressee.data.datamodule import AddresseeDataModule
 from addressee.models import FUSIONS
 from addressee.models.network import AddresseeNet
 from addressee.training.build import build_datamodule, build_module, build_trainer
@@ -69,17 +71,23 @@ class StepTimer(L.Callback):
         self.last = now
 
 
-def run_steps(overrides: list[str], fusion: str, steps: int | None) -> StepTimer:
-    """Train `fusion` for `steps` optimisation steps (None: one whole epoch) with the run's own pieces and
-    its own Trainer settings (conf/trainer), validation and logging left out."""
+def fit_steps(overrides: list[str], steps: int | None) -> tuple[StepTimer, DictConfig, AddresseeDataModule]:
+    """Train the model of `overrides` for `steps` optimisation steps (None: one whole epoch) with the run's
+    own pieces and its own Trainer settings (conf/trainer), validation and logging left out: the steps'
+    timer, the composed config and the datamodule."""
     limit = f"trainer.limit_train_batches={steps}" if steps else "trainer.limit_train_batches=null"
-    run = [*overrides, f"fusion={fusion}", "trainer.max_epochs=1", limit, "trainer.limit_val_batches=0"]
+    run = [*overrides, "trainer.max_epochs=1", limit, "trainer.limit_val_batches=0"]
     cfg = compose([*run, "trainer.enable_progress_bar=false", "logger=none", "callbacks/stopping=none"])
     L.seed_everything(cfg.seed, verbose=False)
     dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), StepTimer()
     with tempfile.TemporaryDirectory() as out:
         build_trainer(cfg, [timer], False, Path(out)).fit(module, datamodule=dm)
-    return timer
+    return timer, cfg, dm
+
+
+def run_steps(overrides: list[str], fusion: str, steps: int | None) -> StepTimer:
+    """Train `fusion` for `steps` optimisation steps (None: one whole epoch), as `fit_steps` does."""
+    return fit_steps([*overrides, f"fusion={fusion}"], steps)[0]
 
 
 def describe(module: nn.Module) -> str:
