@@ -11,7 +11,7 @@ import addressee.config  # registers the ${outputs_dir:} resolver; check_overrid
 from addressee.errors import exit_on_error
 from addressee.paths import CONF_DIR
 from addressee.schemas import check
-from addressee.serving.export import export, print_manifest
+from addressee.serving.export_writer import export, print_manifest
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="export")

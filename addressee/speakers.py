@@ -18,8 +18,9 @@ from addressee.files import atomic_write_bytes
 from addressee.paths import CONF_DIR
 from addressee.schemas import check
 from addressee.serving.cli import turns_from
+from addressee.serving.found_speech import find_in_recording, speech_summary, speech_tracker, write_found
 from addressee.serving.recording import FrameSource, OpenPoseFolder
-from addressee.serving.speech import find_in_recording, open_audio, speech_summary, speech_tracker, write_found
+from addressee.serving.replay import open_audio
 
 
 def find_speakers(cfg: DictConfig) -> dict:
@@ -59,7 +60,7 @@ def _poses(cfg: DictConfig, video: FrameSource):
     if cfg.pose.source == "openpose":
         folder = OpenPoseFolder(cfg.pose.dir, video.width, video.height, bool(cfg.pose.normalised))
         return lambda k, image: folder(k)
-    from addressee.perception.mediapipe import MediaPipePose
+    from addressee.perception.vision.mediapipe import MediaPipePose
 
     mediapipe = MediaPipePose(**cast(dict, OmegaConf.to_container(cfg.pose.mediapipe, resolve=True)))
     return lambda k, image: mediapipe(image)

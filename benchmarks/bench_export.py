@@ -24,10 +24,9 @@ from omegaconf import OmegaConf
 from timing import median_ms
 
 from addressee.evaluation.metrics import f1_weighted
-from addressee.models.loading import untrained_run
-from addressee.models.network import AddresseeNet
-from addressee.models.parts import SequenceModel, split_network
-from addressee.serving.export import export
+from addressee.models.loading import load_network, untrained_run
+from addressee.models.split import SequenceModel, split_network
+from addressee.serving.export_writer import export
 from addressee.serving.runtime import OnnxPart
 from addressee.training.build import build_datamodule
 
@@ -41,7 +40,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         run = args.run or untrained_run(tmp / "run", "intermediate")
-        model = AddresseeNet.from_run(run)
+        model = load_network(run)
         exports = {}
         for name, quantize in (("fp32", None), ("int8", "int8")):
             start = time.perf_counter()

@@ -20,8 +20,8 @@ from matplotlib import cbook
 from addressee.data.synthetic import HEIGHT, WIDTH, SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.paths import cache_dir
-from addressee.perception.mediapipe import MediaPipePose
-from addressee.perception.video import VideoReader
+from addressee.perception.vision.mediapipe import MediaPipePose
+from addressee.perception.vision.video import VideoReader
 
 
 def synthetic_frames(count: int) -> list[np.ndarray]:

@@ -30,7 +30,7 @@ from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.models import build_model
 from addressee.models.loading import untrained_run
-from addressee.models.parts import split_network
+from addressee.models.split import split_network
 from addressee.paths import cache_dir
 from addressee.serving.cli import estimate
 
@@ -57,7 +57,7 @@ def latency(repeats: int) -> None:
 
 def mediapipe_latency(image: np.ndarray, repeats: int) -> None:
     try:
-        from addressee.perception.mediapipe import MediaPipePose
+        from addressee.perception.vision.mediapipe import MediaPipePose
 
         poses = MediaPipePose()
     except Exception as err:  # not installed: say so, measure the rest

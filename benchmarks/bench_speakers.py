@@ -32,13 +32,13 @@ from addressee.data.synthetic.audio_files import mux_audio
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.models import build_model
 from addressee.models.loading import untrained_run
-from addressee.models.parts import split_network
-from addressee.perception.audio import RATE, read_audio
-from addressee.perception.direction import DirectionFinder
-from addressee.perception.microphones import mic_array
-from addressee.perception.mouth import MouthOpening
-from addressee.perception.openpose import index_openpose, read_openpose_json
-from addressee.perception.voice import VoiceActivity, VoiceConfig
+from addressee.models.split import split_network
+from addressee.perception.audio.direction import DirectionFinder
+from addressee.perception.audio.microphones import mic_array
+from addressee.perception.audio.track import RATE, read_audio
+from addressee.perception.audio.voice import VoiceActivity, VoiceConfig
+from addressee.perception.vision.mouth_opening import MouthOpening
+from addressee.perception.vision.openpose import index_openpose, read_openpose_json
 from addressee.serving.cli import estimate
 
 
@@ -58,7 +58,7 @@ def _costs(threads: int, audio, image, person, repeats: int) -> dict[str, float]
     out["mouth (facemesh), per person"] = median_ms(lambda: facemesh(image, person, "left"), repeats)
     out["mouth (pixels), per person"] = median_ms(lambda: pixels(image, person, "left"), repeats)
     try:
-        from addressee.perception.mediapipe import MediaPipePose
+        from addressee.perception.vision.mediapipe import MediaPipePose
 
         pose = MediaPipePose()
         out["MediaPipe Pose, per frame"] = median_ms(lambda: pose(image), repeats)
@@ -81,7 +81,7 @@ def stages(slot: Path, repeats: int, video: Path | None) -> None:
     image = cv2.VideoCapture(str(video or slot / "naovideo.avi")).read()[1]
     people = read_openpose_json(index_openpose(slot / "openpose")[0], image.shape[1], image.shape[0])
     if video is not None:
-        from addressee.perception.mediapipe import MediaPipePose
+        from addressee.perception.vision.mediapipe import MediaPipePose
 
         people = MediaPipePose()(image) or people
     frame = "the --video's first frame" if video is not None else "a synthetic frame"

@@ -28,8 +28,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from addressee.perception.face import FACE_SIZE, crop_face
-from addressee.perception.mediapipe import COCO18_FACE, MediaPipePose
+from addressee.perception.vision.face import FACE_SIZE, crop_face
+from addressee.perception.vision.mediapipe import COCO18_FACE, MediaPipePose
 
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp"}
 SETTINGS = ("none", "eyes")

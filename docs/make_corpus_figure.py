@@ -15,8 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from addressee.data.synthetic import SyntheticConfig, render_slot  # noqa: E402
-from addressee.perception.face import face_box  # noqa: E402
-from addressee.perception.keypoints import order_people  # noqa: E402
+from addressee.perception.vision.face import face_box  # noqa: E402
+from addressee.perception.vision.keypoints import order_people  # noqa: E402
 
 # COCO-18 limbs, for drawing
 LIMBS = [

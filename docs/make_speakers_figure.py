@@ -20,8 +20,9 @@ from omegaconf import OmegaConf  # noqa: E402
 from addressee.config import compose  # noqa: E402
 from addressee.data.synthetic import SyntheticConfig  # noqa: E402
 from addressee.data.synthetic.raw import write_raw_corpus  # noqa: E402
+from addressee.serving.found_speech import find_in_recording, speech_tracker  # noqa: E402
 from addressee.serving.recording import FrameSource, OpenPoseFolder, read_turns  # noqa: E402
-from addressee.serving.speech import find_in_recording, open_audio, speech_tracker  # noqa: E402
+from addressee.serving.replay import open_audio  # noqa: E402
 
 COLOURS = {"left": "#1f77b4", "right": "#ff7f0e"}
 OUT = Path(__file__).with_name("speakers_timeline.png")

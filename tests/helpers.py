@@ -1,5 +1,6 @@
 """What the tests share (docs/testing.md): the overrides of a short training run, the `python train.py`
-command, and waiting on a condition with a deadline that fails the test. Fixtures live in conftest.py."""
+command, waiting on a condition with a deadline that fails the test, and two made-up people for the
+streaming tests. Fixtures live in conftest.py."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
+import numpy as np
 import pytest
 
 from addressee.paths import PROJECT_DIR
@@ -72,3 +74,18 @@ def wait_for(
         if time.monotonic() >= deadline:
             pytest.fail(f"timed out after {timeout} s waiting for {what}")
         time.sleep(every)
+
+
+def two_people(x=(30, 90), nose: tuple[bool, bool] = (True, True)) -> list[np.ndarray]:
+    """Two upright people (pixel COCO-18, in a 128 × 96 frame) standing at `x`; a person without a nose has
+    no face."""
+    people = []
+    for centre, has_nose in zip(x, nose, strict=True):
+        pose = np.zeros((18, 3), np.float32)
+        pose[:, 0] = centre + np.linspace(-8, 8, 18)
+        pose[:, 1] = np.linspace(30, 90, 18)
+        pose[:, 2] = 0.9
+        pose[0] = (centre, 18, 0.9 if has_nose else 0.0)
+        pose[1] = (centre, 32, 0.9)
+        people.append(pose)
+    return people

@@ -12,7 +12,7 @@ from addressee.data.annotations import (
     utterances_from_entries,
 )
 from addressee.errors import AddresseeError
-from addressee.perception.openpose import BODY25_TO_COCO18, read_openpose_json
+from addressee.perception.vision.openpose import BODY25_TO_COCO18, read_openpose_json
 
 
 def entries(*runs):

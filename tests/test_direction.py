@@ -1,4 +1,5 @@
-"""Direction of arrival (addressee.perception.direction): sources simulated in a pyroomacoustics room at known
+"""Direction of arrival (addressee.perception.audio.direction) and the people's bearings
+(addressee.perception.who_speaks.bearings): sources simulated in a pyroomacoustics room at known
 azimuths must be found there by both methods, with the nao and stereo arrays, anechoic and reverberant; the
 sign convention (a source on the robot's left, the image-left person, has a positive azimuth) is this file's."""
 
@@ -12,14 +13,9 @@ import pyroomacoustics as pra
 import pytest
 
 from addressee.errors import AddresseeError
-from addressee.perception.direction import (
-    DirectionFinder,
-    angle_between,
-    bearings,
-    person_bearing,
-    side_of,
-)
-from addressee.perception.microphones import NAO_CAMERA_HFOV, bearing_deg, column_px, mic_array
+from addressee.perception.audio.direction import DirectionFinder, angle_between
+from addressee.perception.audio.microphones import NAO_CAMERA_HFOV, bearing_deg, column_px, mic_array
+from addressee.perception.who_speaks.bearings import bearings, person_bearing, side_of
 
 RATE = 16000
 ROOM = [6.0, 5.0, 3.0]

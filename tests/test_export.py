@@ -13,11 +13,10 @@ import torch
 
 from addressee.data.store import SequenceStore
 from addressee.errors import AddresseeError
-from addressee.models.loading import untrained_run
-from addressee.models.network import AddresseeNet
-from addressee.models.parts import SequenceModel, split_network
+from addressee.models.loading import load_network, untrained_run
+from addressee.models.split import SequenceModel, split_network
 from addressee.serving import StreamingEstimator
-from addressee.serving.export import example_inputs, export
+from addressee.serving.export_writer import example_inputs, export
 from addressee.serving.runtime import run_graph
 
 IMAGE_SIZE = 64  # the same graphs as at 160, a fraction of the size
@@ -27,9 +26,9 @@ def make_run(folder, fusion, head="three_class", seed=0):
     """A seeded random run folder, and its network as loaded back (`fusion` may name a composed model)."""
     if fusion in ("xae", "iae"):
         run = untrained_run(folder, head=head, seed=seed, model=fusion)
-        return run, AddresseeNet.from_run(run)
+        return run, load_network(run)
     run = untrained_run(folder, fusion, head, image_size=IMAGE_SIZE, seed=seed)
-    return run, AddresseeNet.from_run(run)
+    return run, load_network(run)
 
 
 def real_inputs(store_path, n: int = 6) -> dict[str, np.ndarray]:

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from addressee.data.sequences import sequence_frames
-from addressee.perception.face import crop_face, face_box
-from addressee.perception.keypoints import normalise_keypoints, order_people, pixel_keypoints
+from addressee.perception.vision.face import crop_face, face_box
+from addressee.perception.vision.keypoints import normalise_keypoints, order_people, pixel_keypoints
 
 
 def pose_with(points: dict[int, tuple[float, float]]) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The MediaPipe pose source: the BlazePose → COCO-18 mapping, the face rule (no face keypoints on a head
+"""The MediaPipe pose source: the BlazePose → COCO-18 mapping, the face rule (no face keypoints on a person
 seen from behind), the two-people masking, the pipeline with `pose.source=mediapipe` (a fake estimator),
 the missing-install error and the real MediaPipe's contract."""
 
@@ -18,11 +18,11 @@ from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
-from addressee.perception.face import crop_face
-from addressee.perception.frame import MISSING_FACE, speaker_frame
-from addressee.perception.mediapipe import COCO18_FACE, MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
-from addressee.perception.openpose import read_openpose_json
-from addressee.perception.video import VideoReader
+from addressee.perception.vision.face import crop_face
+from addressee.perception.vision.frame import MISSING_FACE, speaker_frame
+from addressee.perception.vision.mediapipe import COCO18_FACE, MEDIAPIPE_TO_COCO18, MediaPipePose, landmarks_to_coco18
+from addressee.perception.vision.openpose import read_openpose_json
+from addressee.perception.vision.video import VideoReader
 from addressee.preprocess import pipeline
 from addressee.preprocess import slot as preprocess_slot
 
@@ -177,7 +177,7 @@ def test_max_people_and_unusable_detections():
 
 def turned_away(landmarks: np.ndarray) -> np.ndarray:
     """The same person as MediaPipe reports them seen from behind (measured on real footage,
-    docs/preprocessing.md): every landmark still ≈ 1.0 visible, the nose on the back of the head, but left
+    docs/preprocessing.md): every landmark still ≈ 1.0 visible, the nose on the back of the skull, but left
     and right mirrored: their left eye (and shoulder) on the image's left."""
     away = landmarks.copy()
     for left, right in LEFT_RIGHT:
@@ -185,7 +185,7 @@ def turned_away(landmarks: np.ndarray) -> np.ndarray:
     return away
 
 
-def test_a_head_seen_from_behind_has_no_face_keypoints_but_keeps_its_body():
+def test_a_person_seen_from_behind_has_no_face_keypoints_but_keeps_their_body():
     away = turned_away(person(0.2, 0.1, 0.6, 0.9, visibility=0.99))
     pose = landmarks_to_coco18(away, W, H)
     assert (pose[COCO18_FACE] == 0).all()
@@ -221,7 +221,7 @@ def test_a_face_without_its_nose_and_both_eyes_has_no_face_keypoints(landmark, c
 
 def test_eyes_one_above_the_other_are_not_a_face():
     landmarks = person(0.2, 0.1, 0.6, 0.9)
-    landmarks[2, 0] = landmarks[5, 0]  # no left-right order: a head in profile or seen from behind
+    landmarks[2, 0] = landmarks[5, 0]  # no left-right order: a face in profile or seen from behind
     assert (landmarks_to_coco18(landmarks, W, H)[COCO18_FACE] == 0).all()
     landmarks[2, 0] += 1 / W  # one pixel in the facing order
     assert (landmarks_to_coco18(landmarks, W, H)[COCO18_FACE, 2] > 0).all()

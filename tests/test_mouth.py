@@ -1,5 +1,6 @@
-"""The mouth's opening and motion (addressee/perception/mouth.py), on rendered synthetic frames whose mouths
-open by a known amount (`talk`), and on made-up opening series for the scores and the streaming state."""
+"""The mouth's opening and motion (addressee/perception/vision/mouth_opening.py and mouth_motion.py), on
+rendered synthetic frames whose mouths open by a known amount (`talk`), and on made-up opening series for
+the scores and the streaming state."""
 
 from __future__ import annotations
 
@@ -10,15 +11,9 @@ from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utte
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import make_scene
 from addressee.errors import AddresseeError
-from addressee.perception.keypoints import order_people
-from addressee.perception.mouth import (
-    SPEAKING_THRESHOLD,
-    MouthMotion,
-    MouthOpening,
-    head_size,
-    segments,
-    speaking_score,
-)
+from addressee.perception.vision.keypoints import order_people
+from addressee.perception.vision.mouth_motion import SPEAKING_THRESHOLD, MouthMotion, segments, speaking_score
+from addressee.perception.vision.mouth_opening import MouthOpening, face_height
 
 LEVELS = np.tile([0.0, 0.25, 0.5, 0.75, 1.0], 4)  # the talker's mouth opening, frame by frame
 
@@ -50,7 +45,7 @@ def openings(mouth: MouthOpening, frames, person: int) -> np.ndarray:
 def test_pixels_opening_grows_with_talk(seed):
     mouth = MouthOpening(backend="pixels")
     values = openings(mouth, render(seed, LEVELS), 0)
-    assert mouth.found == len(LEVELS) and mouth.missed == mouth.no_head == 0
+    assert mouth.found == len(LEVELS) and mouth.missed == mouth.no_face_keypoints == 0
     assert np.corrcoef(LEVELS, values)[0, 1] > 0.85
     means = [values[LEVELS == level].mean() for level in np.unique(LEVELS)]
     assert np.all(np.diff(means) > 0), means
@@ -65,11 +60,11 @@ def test_speaking_score_separates_talker_from_silent(seed):
     assert talker > 2 * SPEAKING_THRESHOLD["pixels"] and silent < 0.6 * SPEAKING_THRESHOLD["pixels"], (talker, silent)
 
 
-def test_facemesh_finds_faces_in_head_crops():
-    """Face Mesh on the whole 640×480 frame finds no cartoon face; on the pose's head crops it finds most
-    closed-mouth faces, and on a crop moved off the head (the pose's face keypoints shifted above it,
-    the neck dropped so the head's size comes from the eyes and ears) almost none: the crop follows the
-    pose."""
+def test_facemesh_finds_faces_in_face_regions():
+    """Face Mesh on the whole 640×480 frame finds no cartoon face; on the pose's face regions it finds most
+    closed-mouth faces, and on a region moved off the face (the pose's face keypoints shifted above it,
+    the neck dropped so the face's height comes from the eyes and ears) almost none: the region follows
+    the pose."""
     frames = render(1, np.zeros(10))
     mouth = MouthOpening()
     values = np.concatenate([openings(mouth, frames, 0), openings(mouth, frames, 1)])
@@ -77,37 +72,37 @@ def test_facemesh_finds_faces_in_head_crops():
     found = values[np.isfinite(values)]
     assert np.all((found >= 0) & (found < 0.15))  # a shut mouth: the lip gap a small part of the face's height
     mouth.close()
-    off_head = MouthOpening()
+    off_face = MouthOpening()
     for image, people in frames:
         for side, pose in zip(("left", "right"), people, strict=True):
             moved = pose.copy()
-            moved[[0, 14, 15, 16, 17], 1] -= 120  # nose, eyes, ears: above the head
+            moved[[0, 14, 15, 16, 17], 1] -= 120  # nose, eyes, ears: above the face
             moved[1] = 0.0
-            off_head(image, moved, side)
-    assert off_head.found <= 4
-    off_head.close()
+            off_face(image, moved, side)
+    assert off_face.found <= 4
+    off_face.close()
 
 
 @pytest.mark.parametrize("backend", ["facemesh", "pixels"])
-def test_no_head_keypoints_give_none(backend):
+def test_no_face_keypoints_give_none(backend):
     image, people = render(0, np.zeros(1))[0]
     pose = people[0].copy()
-    pose[[0, 14, 15, 16, 17]] = 0.0  # a head seen from behind: no face keypoints
+    pose[[0, 14, 15, 16, 17]] = 0.0  # a person seen from behind: no face keypoints
     mouth = MouthOpening(backend=backend)
     assert mouth(image, pose, "left") is None
-    assert mouth.no_head == 1 and mouth.found == mouth.missed == 0
+    assert mouth.no_face_keypoints == 1 and mouth.found == mouth.missed == 0
     assert mouth(image, people[0], "left") is not None or backend == "facemesh"
 
 
-def test_head_size_from_the_pose():
+def test_face_height_from_the_pose():
     pose = np.zeros((18, 3), np.float32)
-    assert head_size(pose) is None
+    assert face_height(pose) is None
     pose[[2, 5]] = [[100, 200, 1], [180, 200, 1]]  # shoulders 80 px apart: the fallback
-    assert head_size(pose) == pytest.approx(40.0)
+    assert face_height(pose) == pytest.approx(40.0)
     pose[[14, 15]] = [[130, 100, 1], [150, 100, 1]]  # eyes 20 px apart: 60 px, the shoulders unused
-    assert head_size(pose) == pytest.approx(60.0)
+    assert face_height(pose) == pytest.approx(60.0)
     pose[[16, 17]] = [[110, 105, 1], [170, 105, 1]]  # ears 60 px apart: 78 px, the largest
-    assert head_size(pose) == pytest.approx(78.0)
+    assert face_height(pose) == pytest.approx(78.0)
 
 
 def test_bad_settings_refused():

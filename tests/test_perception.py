@@ -7,9 +7,9 @@ import numpy as np
 
 from addressee.data.synthetic.corpus import SyntheticConfig, _slot_setup
 from addressee.data.synthetic.render import render_frame
-from addressee.perception.face import crop_face
-from addressee.perception.frame import MISSING_FACE, MISSING_POSE, speaker_frame
-from addressee.perception.keypoints import normalise_keypoints, order_people
+from addressee.perception.vision.face import crop_face
+from addressee.perception.vision.frame import MISSING_FACE, MISSING_POSE, speaker_frame
+from addressee.perception.vision.keypoints import normalise_keypoints, order_people
 
 
 def person(x: float, nose: bool = True) -> np.ndarray:

@@ -15,6 +15,7 @@ import pandas as pd
 import psutil
 import pytest
 import torch
+from helpers import two_people
 
 from addressee.config import compose
 from addressee.data.store import SequenceStore
@@ -23,11 +24,10 @@ from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
 from addressee.evaluation.metrics import score, vote
 from addressee.models import build_model
-from addressee.models.loading import untrained_run
-from addressee.models.network import AddresseeNet
-from addressee.models.parts import split_network
+from addressee.models.loading import load_network, untrained_run
+from addressee.models.split import split_network
 from addressee.models.transform import InputTransform
-from addressee.perception.openpose import index_openpose, read_openpose_json
+from addressee.perception.vision.openpose import index_openpose, read_openpose_json
 from addressee.preprocess.pipeline import preprocess
 from addressee.serving import StreamingEstimator, estimate_columns
 from addressee.serving.cli import estimate
@@ -72,11 +72,11 @@ def estimate_cfg(run: Path, recording: Path, out: Path, *extra: str):
 def offline_table(run: Path, store: Path) -> pd.DataFrame:
     """The offline test of the run's weights on the store's unflipped sequences: the module's test step
     (evaluation transform, then the whole network) on whole sequences."""
-    model = AddresseeNet.from_run(run)
+    model = load_network(run)
     store = SequenceStore(store)
     rows = np.flatnonzero(~store.sequences["flipped"].to_numpy())
     faces, poses = store.take(rows)
-    transform = InputTransform.for_network(model).eval()
+    transform = model.eval_transform()
     with torch.inference_mode():
         log_probs = model(*transform(torch.from_numpy(np.asarray(faces)), torch.from_numpy(np.asarray(poses))))
     table = store.sequences.iloc[rows][["utterance", "position", "addressee"]].reset_index(drop=True)
@@ -87,20 +87,6 @@ def offline_table(run: Path, store: Path) -> pd.DataFrame:
     table["prediction"] = np.asarray(model.classes)[probs.argmax(axis=1)]
     table["slot"] = "slot00"
     return table
-
-
-def two_people(width: int = 128, x=(30, 90), nose: tuple[bool, bool] = (True, True)) -> list[np.ndarray]:
-    """Two upright people (pixel COCO-18) standing at `x`; a person without a nose has no face."""
-    people = []
-    for centre, has_nose in zip(x, nose, strict=True):
-        pose = np.zeros((18, 3), np.float32)
-        pose[:, 0] = centre + np.linspace(-8, 8, 18)
-        pose[:, 1] = np.linspace(30, 90, 18)
-        pose[:, 2] = 0.9
-        pose[0] = (centre, 18, 0.9 if has_nose else 0.0)
-        pose[1] = (centre, 32, 0.9)
-        people.append(pose)
-    return people
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +102,7 @@ def assert_offline_equality(run: Path, recording: Path, out: Path) -> None:
     probabilities (1e-5) and prediction; every utterance fully estimated live gets the offline vote."""
     streamed = pd.read_csv(out / "estimates.csv", keep_default_na=False)
     offline = offline_table(run, recording.parents[1] / "store")
-    classes = AddresseeNet.from_run(run).classes
+    classes = load_network(run).classes
     estimated = streamed[streamed["reason"] == ""]
     both = offline.merge(estimated, on=["utterance", "position"], suffixes=("", "_stream"), validate="1:1")
     assert len(both) == len(offline) > 20  # every offline sequence was estimated live

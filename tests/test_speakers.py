@@ -11,22 +11,29 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import two_people
 from scipy.io import wavfile
 
+from addressee import grid
 from addressee.config import compose
+from addressee.data.sequences import sequence_frames
 from addressee.data.store import SequenceStore
 from addressee.data.synthetic import SyntheticConfig
 from addressee.data.synthetic.raw import write_raw_corpus
 from addressee.errors import AddresseeError
-from addressee.evaluation.speech import attribution, boundary_errors, detection_error, match
+from addressee.evaluation.speech_scores import attribution, boundary_errors, detection_error, match
 from addressee.models.loading import untrained_run
-from addressee.perception.speakers import COLUMNS, FoundUtterance, SpeechEvent, fuse, plan_cues
+from addressee.perception.vision.frame import MISSING_FACE, MISSING_POSE
+from addressee.perception.who_speaks.found import COLUMNS, FoundUtterance, SpeechEvent
+from addressee.perception.who_speaks.plan import plan_cues
+from addressee.perception.who_speaks.tracker import fuse
 from addressee.preprocess.pipeline import preprocess
 from addressee.schemas import check
 from addressee.serving import StreamingEstimator
 from addressee.serving.cli import estimate
+from addressee.serving.found_speech import UNMATCHED
 from addressee.serving.recording import Ahead, read_turns
-from addressee.serving.speech import open_audio
+from addressee.serving.replay import Feed, open_audio
 from addressee.speakers import find_speakers
 
 
@@ -156,19 +163,6 @@ class ScriptedTracker:
         return out
 
 
-def two_people() -> list[np.ndarray]:
-    people = []
-    for centre in (30, 90):
-        pose = np.zeros((18, 3), np.float32)
-        pose[:, 0] = centre + np.linspace(-8, 8, 18)
-        pose[:, 1] = np.linspace(30, 90, 18)
-        pose[:, 2] = 0.9
-        pose[0] = (centre, 18, 0.9)
-        pose[1] = (centre, 32, 0.9)
-        people.append(pose)
-    return people
-
-
 @pytest.fixture(scope="module")
 def pose_run(tmp_path_factory):
     return untrained_run(tmp_path_factory.mktemp("runs") / "pose", "pose", "three_class", image_size=64, seed=0)
@@ -178,7 +172,8 @@ def test_a_speaker_named_late_starts_where_the_speech_did(pose_run):
     """Named at 400 ms for speech from 80 ms: the utterance starts at 80 ms, its windows on that grid, the
     same estimates as when told at 80 ms."""
     image, people = np.full((96, 128, 3), 90, np.uint8), two_people()
-    late = StreamingEstimator.from_run(pose_run, speech_tracker=ScriptedTracker("left", 80.0, 400.0, 1680.0))
+    late = StreamingEstimator.from_run(pose_run)
+    feed = Feed(late, ScriptedTracker("left", 80.0, 400.0, 1680.0))
     told = StreamingEstimator.from_run(pose_run)
     out_late, out_told = [], []
     for k in range(30):
@@ -187,9 +182,9 @@ def test_a_speaker_named_late_starts_where_the_speech_did(pose_run):
             out_told += told.speech("left", 80.0)
         if t == 1680.0:
             out_told += told.speech(None, 1680.0)
-        out_late += late.push(image, t, people)
+        out_late += feed.frame(image, t, people)
         out_told += told.push(image, t, people)
-    out_late += late.close()
+    out_late += feed.end(30 * 80.0)
     out_told += told.close()
     assert [(e.window_start_ms, e.window_end_ms) for e in out_late] == [(80, 880), (880, 1680)]
     assert [e.row() for e in out_late] != [] and len(out_late) == len(out_told)
@@ -200,9 +195,11 @@ def test_a_speaker_named_late_starts_where_the_speech_did(pose_run):
     assert len(late.frames) <= 12  # frames kept: the lookback (800 ms), not the whole stream
 
 
-def test_push_audio_without_a_tracker_is_refused(pose_run):
-    with pytest.raises(AddresseeError, match="push_audio: needs a speech tracker"):
-        StreamingEstimator.from_run(pose_run).push_audio(np.zeros(160, np.float32), 0.0)
+def test_sound_without_a_tracker_is_refused(pose_run):
+    """The estimator never hears the sound: a feed without a speech tracker refuses it in one line."""
+    with pytest.raises(AddresseeError, match="sound: needs a speech tracker"):
+        Feed(StreamingEstimator.from_run(pose_run)).sound(np.zeros(160, np.float32), 0.0)
+    assert not hasattr(StreamingEstimator, "push_audio")
 
 
 # ------------------------------------------------------------------------------------------ end to end
@@ -251,8 +248,23 @@ def test_who_speaks_is_found_from_sound_and_sight(recordings, tmp_path):
          "annotations.csv=found.csv", "+speakers.left=left", "+speakers.right=right"],
         "preprocess",
     )  # fmt: skip
-    preprocess(cfg)
-    assert len(SequenceStore(tmp_path / "store").sequences) > 0
+    dropped = preprocess(cfg)["total"]["dropped"]
+    # the store is the found CSV cut as preprocessing cuts any annotation: each row with a matched addressee
+    # an utterance (numbered in time order) sampled every 80 ms from its start and cut into the §3.7
+    # sequences of its length; an UNMATCHED row an unknown label; no other drop but a frame's missing face
+    rows = found[found["addressee"] != UNMATCHED].sort_values(["start_ms", "speaker"]).reset_index(drop=True)
+    frames = SequenceStore(tmp_path / "store").slots[0].frames
+    kept = frames[~frames["flipped"]]
+    assert dropped["unknown label"] == int((found["addressee"] == UNMATCHED).sum())
+    assert dropped["too short"] == dropped["outside the video"] == dropped[MISSING_POSE] == 0
+    assert kept["utterance"].nunique() + dropped[MISSING_FACE] == len(rows) > 0
+    for utterance, stored in kept.groupby("utterance"):
+        row = rows.iloc[utterance]
+        times = grid.sample_times(int(row.start_ms), grid.n_frames(row.start_ms, row.end_ms))
+        chunks = sequence_frames(len(times))
+        assert stored["time_ms"].tolist() == np.concatenate([times[c] for c in chunks]).tolist()
+        assert stored["sequence"].nunique() == len(chunks)
+        assert set(stored["addressee"]) == {row.addressee} and set(stored["speaker"]) == {f"slot00-{row.speaker}"}
     assert json.loads(out.with_suffix(".json").read_text())["scores"]["utterances"] == scores["utterances"]
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from addressee.errors import AddresseeError
-from addressee.perception.video import VideoReader
+from addressee.perception.vision.video import VideoReader
 
 
 @pytest.fixture(scope="module", params=["FFV1", "mp4v"])

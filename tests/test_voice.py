@@ -11,15 +11,9 @@ import scipy.io.wavfile
 from scipy.signal import lfilter, resample_poly
 
 from addressee.errors import AddresseeError
-from addressee.perception.audio import RATE, AudioChunks, has_audio, read_audio, resample
-from addressee.perception.voice import (
-    SileroVAD,
-    VoiceActivity,
-    VoiceConfig,
-    VoiceEvent,
-    detect_speech,
-    segments,
-)
+from addressee.perception.audio.track import RATE, AudioChunks, has_audio, read_audio, resample
+from addressee.perception.audio.vad import SileroVAD
+from addressee.perception.audio.voice import VoiceActivity, VoiceConfig, VoiceEvent, detect_speech, segments
 
 FRAME = 512  # Silero's frame: 32 ms at 16 kHz
 

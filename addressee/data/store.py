@@ -26,8 +26,8 @@ import pandas as pd
 from addressee.errors import AddresseeError, writing
 from addressee.files import atomic_dir, atomic_write_bytes
 from addressee.labels import ADDRESSEES
-from addressee.perception.face import FACE_SIZE
-from addressee.perception.keypoints import N_KEYPOINTS
+from addressee.perception.vision.face import FACE_SIZE
+from addressee.perception.vision.keypoints import N_KEYPOINTS
 
 FORMAT = "addressee-store/1"
 FRAMES_PER_SEQUENCE = 10

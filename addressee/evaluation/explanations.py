@@ -33,7 +33,7 @@ from addressee.evaluation.attribution import Attributions, attribute
 from addressee.files import atomic_dir
 from addressee.models.loading import network_for
 from addressee.paths import CONF_DIR
-from addressee.perception.keypoints import N_KEYPOINTS
+from addressee.perception.vision.keypoints import N_KEYPOINTS
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

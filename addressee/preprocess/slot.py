@@ -29,10 +29,10 @@ from addressee.data.sequences import append_sequences, sequence_frames
 from addressee.data.store import FRAME_COLUMNS, FRAMES_PER_SEQUENCE, SlotData
 from addressee.errors import AddresseeError
 from addressee.labels import ADDRESSEES
-from addressee.perception.frame import MISSING_FACE, MISSING_POSE, SIDES, SpeakerFrame, speaker_frame
-from addressee.perception.mediapipe import MediaPipePose
-from addressee.perception.openpose import index_openpose, read_openpose_json
-from addressee.perception.video import VideoReader
+from addressee.perception.vision.frame import MISSING_FACE, MISSING_POSE, SIDES, SpeakerFrame, speaker_frame
+from addressee.perception.vision.mediapipe import MediaPipePose
+from addressee.perception.vision.openpose import index_openpose, read_openpose_json
+from addressee.perception.vision.video import VideoReader
 
 DROP_REASONS = ("too short", MISSING_FACE, MISSING_POSE, "unknown label", "outside the video")
 POSE_SOURCES = ("openpose", "mediapipe")

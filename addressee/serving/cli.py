@@ -1,12 +1,12 @@
 """`python -m addressee.estimate`: a trained model on a video file or a camera (method §13).
 
 The recording is played into a `StreamingEstimator` frame by frame, as a robot would feed it, with who
-speaks when from an utterance CSV, one speaker throughout, or — given neither — found by the stream
-itself from the recording's sound and the people's mouths (`speech`, docs/speakers.md), its audio pushed
-beside the frames as a microphone would. Out, in the folder `out=`: `estimates.csv` (one row per
-window), `annotated.mp4`, `summary.json`, and with found speech `utterances.csv` (what it found). The
-folder is written under a temporary name and renamed when complete, so an interrupted or failed run never
-leaves one that looks finished.
+speaks when from an utterance CSV, one speaker throughout, or — given neither — found by a speech tracker
+from the recording's sound and the people's mouths (`speech`, docs/speakers.md), its sound heard beside
+the frames as a microphone would; `replay` puts it all in one time order and feeds each its part. Out, in
+the folder `out=`: `estimates.csv` (one row per window), `annotated.mp4`, `summary.json`, and with found
+speech `utterances.csv` (what it found). The folder is written under a temporary name and renamed when
+complete, so an interrupted or failed run never leaves one that looks finished.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import cast
 
 import cv2
-import numpy as np
 import pandas as pd
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -29,17 +28,10 @@ from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
 from addressee.schemas import check
 from addressee.serving.annotate import annotate
-from addressee.serving.recording import (
-    Ahead,
-    FrameSource,
-    LockedPose,
-    OpenPoseFolder,
-    Turn,
-    read_turns,
-    score_estimates,
-    speech_events,
-)
-from addressee.serving.speech import Microphone, label_turns, open_audio, speech_summary, speech_tracker, write_found
+from addressee.serving.found_speech import label_turns, speech_summary, speech_tracker, write_found
+from addressee.serving.microphone import Microphone
+from addressee.serving.recording import Ahead, FrameSource, LockedPose, OpenPoseFolder, read_turns, score_estimates
+from addressee.serving.replay import Feed, FrameShown, SoundHeard, StreamEnd, Turn, TurnEdge, open_audio, timeline
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
 
@@ -108,7 +100,7 @@ def estimate(cfg: DictConfig) -> dict:
         tracker = speech_tracker(settings, cfg.video, video.width, audio)
     pose_source = None
     if cfg.pose.source == "mediapipe" and cfg.pipeline:  # one MediaPipe graph for both threads
-        from addressee.perception.mediapipe import MediaPipePose
+        from addressee.perception.vision.mediapipe import MediaPipePose
 
         pose_source = LockedPose(MediaPipePose(**cast(dict, mediapipe)))
     estimator = StreamingEstimator.from_run(
@@ -120,12 +112,12 @@ def estimate(cfg: DictConfig) -> dict:
         bridge=cfg.bridge,
         mediapipe=mediapipe,
         on_utterance=ended.append,
-        speech_tracker=tracker,
         **({"pose_source": pose_source} if pose_source is not None else {}),
     )
+    feed = Feed(estimator, tracker)
     try:
         with atomic_dir(out) as tmp:
-            summary = _play(cfg, estimator, video, poses, (turns, drops, labels, audio), tmp, ended)
+            summary = _play(cfg, feed, video, poses, (turns, drops, labels, audio), tmp, ended)
     finally:
         video.close()
         if isinstance(audio, Microphone):
@@ -134,8 +126,10 @@ def estimate(cfg: DictConfig) -> dict:
     return summary
 
 
-def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, given, tmp: Path, ended) -> dict:
+def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended) -> dict:
     turns, drops, labels, audio = given
+    estimator = feed.estimator
+    assert estimator is not None  # estimate() builds the feed with one
     classes = estimator.classes
     writer = None
     if cfg.annotate:
@@ -144,90 +138,82 @@ def _play(cfg, estimator: StreamingEstimator, video: FrameSource, poses, given, 
         if not writer.isOpened():
             raise AddresseeError(tmp / "annotated.mp4", "cannot be written: OpenCV has no MPEG-4 encoder here")
     try:
-        estimates, turn_of, frames, seconds = _replay(cfg, estimator, video, poses, turns, writer, audio)
+        estimates, turn_of, frames, seconds = _replay(cfg, feed, video, poses, turns, writer, audio)
     finally:
         if writer is not None:
             writer.release()
     table = pd.DataFrame([x.row() for x in estimates], columns=estimate_columns(classes))
     table.to_csv(tmp / "estimates.csv", index=False, float_format="%.6f")
     speech = None
-    if estimator.speech_tracker is not None:
-        tracker = estimator.speech_tracker
+    tracker = feed.tracker
+    if tracker is not None:
         write_found(tracker.found, tmp / "utterances.csv")
         if labels is not None:  # each streamed utterance scored by the annotated one it overlaps most
             turn_of = label_turns(ended, labels)
         speech = speech_summary(tracker, labels, ended, estimates)
     scored = labels if labels is not None else turns
-    summary = _summary(cfg, estimator, video, (turns, drops, turn_of, ended, scored), estimates, frames, seconds)
+    given = (turns, drops, turn_of, ended, scored)
+    summary = _summary(cfg, estimator, video, given, estimates, frames, seconds, found=tracker is not None)
     if speech is not None:
         summary["speech"] = speech
     (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
 
 
-def _replay(cfg, estimator: StreamingEstimator, video: FrameSource, poses, turns, writer, audio=None) -> tuple:
-    """The recording played into the estimator frame by frame, with who speaks when; returns the
-    estimates, the turn each utterance replays, the frames played and the seconds it took."""
+def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=None) -> tuple:
+    """The recording played into the estimator in time order (`replay.timeline`), with who speaks when;
+    returns the estimates, the turn each utterance replays, the frames played and the seconds it took."""
+    estimator = feed.estimator
+    assert estimator is not None  # estimate() builds the feed with one
     classes = estimator.classes
-    events, e = speech_events(turns), 0
     turn_of: dict[int, int] = {}  # the estimator's utterance id → the turn it replays
     current: int | None = None  # the turn now speaking
     estimates: list[Estimate] = []
-    latest: Estimate | None = None
-    total = video.frame_count if not video.camera else None
-    if total is not None and cfg.max_seconds is not None:
-        total = min(total, int(np.ceil(cfg.max_seconds * video.fps)))
+    latest: Estimate | None = None  # drawn on the frames: the last estimate that came with sound or a frame
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
-    source = estimator.pose_source if cfg.pose.source == "mediapipe" else None
-    frames: Iterable[tuple] = (
-        Ahead(video, source, estimator.wants_people) if cfg.pipeline else ((*f, None) for f in video)
-    )
+    source = estimator.stages.pose_source if cfg.pose.source == "mediapipe" else None
+    frames: Iterable[tuple] = Ahead(video, source, feed.wants_people) if cfg.pipeline else video.unposed()
     played = 0
-    with tqdm(total=total, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
-        for image, t, k, ahead in frames:
-            while e < len(events) and events[e][0] <= t:  # method §3.1 events due by this frame's time
-                when, i, is_start = events[e]
-                if is_start:
-                    estimates += estimator.speech(turns[i].speaker, when, split=True)
+    with tqdm(total=video.expected_frames, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
+        for event in timeline(frames, video.frame_ms, audio, turns):
+            if isinstance(event, TurnEdge):  # method §3.1: a given turn starts or ends
+                i = event.turn
+                if event.start:
+                    estimates += estimator.speech(turns[i].speaker, event.time_ms, split=True)
                     assert estimator.speaking is not None  # speech(speaker) has just opened the utterance
                     turn_of[estimator.speaking.id], current = i, i
                 elif current == i:  # the turn still speaking ends (not one another speaker cut short)
-                    estimates += estimator.speech(None, when)
+                    estimates += estimator.speech(None, event.time_ms)
                     current = None
-                e += 1
-            new: list[Estimate] = []
-            if audio is not None:  # the sound heard up to this frame, as a microphone would give it
-                for samples, when in audio.until(t):
-                    new += estimator.push_audio(samples, when)
-            people = poses(k) if poses is not None else ahead
-            new += estimator.push(image, t, people)
-            estimates += new
-            latest = new[-1] if new else latest
-            if writer is not None:
-                shown = people if people is not None else estimator.frames[-1].people
-                speaker = estimator.speaking.speaker if estimator.speaking is not None else None
-                writer.write(annotate(image, shown, speaker, classes, latest))
-            played += 1
-            bar.update(1)
-            if played % 25 == 0:
-                seconds = time.perf_counter() - start
-                bar.set_postfix_str(f"{t / 1000.0 / seconds:.2f}× real time" if seconds else "")
-    if audio is not None:
-        for samples, when in audio.rest():
-            estimates += estimator.push_audio(samples, when)
-    for when, i, is_start in events[e:]:  # the last turn may end after the last frame began
-        if not is_start and current == i:
-            estimates += estimator.speech(None, when)
-            current = None
-    estimates += estimator.close()
+            elif isinstance(event, SoundHeard):  # the sound heard before the next frame, as a microphone gives it
+                new = feed.sound(event.samples, event.time_ms)
+                estimates += new
+                latest = new[-1] if new else latest
+            elif isinstance(event, FrameShown):
+                people = poses(event.index) if poses is not None else event.people
+                new = feed.frame(event.image, event.time_ms, people)
+                estimates += new
+                latest = new[-1] if new else latest
+                if writer is not None:
+                    shown = people if people is not None else estimator.frames[-1].people
+                    speaker = estimator.speaking.speaker if estimator.speaking is not None else None
+                    writer.write(annotate(event.image, shown, speaker, classes, latest))
+                played += 1
+                bar.update(1)
+                if played % 25 == 0:
+                    seconds = time.perf_counter() - start
+                    bar.set_postfix_str(f"{event.time_ms / 1000.0 / seconds:.2f}× real time" if seconds else "")
+            elif isinstance(event, StreamEnd):
+                estimates += feed.end(event.time_ms)
     if isinstance(frames, Ahead):  # poses found ahead count as the estimator's own
-        estimator.seconds["pose"] += frames.pose_seconds
-        estimator.counts["pose"] += frames.posed
+        estimator.stages.done("pose", frames.pose_seconds, frames.posed)
     return estimates, turn_of, played, time.perf_counter() - start
 
 
-def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tuple, estimates, frames, seconds) -> dict:
+def _summary(
+    cfg, estimator: StreamingEstimator, video: FrameSource, given: tuple, estimates, frames, seconds, found: bool
+) -> dict:
     """summary.json: what was played, how fast, what the stream counted, and the scores where the
     utterance CSV carries addressees (also as offline: only utterances with no lost frame)."""
     turns, drops, turn_of, ended, labelled = given
@@ -246,9 +232,9 @@ def _summary(cfg, estimator: StreamingEstimator, video: FrameSource, given: tupl
         "real_time_factor": round(video_seconds / seconds, 3) if seconds else None,
         "threads": torch.get_num_threads(),
         "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
-        "who_speaks": "found" if estimator.speech_tracker is not None else "given",
+        "who_speaks": "found" if found else "given",
         "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops}
-        if estimator.speech_tracker is None
+        if not found
         else {"found": estimator.stats["utterances"], "streamed": estimator.stats["utterances"], "dropped": {}},
         "stream": dict(estimator.stats),
         "windows_without_estimate": dict(estimator.missing),

@@ -4,12 +4,10 @@ speaker throughout), and the labels to score the estimates against when the CSV 
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import cast
 
@@ -20,22 +18,14 @@ import pandas as pd
 from addressee.data.annotations import DEFAULT_MAPPING, Utterance, read_utterance_csv
 from addressee.errors import AddresseeError
 from addressee.evaluation.metrics import score
-from addressee.grid import FRAME_MS
 from addressee.labels import Labeling, encode
-from addressee.perception.frame import SIDES
-from addressee.perception.openpose import index_openpose, read_openpose_json
+from addressee.perception.vision.frame import SIDES
+from addressee.perception.vision.openpose import index_openpose, read_openpose_json
+from addressee.serving.replay import GridThrottle, Turn
 from addressee.serving.utterance import Estimate, check_pose
 
-
-@dataclass(frozen=True)
-class Turn:
-    """One utterance to replay: `speaker` ("left" | "right") from `start_ms` to `end_ms`, and its
-    addressee when known (for scoring)."""
-
-    speaker: str
-    start_ms: float
-    end_ms: float
-    addressee: str | None = None
+#: The frame rate taken for a camera that does not report one (OpenCV gives 0): most webcams' default.
+CAMERA_FPS = 30.0
 
 
 class FrameSource:
@@ -61,12 +51,30 @@ class FrameSource:
         if not self.camera and (not opened or self.fps <= 0 or self.frame_count <= 0):
             raise AddresseeError(str(video), "is not a readable video (corrupt, empty or an unknown codec)")
         if self.camera and self.fps <= 0:
-            self.fps = 30.0
+            self.fps = CAMERA_FPS
         self.max_seconds = max_seconds
 
     @property
     def duration_ms(self) -> float | None:
         return None if self.camera else 1000.0 * self.frame_count / self.fps
+
+    @property
+    def frame_ms(self) -> float:
+        """The interval between two frames, ms."""
+        return 1000.0 / self.fps
+
+    @property
+    def expected_frames(self) -> int | None:
+        """How many frames a file will give (up to `max_seconds`); None for a camera."""
+        if self.camera:
+            return None
+        if self.max_seconds is None:
+            return self.frame_count
+        return min(self.frame_count, int(np.ceil(self.max_seconds * self.fps)))
+
+    def unposed(self) -> Iterator[tuple[np.ndarray, float, int, None]]:
+        """The frames as `replay.timeline` takes them, nobody posed ahead: (image, time_ms, index, None)."""
+        return ((image, t, k, None) for image, t, k in self)
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, float, int]]:
         start = self.clock_start if self.clock_start is not None else time.monotonic()
@@ -134,13 +142,6 @@ def read_turns(
     return turns, {k: int(v) for k, v in dict(drops).items() if not k.startswith("unknown label '")}
 
 
-def speech_events(turns: list[Turn]) -> list[tuple[float, int, bool]]:
-    """Each turn's start and end as `(time_ms, turn index, is_start)`, in time order, ends before starts
-    at the same time (so that back-to-back turns stay two utterances)."""
-    events = [(t.start_ms, i, True) for i, t in enumerate(turns)] + [(t.end_ms, i, False) for i, t in enumerate(turns)]
-    return sorted(events, key=lambda e: (e[0], e[2], e[1]))
-
-
 def score_estimates(
     estimates: list[Estimate],
     turns: list[Turn],
@@ -191,9 +192,10 @@ class LockedPose:
 class Ahead:
     """The stages overlapped: a worker thread decodes the next frames and, while `wanted()` says the
     stream needs people (an utterance open, or speech maybe starting), runs the pose source on them, at
-    most one frame per 80 ms grid step, while the main thread encodes and decides. Yields what
-    `FrameSource` does, plus the people (None: not posed ahead; the estimator poses it if it samples it).
-    `depth` frames wait at most. An error in the worker is raised in the main thread."""
+    most one frame per 80 ms grid step (`replay.GridThrottle`), while the main thread encodes and decides.
+    Yields what `FrameSource` does, plus the people (None: not posed ahead; the estimator poses it if it
+    samples it), as `replay.timeline` takes them. `depth` frames wait at most. An error in the worker is
+    raised in the main thread."""
 
     def __init__(self, frames: FrameSource, pose_source=None, wanted=lambda: True, depth: int = 3):
         self.frames, self.pose_source, self.wanted = frames, pose_source, wanted
@@ -203,16 +205,15 @@ class Ahead:
         self.thread = threading.Thread(target=self._work, name="decode-and-pose", daemon=True)
 
     def _work(self) -> None:
-        last = -math.inf
+        posing = GridThrottle()
         try:
             for image, t, k in self.frames:
                 people = None
-                if self.pose_source is not None and t - last >= FRAME_MS - 1.0 and self.wanted():
+                if self.pose_source is not None and posing.take(t, self.wanted):
                     began = time.perf_counter()
                     people = [check_pose(p) for p in self.pose_source(image)]
                     self.pose_seconds += time.perf_counter() - began
                     self.posed += 1
-                    last = t
                 if not self._put((image, t, k, people)):
                     return
             self._put(None)

@@ -17,38 +17,38 @@ Live, a frame without the speaker's face or pose loses only its window (reported
 the utterance as offline (§3.6); `bridge=k` holds the last good frame over gaps of up to k frames.
 Memory is bounded: the last 10 embeddings per open utterance and the few frames still to be sampled.
 
-Who speaks can also be found by the stream itself (docs/speakers.md): with a `SpeechTracker` attached
-(`speech_tracker=`), `push_audio(samples, time_ms)` feeds its voice activity and sound direction, `push`
-its mouths, and it calls `speech()` when it names a speaker. Its decision comes a few hundred ms after the
-speech began; the utterance still starts where the speech did, since the frames since then are kept.
+Who speaks can also be found from the stream itself (docs/speakers.md): a `SpeechTracker` hears the
+sound and looks at the frames beside the estimator (both fed by `replay.Feed`), and its decisions come
+to `push(..., found=)` and `speech_found`. A decision comes a few hundred ms after the speech began; the
+utterance still starts where the speech did, since the frames of the tracker's lookback are kept
+(`keep_frames`).
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
 
 from addressee import grid
-from addressee.data.sequences import MIN_FRAMES, sequence_frames
 from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
 from addressee.evaluation.vote import RunningVote
 from addressee.grid import FRAME_MS
-from addressee.models.network import AddresseeNet
-from addressee.models.parts import split_network
-from addressee.perception.frame import MISSING_POSE, SIDES, speaker_frame
-from addressee.perception.keypoints import N_KEYPOINTS
-from addressee.perception.speakers import SpeechEvent, SpeechTracker
+from addressee.models.loading import load_network
+from addressee.models.protocol import Network
+from addressee.perception.vision.frame import MISSING_POSE, SIDES, speaker_frame
+from addressee.perception.who_speaks.found import SpeechEvent
 from addressee.serving.runtime import ExportedModel
+from addressee.serving.stages import PoseSource, Stages
 from addressee.serving.utterance import Estimate, Frame, OpenUtterance, UtteranceEnd, check_pose
+from addressee.serving.windows import Windows
 
-#: A pose source: a BGR frame → every person's COCO-18 pose in pixels [18, 3] (e.g. MediaPipePose).
-PoseSource = Callable[[np.ndarray], list[np.ndarray]]
+#: Two stream times closer than this (ms) are one: a frame pushed at a grid time is the one shown then.
+SAME_MS = 1e-6
 
 
 class StreamingEstimator:
@@ -65,20 +65,20 @@ class StreamingEstimator:
     that may be bridged by holding the last good frame (0: none; each lost window is reported).
     `pose_source`: what finds the people when `push` gets `people=None` (MediaPipe, built when first
     needed, unless given). `on_estimate`: called with each estimate, besides `push` returning it;
-    `on_utterance`: called with an `UtteranceEnd` when an utterance's last window is out.
+    `on_utterance`: called with an `UtteranceEnd` when an utterance's last window is out. `stages`: the
+    pose, encoding and decision steps and their timings (`timings_ms`).
     Not thread-safe: push and speech from one thread.
     """
 
     def __init__(
         self,
-        model: AddresseeNet | ExportedModel,
+        model: Network | ExportedModel,
         hop: int | None = None,
         bridge: int = 0,
         pose_source: PoseSource | None = None,
         on_estimate: Callable[[Estimate], None] | None = None,
         mediapipe: dict | None = None,
         on_utterance: Callable[[UtteranceEnd], None] | None = None,
-        speech_tracker: SpeechTracker | None = None,
     ):
         hop = FRAMES_PER_SEQUENCE if hop is None else int(hop)
         if not 1 <= hop <= FRAMES_PER_SEQUENCE:
@@ -86,13 +86,7 @@ class StreamingEstimator:
         if not 0 <= int(bridge) < FRAMES_PER_SEQUENCE:
             raise AddresseeError("bridge", f"is {bridge}; expected 0 to {FRAMES_PER_SEQUENCE - 1} frames")
         self.model, self.classes = model, model.classes
-        # the network's parts (PyTorch) or an export's graphs (ONNX Runtime), called alike
-        parts: tuple[Callable[..., torch.Tensor], ...] = (
-            split_network(model) if isinstance(model, AddresseeNet) else model.parts()
-        )
-        self.encoder, self.temporal = parts
         self.hop, self.bridge = hop, int(bridge)
-        self.pose_source, self.mediapipe = pose_source, mediapipe or {}
         self.on_estimate, self.on_utterance = on_estimate, on_utterance
         self.frames: deque[Frame] = deque()
         self.utterances: list[OpenUtterance] = []  # open, or closed with grid samples still to take
@@ -102,23 +96,13 @@ class StreamingEstimator:
         self.interval_ms = float(FRAME_MS)  # the camera's frame interval, as last seen
         counted = ("frames", "frames_out_of_order", "samples", "bridged", "utterances", "too_short", "windows")
         self.stats = dict.fromkeys((*counted, "estimates"), 0)
-        self.missing: dict[str, int] = {}
-        self.seconds = {"pose": 0.0, "encode": 0.0, "decide": 0.0}
-        self.counts = {"pose": 0, "encode": 0, "decide": 0}
         self.last_end_ms = -math.inf  # the latest end of any utterance so far
-        self.speech_tracker = speech_tracker
-        self.speech_events: list[SpeechEvent] = []  # what the tracker decided, in order
-        self.tracker_ms: float | None = None  # the last frame the tracker looked at
+        self.speech_events: list[SpeechEvent] = []  # what a speech tracker decided, in order
         # frames kept after they were needed, so that a speaker named late still starts where speech did
-        self.keep_ms = 0.0 if speech_tracker is None else speech_tracker.lookback_ms()
-        self._warm_up()
-
-    def _warm_up(self) -> None:
-        """One dummy frame and window through both parts: PyTorch prepares its kernels on a first call
-        (tens of ms), which must not delay the first real answer."""
-        with torch.inference_mode():
-            embedding = self.encoder(torch.zeros(1, 50, 50, 3, dtype=torch.uint8), torch.zeros(1, N_KEYPOINTS, 3))
-            self.temporal(embedding.expand(FRAMES_PER_SEQUENCE, -1)[None])
+        self.keep_ms = 0.0
+        self.stages = Stages(model, pose_source, mediapipe)
+        self.windows = Windows(self.stages, self.classes, hop, self.stats)
+        self.missing = self.windows.missing  # windows without an estimate, by reason
 
     @classmethod
     def from_run(cls, source, tracking_uri: str | None = None, backend: str = "torch", **options) -> StreamingEstimator:
@@ -130,7 +114,7 @@ class StreamingEstimator:
             return cls(ExportedModel(source, options.pop("threads", None)), **options)
         if backend != "torch":
             raise AddresseeError("backend", f"is {backend!r}; expected torch or onnxruntime")
-        return cls(AddresseeNet.from_run(source, tracking_uri), **options)
+        return cls(load_network(source, tracking_uri), **options)
 
     # ------------------------------------------------------------------------------------ the inputs
     def speech(
@@ -166,37 +150,52 @@ class StreamingEstimator:
             self.stats["utterances"] += 1
         return self._advance(None)
 
-    def wants_people(self) -> bool:
-        """Whether a frame pushed now may need its people: an utterance is open or still sampling, or the
-        speech tracker looks at frames now (for a worker that poses frames ahead: `recording.Ahead`)."""
-        tracker = self.speech_tracker
-        return bool(self.utterances) or (tracker is not None and tracker.wants_frame())
-
-    def push_audio(self, samples: np.ndarray, time_ms: float) -> list[Estimate]:
-        """Audio [channels, n] at 16 kHz (or [n] mono), its first sample at stream time `time_ms`, for the
-        attached speech tracker; returns the estimates its decisions completed (usually none)."""
-        if self.speech_tracker is None:
-            raise AddresseeError("push_audio", "needs a speech tracker: build the estimator with speech_tracker=")
-        return self._speech(self.speech_tracker.push_audio(samples, time_ms))
-
-    def _speech(self, events: list[SpeechEvent]) -> list[Estimate]:
+    def speech_found(self, events: Sequence[SpeechEvent]) -> list[Estimate]:
+        """A speech tracker's decisions: each named speaker starts where the speech did (as far back as the
+        frames kept go, `keep_frames`), a new utterance even without a pause; each end ends it. Returns
+        the estimates they completed."""
         out: list[Estimate] = []
         for event in events:
             self.speech_events.append(event)
             out += self.speech(event.speaker, event.time_ms, split=event.speaker is not None, backdate=True)
         return out
 
-    def push(self, image: np.ndarray, time_ms: float, people: list[np.ndarray] | None = None) -> list[Estimate]:
+    def keep_frames(self, lookback_ms: float) -> None:
+        """Keep the frames of the last `lookback_ms` even when no utterance needs them, so that a speaker
+        named that late still starts where the speech did (a speech tracker's `lookback_ms`)."""
+        self.keep_ms = max(self.keep_ms, float(lookback_ms))
+
+    def wants_people(self) -> bool:
+        """Whether a frame pushed now may need its people: an utterance is open or still sampling (for a
+        worker that poses frames ahead: `recording.Ahead`)."""
+        return bool(self.utterances)
+
+    def accepts(self, time_ms: float) -> bool:
+        """Whether a frame at `time_ms` would be taken: it comes after the last one pushed."""
+        return self.last_ms is None or float(time_ms) > self.last_ms
+
+    def pose(self, image: np.ndarray) -> list[np.ndarray]:
+        """Every person in a BGR frame, by the estimator's pose source (timed with its own)."""
+        return self.stages.pose(image)
+
+    def push(
+        self,
+        image: np.ndarray,
+        time_ms: float,
+        people: list[np.ndarray] | None = None,
+        found: Sequence[SpeechEvent] = (),
+    ) -> list[Estimate]:
         """One camera frame: BGR uint8 [H, W, 3] as OpenCV reads it, its time (ms, increasing) and every
         detected person's COCO-18 pose in pixels [18, 3] (any pose source), or None to run the configured
-        one. Returns the estimates this frame completed (often none)."""
+        one. `found`: a speech tracker's decisions on this frame (`speech_found`), applied once it is
+        shown. Returns the estimates this frame completed (often none)."""
         if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             got = f"{image.dtype} {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
             raise AddresseeError("push", f"image must be a BGR uint8 array [H, W, 3], got {got}")
         if people is not None:
             people = [check_pose(p) for p in people]
         time_ms = float(time_ms)
-        if self.last_ms is not None and time_ms <= self.last_ms:
+        if not self.accepts(time_ms):
             self.stats["frames_out_of_order"] += 1  # a camera glitch must not stop the robot: counted, skipped
             return []
         if self.last_ms is not None:
@@ -205,21 +204,14 @@ class StreamingEstimator:
         out = self._advance(time_ms)  # the grid times before this frame: shown by earlier frames
         self.frames.append(Frame(time_ms, image.copy(), people))
         self.last_ms = time_ms
-        # the tracker looks at a frame per 80 ms grid step at most (a faster camera's others are skipped)
-        tracker_due = self.tracker_ms is None or time_ms - self.tracker_ms >= FRAME_MS - 1.0
-        if self.speech_tracker is not None and tracker_due and self.speech_tracker.wants_frame():
-            self.tracker_ms = time_ms
-            frame = self.frames[-1]
-            if frame.people is None:
-                frame.people = self._estimate_poses(frame.image)
-            out += self._speech(self.speech_tracker.push_frame(frame.image, time_ms, frame.people))
+        out += self.speech_found(found)
         self._encode_ahead(self.frames[-1])
         self._forget()
         return out
 
     def close(self) -> list[Estimate]:
         """The stream ended: every utterance ends (at the last frame's end), its last windows come out."""
-        out = self._speech(self.speech_tracker.close(self._stream_end())) if self.speech_tracker is not None else []
+        out: list[Estimate] = []
         if self.speaking is not None:
             end = self.speaking.pause_ms if self.speaking.pause_ms is not None else self._stream_end()
             self._end(self.speaking, end)
@@ -274,9 +266,9 @@ class StreamingEstimator:
             limit = utterance.certain()
             while (limit is None or utterance.taken < limit) and utterance.grid_ms(utterance.taken) < horizon:
                 self._take(utterance, self._shown_at(utterance.grid_ms(utterance.taken)))
-                out += self._regular_window(utterance, now)
+                out += self.windows.regular(utterance, now)
             if utterance.end_ms is not None and utterance.taken >= utterance.n_frames(utterance.end_ms):
-                out += self._final_window(utterance, now)
+                out += self.windows.final(utterance, now)
                 self.utterances.remove(utterance)
                 if self.on_utterance is not None:
                     self.on_utterance(
@@ -292,7 +284,7 @@ class StreamingEstimator:
         """The frame on screen at `t_ms`: the latest pushed at or before it."""
         shown = None
         for frame in self.frames:
-            if frame.time_ms <= t_ms + 1e-6:
+            if frame.time_ms <= t_ms + SAME_MS:
                 shown = frame
             else:
                 break
@@ -302,30 +294,14 @@ class StreamingEstimator:
         """The frame's embedding for the speaker at `side` (computed once per frame and side)."""
         if side not in frame.encoded:
             if frame.people is None:
-                frame.people = self._estimate_poses(frame.image)
+                frame.people = self.stages.pose(frame.image)
             cut = speaker_frame(frame.image, frame.people, side)
             if cut.reason is not None:
                 frame.encoded[side] = (None, cut.reason)
             else:
                 assert cut.face is not None and cut.pose is not None  # no reason: speaker_frame found both
-                start = time.perf_counter()
-                with torch.inference_mode():
-                    embedding = self.encoder(torch.from_numpy(cut.face[None]), torch.from_numpy(cut.pose[None]))[0]
-                self.seconds["encode"] += time.perf_counter() - start
-                self.counts["encode"] += 1
-                frame.encoded[side] = (embedding, "")
+                frame.encoded[side] = (self.stages.encode(cut.face, cut.pose), "")
         return frame.encoded[side]
-
-    def _estimate_poses(self, image: np.ndarray) -> list[np.ndarray]:
-        if self.pose_source is None:
-            from addressee.perception.mediapipe import MediaPipePose
-
-            self.pose_source = MediaPipePose(**self.mediapipe)
-        start = time.perf_counter()
-        people = [check_pose(p) for p in self.pose_source(image)]
-        self.seconds["pose"] += time.perf_counter() - start
-        self.counts["pose"] += 1
-        return people
 
     def _encode_ahead(self, frame: Frame) -> None:
         """Encode a new frame at once when it will probably be sampled (an open utterance's next grid time
@@ -345,49 +321,6 @@ class StreamingEstimator:
         self.stats["bridged"] += utterance.take(embedding, reason, self.bridge)
         self.stats["samples"] += 1
 
-    def _regular_window(self, utterance: OpenUtterance, now: float | None) -> list[Estimate]:
-        n = utterance.taken
-        if n < FRAMES_PER_SEQUENCE or (n - FRAMES_PER_SEQUENCE) % self.hop:
-            return []
-        utterance.last_end = n
-        return [self._window(utterance, list(utterance.samples), now)]
-
-    def _final_window(self, utterance: OpenUtterance, now: float | None) -> list[Estimate]:
-        """method §3.7's last sequence: the final 10 frames when ≥ 5 are new, or a short utterance padded."""
-        n = utterance.taken
-        if n < MIN_FRAMES:
-            self.stats["too_short"] += 1
-            return []
-        if n < FRAMES_PER_SEQUENCE:
-            samples = list(utterance.samples)
-            return [self._window(utterance, [samples[i] for i in sequence_frames(n)[0]], now)]
-        if n - utterance.last_end >= MIN_FRAMES:
-            return [self._window(utterance, list(utterance.samples), now)]
-        return []
-
-    def _window(self, utterance: OpenUtterance, samples: list[tuple], now: float | None) -> Estimate:
-        assert now is not None  # None only before any frame, when close() leaves no utterance a grid sample
-        lost = [reason for _, embedding, reason in samples if embedding is None]
-        probs = dict.fromkeys(self.classes, float("nan"))
-        prediction = reason = ""
-        if lost:
-            reason = lost[0]
-            self.missing[reason] = self.missing.get(reason, 0) + 1
-        else:
-            start = time.perf_counter()
-            with torch.inference_mode():
-                log_probs = self.temporal(torch.stack([e for _, e, _ in samples])[None])[0]
-            p = log_probs.float().exp().numpy()
-            self.seconds["decide"] += time.perf_counter() - start
-            self.counts["decide"] += 1
-            probs = {c: float(v) for c, v in zip(self.classes, p, strict=True)}
-            prediction = self.classes[int(p.argmax())]
-            assert utterance.vote is not None  # speech() gives every utterance its vote
-            utterance.vote.add(p)
-            self.stats["estimates"] += 1
-        self.stats["windows"] += 1
-        return utterance.estimate([t for t, _, _ in samples], now, prediction, probs, self.classes, reason)
-
     def _forget(self) -> None:
         """Drop frames no open utterance can sample any more (all but the one shown at the earliest
         pending grid time, and those after it)."""
@@ -395,9 +328,9 @@ class StreamingEstimator:
         oldest = min(pending) if pending else math.inf
         if self.keep_ms and self.last_ms is not None:
             oldest = min(oldest, self.last_ms - self.keep_ms)
-        while len(self.frames) > 1 and self.frames[1].time_ms <= oldest + 1e-6:
+        while len(self.frames) > 1 and self.frames[1].time_ms <= oldest + SAME_MS:
             self.frames.popleft()
 
     def timings_ms(self) -> dict[str, float]:
         """Mean milliseconds per pose estimation, per frame encoding and per decision (temporal part)."""
-        return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in self.seconds}
+        return self.stages.timings_ms()

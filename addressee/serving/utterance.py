@@ -13,14 +13,14 @@ from addressee import grid
 from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
 from addressee.evaluation.vote import RunningVote
-from addressee.perception.frame import SIDES
-from addressee.perception.keypoints import N_KEYPOINTS
+from addressee.perception.vision.frame import SIDES
+from addressee.perception.vision.keypoints import N_KEYPOINTS
 
 
 def estimate_columns(classes: tuple[str, ...]) -> list[str]:
     """method §13: the columns of an estimate, in order (also `estimates.csv`'s)."""
-    head = ["time_ms", "speaker", "utterance", "position", "window_start_ms", "window_end_ms", "prediction"]
-    return head + [f"prob_{c}" for c in classes] + ["utterance_prediction", "reason"]
+    first = ["time_ms", "speaker", "utterance", "position", "window_start_ms", "window_end_ms", "prediction"]
+    return first + [f"prob_{c}" for c in classes] + ["utterance_prediction", "reason"]
 
 
 @dataclass(frozen=True)

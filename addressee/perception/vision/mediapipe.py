@@ -6,10 +6,10 @@ MediaPipe Pose finds one person per pass. Two people are found by masking: a pas
 found person's box (the extent of their visible landmarks plus a margin) covered with the frame's mean
 colour, another pass — up to `max_people` passes, stopping at the first that finds nobody new.
 
-MediaPipe places a nose and eyes on every head, the back of one included, and calls them visible: with
+MediaPipe places a nose and eyes on every person, one turned away included, and calls them visible: with
 `face_rule="eyes"` (the default) a person's face keypoints (nose, eyes, ears) are reported only where
-the face is turned to the camera (`face_seen`), so a head seen from behind is a missing face, not a crop
-of hair. The body keypoints are kept either way.
+the face is turned to the camera (`face_seen`), so a person seen from behind is a missing face, not a
+crop of hair. The body keypoints are kept either way.
 
 MediaPipe is optional (`make mediapipe`, docs/preprocessing.md): it is imported only when a real estimator
 is built.
@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from addressee.errors import AddresseeError
+from addressee.perception.vision.keypoints import L_EAR, L_EYE, NOSE, R_EAR, R_EYE
 
 #: For each COCO-18 keypoint, the two BlazePose landmarks whose midpoint it is (the same one twice for
 #: all but the neck, which OpenPose has and BlazePose lacks). Left and right are the person's own, in
@@ -54,9 +55,9 @@ MEDIAPIPE_TO_COCO18 = np.array(
 )
 N_LANDMARKS = 33
 #: BlazePose's nose and eyes: what `face_seen` looks at.
-NOSE, LEFT_EYE, RIGHT_EYE = 0, 2, 5
-#: COCO-18's face keypoints (nose, REye, LEye, REar, LEar): blanked together when the face is not seen.
-COCO18_FACE = [0, 14, 15, 16, 17]
+BLAZE_NOSE, BLAZE_LEFT_EYE, BLAZE_RIGHT_EYE = 0, 2, 5
+#: COCO-18's face keypoints: blanked together when the face is not seen.
+COCO18_FACE = [NOSE, R_EYE, L_EYE, R_EAR, L_EAR]
 #: `face_rule`: "eyes" reports the face keypoints only where `face_seen`; "none" reports what MediaPipe says.
 FACE_RULES = ("eyes", "none")
 #: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
@@ -85,12 +86,12 @@ def face_seen(xy: np.ndarray, detected: np.ndarray) -> bool:
     [33] (`landmark_pixels`): the nose and both eyes detected, and the person's left eye on the image's
     right of their right eye.
 
-    Visibility alone cannot tell: on a head seen from behind MediaPipe still rates the nose and eyes
+    Visibility alone cannot tell: on a person seen from behind MediaPipe still rates the nose and eyes
     ≈ 1.0 visible, but it mirrors the eyes (their left eye on the image's left), as it does the
     shoulders of a person turned away (docs/preprocessing.md, "Faces MediaPipe cannot see")."""
-    if not detected[[NOSE, LEFT_EYE, RIGHT_EYE]].all():
+    if not detected[[BLAZE_NOSE, BLAZE_LEFT_EYE, BLAZE_RIGHT_EYE]].all():
         return False
-    return bool(xy[LEFT_EYE, 0] > xy[RIGHT_EYE, 0])
+    return bool(xy[BLAZE_LEFT_EYE, 0] > xy[BLAZE_RIGHT_EYE, 0])
 
 
 def _check_face_rule(face_rule: str) -> None:

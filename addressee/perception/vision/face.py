@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from addressee.perception.keypoints import L_EAR, NECK, NOSE, R_EAR
+from addressee.perception.vision.keypoints import L_EAR, NECK, NOSE, R_EAR
 
 #: Side of the stored face crop in pixels (method §3.5: 50×50 RGB).
 FACE_SIZE = 50

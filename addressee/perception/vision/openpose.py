@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from addressee.errors import AddresseeError
-from addressee.perception.keypoints import pixel_keypoints
+from addressee.perception.vision.keypoints import pixel_keypoints
 
 #: BODY_25 index of each COCO-18 keypoint (BODY_25 adds MidHip at 8 and six foot points at 19–24).
 BODY25_TO_COCO18 = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18])

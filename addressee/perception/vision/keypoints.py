@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-#: COCO-18 keypoints per person; indices of those the face crop uses (method §3.3).
+#: COCO-18 keypoints per person, and the indices the face crop, the mouth's place and a person's bearing
+#: use (method §3.3; right and left are the person's own).
 N_KEYPOINTS = 18
 NOSE, NECK = 0, 1
+R_SHOULDER, L_SHOULDER = 2, 5
+R_EYE, L_EYE = 14, 15
 R_EAR, L_EAR = 16, 17
 
 

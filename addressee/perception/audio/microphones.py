@@ -43,7 +43,7 @@ class MicArray:
 
 
 #: Presets. `stereo`: a pair 15 cm apart across the camera, as a laptop or a webcam bar has.
-#: `nao`: the NAO's four head microphones (front pair and rear pair; approximate positions after the
+#: `nao`: the NAO's four microphones, on top of it (front pair and rear pair; approximate positions after the
 #: robot's public documentation, relative to its top camera: measure your own robot's).
 PRESETS: dict[str, list[list[float]]] = {
     "stereo": [[0.0, 0.0], [0.075, -0.075], [0.0, 0.0]],

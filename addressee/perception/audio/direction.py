@@ -1,7 +1,7 @@
-"""Who speaks from sound: the direction a stretch of speech comes from, found with the robot's microphones,
-and the person in the image who stands nearest that direction (docs/speakers.md).
+"""The direction a stretch of speech comes from, found with the robot's microphones (docs/speakers.md);
+which person in the image stands nearest it is `who_speaks.bearings`.
 
-Azimuths are the robot's (addressee.perception.microphones): degrees in the horizontal plane, 0 straight
+Azimuths are the robot's (addressee.perception.audio.microphones): degrees in the horizontal plane, 0 straight
 ahead along the camera's axis, positive to the robot's left, so the person on the image's left has the
 larger azimuth. Two methods share one azimuth grid (1° steps) and one confidence scale:
 
@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from addressee.errors import AddresseeError
-from addressee.perception.keypoints import NECK, NOSE, order_people
-from addressee.perception.microphones import MicArray, bearing_deg
+from addressee.perception.audio.microphones import MicArray
+from addressee.perception.audio.track import RATE
 
 METHODS = ("srp", "gcc-phat")
 #: The config key that gives the microphones' geometry (named in the errors about it).
@@ -38,21 +38,19 @@ FLOOR = 1e-8
 #: A linear array's broadside (the normal of its line that points ahead) may turn at most this far from
 #: the camera's axis: beyond it, the front half-plane of the line no longer covers the camera's view.
 MAX_BROADSIDE_DEG = 60.0
-#: COCO-18 shoulders (right, left): the last fallback of a person's bearing.
-SHOULDERS = (2, 5)
 
 
 class DirectionFinder:
     """The direction of arrival of a stretch of sound recorded by `array` at `rate` Hz.
 
     `nfft`: the STFT's frame (hop nfft/2, Hann window); `freq_range`: the band searched, Hz (speech's
-    energy, below the spatial aliasing of most heads' microphone spacing). `grid_deg` is the azimuth grid.
+    energy, below the spatial aliasing of most robots' microphone spacing). `grid_deg` is the azimuth grid.
     """
 
     def __init__(
         self,
         array: MicArray,
-        rate: int = 16000,
+        rate: int = RATE,
         method: str = "srp",
         nfft: int = 512,
         freq_range: tuple[float, float] = (300.0, 3500.0),
@@ -209,35 +207,3 @@ def _wrap(degrees: float) -> float:
 def angle_between(a_deg: float, b_deg: float) -> float:
     """The unsigned angle between two azimuths, degrees in [0, 180]."""
     return abs(_wrap(a_deg - b_deg))
-
-
-def person_bearing(pose_px: np.ndarray, width: int, hfov_deg: float) -> float | None:
-    """The azimuth of a person (COCO-18 pose in pixels [18, 3]) in an image `width` pixels wide from a
-    camera with horizontal field of view `hfov_deg`: from the x of the nose, else the neck, else the mean
-    of the detected shoulders (where the mouth is, or is below); None when none of them is detected."""
-    pose = np.asarray(pose_px, dtype=np.float64)
-    for points in ((NOSE,), (NECK,), SHOULDERS):
-        found = [pose[k, 0] for k in points if pose[k, 2] > 0]
-        if found:
-            return bearing_deg(float(np.mean(found)), width, hfov_deg)
-    return None
-
-
-def bearings(people: list[np.ndarray], width: int, hfov_deg: float) -> dict[str, float]:
-    """Each side's person ("left", "right": `order_people`'s two, left to right) → their azimuth. Empty
-    with fewer than two people (who is who needs both, method §3.4); a person without a bearing is left out."""
-    ordered = order_people(people)
-    if len(ordered) < 2:
-        return {}
-    found = {side: person_bearing(pose, width, hfov_deg) for side, pose in zip(("left", "right"), ordered, strict=True)}
-    return {side: azimuth for side, azimuth in found.items() if azimuth is not None}
-
-
-def side_of(azimuth_deg: float, bearings: dict[str, float]) -> tuple[str | None, float]:
-    """The side whose person's bearing is nearest `azimuth_deg`, and the margin (degrees): how much
-    farther the next nearest is (inf with one person). (None, 0.0) with nobody or no azimuth (nan)."""
-    if not bearings or not math.isfinite(azimuth_deg):
-        return None, 0.0
-    gaps = sorted((angle_between(azimuth_deg, azimuth), side) for side, azimuth in bearings.items())
-    margin = gaps[1][0] - gaps[0][0] if len(gaps) > 1 else math.inf
-    return gaps[0][1], margin

@@ -11,143 +11,34 @@ stretch's own, padded start), from the evidence since that start: the direction 
 audio mapped onto the people's bearings in the image, and each person's mouth motion. With both cues
 the more confident wins when they disagree. Without audio the mouth alone says when and who.
 
-One `SpeechTracker` serves a file (`find_speech`) and a live stream (`StreamingEstimator.push_audio`):
-it is causal, so a recording found offline and streamed give the same utterances.
+One `SpeechTracker` serves a file (`python -m addressee.speakers`) and a live stream (fed beside the
+streaming estimator, addressee/serving/replay.py): it is causal, so a recording found offline and
+streamed give the same utterances.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections import deque
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from addressee.errors import AddresseeError
-from addressee.perception.direction import bearings, side_of
-from addressee.perception.keypoints import order_people
-from addressee.perception.microphones import NAO_CAMERA_HFOV, MicArray, mic_array
+from addressee.perception.audio.direction import DirectionFinder
+from addressee.perception.audio.track import RATE
+from addressee.perception.audio.voice import BLOCK_MS, VoiceActivity, VoiceConfig
+from addressee.perception.vision.keypoints import order_people
+from addressee.perception.vision.mouth_motion import MouthMotion
+from addressee.perception.vision.mouth_opening import MouthOpening
+from addressee.perception.who_speaks.bearings import bearings, side_of
+from addressee.perception.who_speaks.found import FoundUtterance, SpeechEvent
+from addressee.perception.who_speaks.plan import Plan
 
-CUES = ("auto", "sound", "sight", "both")
-#: The CSV `python -m addressee.speakers` writes: what preprocessing and `estimate` read, plus how sure.
-COLUMNS = (
-    "speaker",
-    "start_ms",
-    "end_ms",
-    "confidence",
-    "source",
-    "sound_speaker",
-    "sound_confidence",
-    "sight_speaker",
-    "sight_confidence",
-)
-
-
-@dataclass
-class FoundUtterance:
-    """A stretch of speech and who said it. `speaker` None: nobody could be named (then it is not an
-    utterance for the estimator). `known_ms`: the stream time at which the speaker was named."""
-
-    start_ms: float
-    end_ms: float | None = None
-    speaker: str | None = None
-    confidence: float = 0.0
-    source: str = ""
-    sound: tuple[str | None, float] = (None, 0.0)
-    sight: tuple[str | None, float] = (None, 0.0)
-    onset_known_ms: float = 0.0  # when voice activity confirmed it
-    known_ms: float | None = None
-
-    def row(self) -> dict[str, object]:
-        return {
-            "speaker": self.speaker or "",
-            "start_ms": int(round(self.start_ms)),
-            "end_ms": int(round(self.end_ms if self.end_ms is not None else self.start_ms)),
-            "confidence": round(self.confidence, 4),
-            "source": self.source,
-            "sound_speaker": self.sound[0] or "",
-            "sound_confidence": round(self.sound[1], 4),
-            "sight_speaker": self.sight[0] or "",
-            "sight_confidence": round(self.sight[1], 4),
-        }
-
-
-@dataclass(frozen=True)
-class SpeechEvent:
-    """`speaker` starts talking at `time_ms` (or, with speaker None, the talk ends there), decided at
-    stream time `known_ms` (≥ time_ms: the decision's latency)."""
-
-    speaker: str | None
-    time_ms: float
-    known_ms: float
-    utterance: FoundUtterance
-
-
-def recording_sidecar(video: str | int | Path | None) -> dict:
-    """`recording.json` beside a recording (the synthetic corpus writes one; any recorder may): the camera's
-    field of view (`camera_hfov_deg`), the microphones (`microphones`: a preset or positions) and the mouth
-    measure that suits its faces (`mouth_backend`), each used where the config leaves it null. {} when
-    there is none."""
-    if video is None or isinstance(video, int) or str(video).isdigit():
-        return {}
-    path = Path(video).with_name("recording.json")
-    if not path.is_file():
-        return {}
-    try:
-        return dict(json.loads(path.read_text()))
-    except (OSError, ValueError, TypeError) as err:
-        raise AddresseeError(path, f"is not a readable JSON object ({err})") from None
-
-
-@dataclass(frozen=True)
-class Plan:
-    """Which cues run, decided once from the config and what the recording has."""
-
-    voice: bool  # audio is there: voice activity says when
-    sound: bool  # direction of arrival says who
-    sight: bool  # the mouths say who (and when, without voice)
-    microphones: MicArray | None
-    hfov_deg: float
-    mouth_backend: str = "facemesh"
-
-    @property
-    def source(self) -> str:
-        return "+".join(c for c, on in (("sound", self.sound), ("sight", self.sight)) if on)
-
-
-def plan_cues(settings: dict, channels: int, sidecar: dict, where: str) -> Plan:
-    """The cues to run: `channels` is the audio's channel count (0: no audio). One line naming `where` when
-    the config asks for what the recording cannot give."""
-    cues = settings["cues"]
-    if cues not in CUES:
-        raise AddresseeError("speech.cues", f"is {cues!r}; expected one of {', '.join(CUES)}")
-    direction = settings["direction"]
-    microphones = direction.get("microphones")
-    if microphones is None:
-        microphones = sidecar.get("microphones")
-    hfov = direction.get("camera_hfov_deg") or sidecar.get("camera_hfov_deg") or NAO_CAMERA_HFOV
-    want_sound = cues in ("sound", "both") or (cues == "auto" and channels >= 2 and microphones is not None)
-    if want_sound:
-        if channels == 0:
-            raise AddresseeError(where, f"has no audio track, and speech.cues={cues} finds the speaker by sound")
-        if channels == 1:
-            raise AddresseeError(
-                where, f"has a mono audio track: speech.cues={cues} needs two or more microphones for a direction"
-            )
-        if microphones is None:
-            raise AddresseeError(
-                "speech.direction.microphones",
-                f"is not set, and {where} has no recording.json naming them: give stereo, nao or positions",
-            )
-    array = mic_array(microphones, "speech.direction.microphones") if want_sound else None
-    if array is not None:
-        array.check_channels(channels, where)
-    sight = cues in ("sight", "both", "auto")  # auto: the mouth beside the direction, or alone
-    mouth = settings["mouth"].get("backend") or sidecar.get("mouth_backend") or "facemesh"
-    return Plan(channels > 0, want_sound, sight, array, float(hfov), str(mouth))
+#: Slack on top of the latencies a late-named start adds up to (`SpeechTracker.lookback_ms`): the start is
+#: backdated to the millisecond, and the frame on screen then must still be kept, a camera frame's
+#: interval (33–200 ms) earlier at most.
+LOOKBACK_SLACK_MS = 200.0
 
 
 @dataclass
@@ -162,19 +53,15 @@ class SpeechTracker:
     pixels (for the bearings). `voice`, `direction`, `mouth`, `motion`: the parts (built from `settings`
     when not given; tests pass their own). Not thread-safe: push from one thread."""
 
-    def __init__(self, settings: dict, plan: Plan, width: int, rate: int = 16000, parts: dict | None = None):
+    def __init__(self, settings: dict, plan: Plan, width: int, rate: int = RATE, parts: dict | None = None):
         parts = dict(parts or {})
         self.settings, self.plan, self.width, self.rate = settings, plan, int(width), int(rate)
         self.decide_ms = float(settings["decide_ms"])
         self.voice = parts.get("voice")
         if self.voice is None and plan.voice:
-            from addressee.perception.voice import VoiceActivity, VoiceConfig
-
             self.voice = VoiceActivity(VoiceConfig(**settings["voice"]))
         self.direction = parts.get("direction")
         if self.direction is None and plan.sound:
-            from addressee.perception.direction import DirectionFinder
-
             d = settings["direction"]
             assert plan.microphones is not None  # plan_cues gives sound an array
             self.direction = DirectionFinder(
@@ -182,8 +69,6 @@ class SpeechTracker:
             )
         self.mouth, self.motion = parts.get("mouth"), parts.get("motion")
         if plan.sight and (self.mouth is None or self.motion is None):
-            from addressee.perception.mouth import MouthMotion, MouthOpening
-
             threshold = settings["mouth"].get("threshold")
             self.mouth = self.mouth or MouthOpening(backend=plan.mouth_backend)
             self.motion = self.motion or MouthMotion(threshold=threshold, backend=plan.mouth_backend)
@@ -198,12 +83,17 @@ class SpeechTracker:
         self.speaking_sight: str | None = None  # mouth-only mode: who is speaking now
 
     def lookback_ms(self) -> float:
-        """How far back a speaker named now may start: what the estimator must keep of its frames."""
+        """How far back a speaker named now may start: what the estimator must keep of its frames. With
+        voice activity: the speech heard before voice activity confirms a stretch, its padding on both
+        sides, the `decide_ms` waited after, and two blocks of sound (`BLOCK_MS`, the blocks a recording
+        is replayed in) for the decisions, which fall on a block's end; with the mouths alone, the window
+        their motion is scored over. `LOOKBACK_SLACK_MS` on top of either."""
         if not self.plan.voice:
             assert self.motion is not None  # the mouths alone: the plan has sight
-            return float(self.motion.window_ms) + 200.0
+            return float(self.motion.window_ms) + LOOKBACK_SLACK_MS
         voice = self.settings["voice"]
-        return float(voice["min_speech_ms"]) + 2 * float(voice["pad_ms"]) + self.decide_ms + 2 * 96.0 + 200.0
+        heard = float(voice["min_speech_ms"]) + 2 * float(voice["pad_ms"]) + self.decide_ms
+        return heard + 2 * BLOCK_MS + LOOKBACK_SLACK_MS
 
     # ------------------------------------------------------------------------------------ inputs
     def push_audio(self, samples: np.ndarray, time_ms: float) -> list[SpeechEvent]:

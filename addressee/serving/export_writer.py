@@ -30,10 +30,11 @@ from omegaconf import OmegaConf
 from addressee.data.store import FRAMES_PER_SEQUENCE
 from addressee.errors import AddresseeError
 from addressee.files import atomic_dir, atomic_file
-from addressee.models.network import AddresseeNet
-from addressee.models.parts import FrameEncoder, SequenceModel, split_network
-from addressee.perception.face import FACE_SIZE
-from addressee.perception.keypoints import N_KEYPOINTS
+from addressee.models.loading import load_network
+from addressee.models.protocol import Network
+from addressee.models.split import FrameEncoder, SequenceModel, split_network
+from addressee.perception.vision.face import FACE_SIZE
+from addressee.perception.vision.keypoints import N_KEYPOINTS
 from addressee.serving.runtime import GRAPH_IO, MANIFEST, Graph
 
 FORMATS = {"onnx": ".onnx", "torchscript": ".pt"}
@@ -58,7 +59,7 @@ def example_inputs(encoder_features: int, n: int = 2, seed: int = 0) -> dict[str
     }
 
 
-def _modules(net: AddresseeNet) -> dict[str, torch.nn.Module]:
+def _modules(net: Network) -> dict[str, torch.nn.Module]:
     encoder, temporal = split_network(net)
     return {"frame_encoder": encoder, "temporal": temporal, "sequence": SequenceModel(net).eval()}
 
@@ -103,7 +104,7 @@ def _quantize(path: Path) -> None:
 
 
 def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str | None = None) -> dict:
-    """Export the model at `source` (as `AddresseeNet.from_run`) into `out`; returns the manifest."""
+    """Export the model at `source` (as `load_network`) into `out`; returns the manifest."""
     if fmt not in FORMATS:
         raise AddresseeError("format", f"is {fmt!r}; expected onnx or torchscript")
     if quantize not in (None, "int8"):
@@ -113,7 +114,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
     out = Path(out)
     if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / MANIFEST).is_file())):
         raise AddresseeError(out, "exists and is not an earlier export; choose another out=")
-    net = AddresseeNet.from_run(source)
+    net = load_network(source)
     modules = _modules(net)
     inputs = example_inputs(cast(FrameEncoder, modules["frame_encoder"]).out_features)
     with atomic_dir(out) as tmp:
@@ -132,7 +133,7 @@ def export(source: str | Path, out: str | Path, fmt: str = "onnx", quantize: str
         OmegaConf.save(net.run.cfg, tmp / "config.yaml", resolve=True)
         manifest = {
             "source": str(source),
-            "fusion": net.fusion_name,
+            "fusion": net.name,
             "head": net.head_name,
             "title": net.title,
             "classes": list(net.classes),

@@ -1,12 +1,10 @@
 """Voice activity: when someone speaks, from the sound alone (docs/speakers.md).
 
-Two detectors give a speech score per frame: Silero VAD (a small recurrent network, its ONNX model run
-with ONNX Runtime, 32 ms frames) and WebRTC's VAD (Gaussian mixtures over sub-band energies, 30 ms frames,
-a 0/1 decision). One segmenter turns the scores into speech segments with the rules of Silero's offline
-`get_speech_timestamps` (hysteresis between two thresholds, short blips dropped, short pauses bridged,
-padding) but causally: `VoiceActivity` takes the sound as it comes and says each segment's start and end
-as soon as they are certain, with the stream time at which they became so. The offline `detect_speech`
-is that stream read to its end, so a file and a live stream give the same segments.
+A detector (`vad`: Silero VAD or WebRTC's) gives a speech score per frame; the segmenter (`segmenter`)
+turns the scores into speech segments with the rules of Silero's offline `get_speech_timestamps`, but
+causally: `VoiceActivity` takes the sound as it comes and says each segment's start and end as soon as
+they are certain, with the stream time at which they became so. The offline `detect_speech` is that
+stream read to its end, so a file and a live stream give the same segments.
 """
 
 from __future__ import annotations
@@ -14,22 +12,21 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
-from importlib import resources
 from math import isfinite
 from typing import Literal
 
 import numpy as np
 
 from addressee.errors import AddresseeError
-from addressee.perception.audio import RATE, resample
+from addressee.perception.audio.segmenter import Segmenter
+from addressee.perception.audio.track import RATE, resample
+from addressee.perception.audio.vad import FRAME_SAMPLES, SileroVAD, WebRtcVAD
 
 #: Where a voice setting lives in the configuration (its errors name it).
 CONFIG_KEY = "speech.voice"
-#: Each backend's frame at 16 kHz, in samples (Silero v5/v6 take 512; WebRTC 10, 20 or 30 ms).
-FRAME_SAMPLES = {"silero": 512, "webrtc": 480}
-#: Silero's context: the last 64 samples of the previous frame, prepended to each frame (its OnnxWrapper).
-SILERO_CONTEXT = 64
+#: A recording's sound reaches the voice detector in blocks of this many ms: three of Silero's frames
+#: (3 × 512 samples at 16 kHz, 96 ms), short enough that a decision waits little on a block's end.
+BLOCK_MS = 3 * FRAME_SAMPLES["silero"] * 1000 // RATE
 
 
 @dataclass(frozen=True)
@@ -101,169 +98,9 @@ class VoiceEvent:
     known_ms: float
 
 
-# --- the detectors: one frame of float32 samples at 16 kHz → a speech score in [0, 1] ---------------------
-
-
-@lru_cache(maxsize=4)
-def _silero_session(threads: int):  # one ONNX Runtime session per thread count, shared (its run is thread-safe)
-    import onnxruntime
-
-    path = resources.files("silero_vad") / "data" / "silero_vad.onnx"
-    options = onnxruntime.SessionOptions()
-    options.intra_op_num_threads = threads
-    options.inter_op_num_threads = 1
-    session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    names = sorted(node.name for node in session.get_inputs())
-    if names != ["input", "sr", "state"]:
-        raise AddresseeError(
-            str(path), f"is not a Silero VAD v5/v6 model: its inputs are {names}, not input, state, sr"
-        )
-    return session
-
-
-class SileroVAD:
-    """Silero VAD v5/v6 as its own `OnnxWrapper` runs it, without torch: each 512-sample frame is fed with
-    the previous frame's last 64 samples in front ("input" [1, 576]), and the recurrent "state" [2, 1, 128]
-    carried from frame to frame; both start at zero."""
-
-    frame = FRAME_SAMPLES["silero"]
-
-    def __init__(self, threads: int = 1):
-        self.session = _silero_session(threads)
-        self.rate = np.array(RATE, dtype=np.int64)
-        self.reset()
-
-    def reset(self) -> None:
-        self.state = np.zeros((2, 1, 128), dtype=np.float32)
-        self.context = np.zeros(SILERO_CONTEXT, dtype=np.float32)
-
-    def __call__(self, chunk: np.ndarray) -> float:
-        x = np.concatenate([self.context, chunk.astype(np.float32, copy=False)])[None]
-        probability, self.state = self.session.run(None, {"input": x, "state": self.state, "sr": self.rate})
-        self.context = x[0, -SILERO_CONTEXT:]
-        return float(probability[0, 0])
-
-
-class WebRtcVAD:
-    """WebRTC's VAD on 30 ms frames of int16: 1.0 for speech, 0.0 otherwise. It adapts its noise model as
-    it goes, so `reset` starts a fresh one."""
-
-    frame = FRAME_SAMPLES["webrtc"]
-
-    def __init__(self, mode: int = 2):
-        self.mode = mode
-        self.reset()
-
-    def reset(self) -> None:
-        import webrtcvad
-
-        self.vad = webrtcvad.Vad(self.mode)
-
-    def __call__(self, chunk: np.ndarray) -> float:
-        pcm = np.clip(np.round(chunk * 32768.0), -32768, 32767).astype("<i2")
-        return 1.0 if self.vad.is_speech(pcm.tobytes(), RATE) else 0.0
-
-
 def voice_model(config: VoiceConfig) -> Callable[[np.ndarray], float]:
     """The detector `config.backend` names."""
     return SileroVAD(config.threads) if config.backend == "silero" else WebRtcVAD(config.webrtc_mode)
-
-
-# --- the segmenter ------------------------------------------------------------------------------------------
-
-
-class _Segmenter:
-    """Silero's `get_speech_timestamps_from_probs` (without its maximum segment length), decided frame by
-    frame. Positions are samples at 16 kHz from the stream's start; Silero's rounding is kept (its padding
-    is truncated to whole samples) so that the segments are its segments, sample for sample.
-
-    A segment is reported once it is sure to be kept: its end can come no earlier than the first frame
-    below `offset` (or the next frame), so the start is said when that bound is more than min_speech past
-    it. An end is said once its padding is known: when no kept segment can start within twice the padding
-    of it (then it is padded fully), or when the next one is confirmed (then the gap is shared).
-    """
-
-    def __init__(self, config: VoiceConfig, frame: int):
-        self.frame = frame
-        self.onset, self.offset = config.onset, config.offset
-        self.min_speech = RATE * config.min_speech_ms / 1000.0
-        self.min_silence = RATE * config.min_silence_ms / 1000.0
-        self.pad = RATE * config.pad_ms / 1000.0
-        self.index = 0  # frames seen
-        self.triggered = False  # inside a candidate segment
-        self.start = 0  # its first frame's sample
-        self.temp_end: int | None = None  # the first frame below offset since speech was last ≥ onset
-        self.confirmed = False  # the candidate is sure to be kept (its start was said)
-        self.last_end: int | None = None  # the last kept segment's end (unpadded)
-        self.end_open = False  # ... and its padded end is not yet said
-        self.events: list[tuple[Literal["start", "end"], int, int]] = []  # (kind, sample, known), for the caller
-
-    def _confirm(self, known: int) -> None:
-        if self.last_end is None:
-            padded = int(max(0, self.start - self.pad))
-        else:
-            gap = self.start - self.last_end
-            if gap < 2 * self.pad:  # close to the last one: the gap is split between them
-                padded = int(max(0, self.start - gap // 2))
-                if self.end_open:
-                    self._close(self.last_end + int(gap // 2), known)
-            else:
-                padded = int(max(0, self.start - self.pad))
-                if self.end_open:
-                    self._close(int(self.last_end + self.pad), known)
-        self.confirmed = True
-        self.events.append(("start", padded, known))
-
-    def _close(self, padded: int, known: int) -> None:
-        self.end_open = False
-        self.events.append(("end", padded, known))
-
-    def _end_segment(self, end: int, known: int) -> None:
-        if end - self.start > self.min_speech:
-            if not self.confirmed:
-                self._confirm(known)
-            self.last_end, self.end_open = end, True
-        self.triggered, self.confirmed, self.temp_end = False, False, None
-
-    def step(self, probability: float, end: int | None = None) -> None:
-        """One frame's score. `end`: the stream's length when this is its last (zero-padded) frame; then
-        `finish` decides what this frame leaves open."""
-        current = self.frame * self.index
-        self.index += 1
-        known = current + self.frame if end is None else end
-        if probability >= self.onset and self.temp_end is not None:
-            self.temp_end = None  # speech came back before the pause was long enough
-        if probability >= self.onset and not self.triggered:
-            self.triggered, self.start, self.confirmed = True, current, False
-        elif probability < self.offset and self.triggered:
-            if self.temp_end is None:
-                self.temp_end = current
-            if current - self.temp_end >= self.min_silence:
-                self._end_segment(self.temp_end, known)
-        if end is not None:
-            return
-        if self.triggered and not self.confirmed:
-            earliest_end = self.temp_end if self.temp_end is not None else known
-            if earliest_end - self.start > self.min_speech:
-                self._confirm(known)
-        if self.end_open and self.last_end is not None:
-            earliest_start = self.start if self.triggered else known
-            if earliest_start - self.last_end >= 2 * self.pad:
-                self._close(int(self.last_end + self.pad), known)
-
-    def finish(self, length: int) -> None:
-        """The stream ends after `length` samples: an open segment ends there (as Silero's does, even in a
-        pause shorter than min_silence), if it is long enough."""
-        if self.triggered and length - self.start > self.min_speech:
-            if not self.confirmed:
-                self._confirm(length)
-            self.last_end, self.end_open = length, True
-        self.triggered, self.confirmed, self.temp_end = False, False, None
-        if self.end_open and self.last_end is not None:
-            self._close(int(min(length, self.last_end + self.pad)), length)
-
-
-# --- the stream ---------------------------------------------------------------------------------------------
 
 
 class VoiceActivity:
@@ -288,7 +125,8 @@ class VoiceActivity:
         self.origin_ms: float | None = None
         self.received = 0  # samples pushed
         self.buffer = np.zeros(0, dtype=np.float32)  # samples not yet in a frame
-        self.segmenter = _Segmenter(self.config, self.frame)
+        c = self.config
+        self.segmenter = Segmenter(self.frame, c.onset, c.offset, c.min_speech_ms, c.min_silence_ms, c.pad_ms)
         self.scores: list[float] = []
         self.ended = False
         reset = getattr(self.model, "reset", None)

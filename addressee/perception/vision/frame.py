@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from addressee.perception.face import crop_face
-from addressee.perception.keypoints import normalise_keypoints, order_people
+from addressee.perception.vision.face import crop_face
+from addressee.perception.vision.keypoints import normalise_keypoints, order_people
 
 #: Why a frame gives no speaker frame (method §3.6 drops an offline utterance for either).
 MISSING_POSE = "missing pose"
