@@ -14,7 +14,7 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, open_dict
 
-from addressee.config import check_overrides, normalise_overrides  # also registers the ${outputs_dir:} resolver
+from addressee.config import normalise_overrides, one_line_errors  # also registers the ${outputs_dir:} resolver
 from addressee.errors import exit_on_error
 from addressee.models.module import VAL_LOSS
 from addressee.training.checks import check_outputs_dir
@@ -52,7 +52,7 @@ def main(cfg: DictConfig) -> float:
 
 if __name__ == "__main__":
     sys.argv[1:] = normalise_overrides(sys.argv[1:])  # `+sweep=exp1`, and keys of earlier versions
-    exit_on_error(check_overrides)("train")  # a key the config does not have: one line, not Hydra's several
+    one_line_errors("train")  # a config that does not compose: one line, not Hydra's several
     if not {"--help", "-h", "--cfg", "-c", "--info", "--hydra-help"} & set(sys.argv[1:]):
         exit_on_error(check_outputs_dir)()  # before Hydra makes its run folder there
     main()

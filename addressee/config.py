@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 
@@ -65,9 +66,13 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
+    overrides = normalise_overrides(list(overrides or []))
     try:
-        return _hydra_compose(config_name, normalise_overrides(list(overrides or [])))
-    except (HydraException, OmegaConfBaseException) as err:
+        return _hydra_compose(config_name, overrides)
+    except HydraException as err:
+        command = next((c for c, name in CONFIG_NAMES.items() if name == config_name), config_name)
+        raise composition_error(command, overrides, err) from None
+    except OmegaConfBaseException as err:
         raise AddresseeError("overrides", str(err).splitlines()[0]) from None
 
 
@@ -76,54 +81,80 @@ CONFIG_NAMES = {"train": "config", "preprocess": "preprocess", "estimate": "esti
                 "export": "export", "speakers": "speakers"}  # fmt: skip
 
 
-def check_overrides(command: str, argv: list[str] | None = None) -> None:
-    """Before `hydra.main` runs: an override of a key the config does not have (`trainer.precison=bf16`) is
-    refused in one line naming the nearest known key, where Hydra would print several lines and exit 1.
-    Left to Hydra: its flags (`--help`, `--cfg`, `-m`, …), sweeps (`fold=0,1`, `range(…)`) and syntax
-    errors; each job of a multirun is still checked by its schema when it starts (addressee.schemas)."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
+def one_line_errors(command: str) -> None:
+    """Before a command's `hydra.main` runs: a config that does not compose is refused in one line and exit 2,
+    where Hydra would print several lines and exit 1 — an unknown key (`trainer.precison=bf16`, with the
+    nearest known key), an unknown group option (`fusion=bogus`, with the options), a group the config does
+    not have. Hydra composes the config once, as always: its own composition is wrapped (Hydra has no hook
+    for this; `run_and_report` is where its entry point reports every failure), and only a failure composes
+    again, to find the keys beside the wrong one. `HYDRA_FULL_ERROR=1` keeps Hydra's own report."""
+    import hydra._internal.utils as hydra_utils
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if any(arg.startswith("-") for arg in argv):
+    report = hydra_utils.run_and_report
+    if getattr(report, "one_line", False):
         return
-    try:
-        parsed = OverridesParser.create().parse_overrides(argv)
-    except HydraException:
-        return
-    if any(override.is_sweep_override() for override in parsed):
-        return
-    key = _unknown_override(CONFIG_NAMES[command], argv)
+
+    def run_and_report(func):
+        def composed_or_refused():
+            from hydra.errors import ConfigCompositionException
+
+            try:
+                return func()
+            except ConfigCompositionException as err:
+                if os.environ.get("HYDRA_FULL_ERROR") == "1":
+                    raise
+                from hydra.core.global_hydra import GlobalHydra
+
+                GlobalHydra.instance().clear()  # Hydra's own composition is over: compose anew for the keys beside
+                print(f"error: {composition_error(command, sys.argv[1:], err)}", file=sys.stderr)
+                sys.exit(2)
+
+        return report(composed_or_refused)
+
+    run_and_report.one_line = True  # type: ignore[attr-defined]
+    hydra_utils.run_and_report = run_and_report
+
+
+def composition_error(command: str, argv: list[str], err: Exception) -> AddresseeError:
+    """Hydra's composition error for the overrides `argv` of `command` → the one line the user sees."""
+    from hydra.errors import MissingConfigException
+
+    message = str(err)
+    if isinstance(err, MissingConfigException) and err.options and err.missing_cfg_file:
+        group, _, option = err.missing_cfg_file.rpartition("/")
+        choices = ", ".join(err.options)
+        return AddresseeError(f"{group}={option}", f"is not an option of {group}; expected one of {choices}")
+    absent = re.match(r"Could not override '([^']+)'\. No match in the defaults list", message)
+    if absent:
+        return AddresseeError(
+            absent.group(1), "is not a group of this config: another choice made (such as model=) leaves it out"
+        )
+    key = _unknown_key(err)
     if key is not None:
-        others = [arg for arg, override in zip(argv, parsed, strict=True)
-                  if override.key_or_group != key and not override.key_or_group.startswith(f"{key}.")]  # fmt: skip
-        raise unknown_key(key, command, _keys_beside(key, CONFIG_NAMES[command], others))
+        others = [arg for arg in argv if not arg.lstrip("+~").startswith((f"{key}=", f"{key}."))]
+        return unknown_key(key, command, _keys_beside(key, CONFIG_NAMES[command], others))
+    return AddresseeError("overrides", message.strip().splitlines()[0])
 
 
-def _unknown_override(config_name: str, overrides: list[str]) -> str | None:
-    """The key of the first override the config has no such key for, or None (composes, or fails otherwise)."""
-    from hydra.errors import ConfigCompositionException
-
-    try:
-        _hydra_compose(config_name, overrides)
-    except ConfigCompositionException as err:
-        message = str(err)
-        deleted = re.search(r"Could not delete from config\. '([^']+)' does not exist", message)
-        if deleted:
-            return deleted.group(1)
-        if message.startswith("Could not override"):
-            quoted = re.search(r"'([^']+)'", message)
-            return getattr(err.__cause__, "full_key", None) or (quoted.group(1) if quoted else None)
-    except Exception:  # noqa: BLE001  any other fault is Hydra's to report, when it composes for real
-        return None
+def _unknown_key(err: Exception) -> str | None:
+    """The key of an override the config has no such key for, from Hydra's composition error."""
+    message = str(err)
+    deleted = re.search(r"Could not delete from config\. '([^']+)' does not exist", message)
+    if deleted:
+        return deleted.group(1)
+    if message.startswith("Could not override"):
+        quoted = re.search(r"'([^']+)'", message)
+        return getattr(err.__cause__, "full_key", None) or (quoted.group(1) if quoted else None)
     return None
 
 
 def _keys_beside(key: str, config_name: str, overrides: list[str]) -> list[str]:
     """The dotted keys beside `key` (same parent) in the config composed with the other overrides."""
     try:
-        cfg = _hydra_compose(config_name, overrides, with_hydra=key.startswith("hydra."))
-    except Exception:  # noqa: BLE001  another override is wrong too: no suggestion, Hydra reports it later
+        cfg = _hydra_compose(
+            config_name, [o for o in overrides if not o.startswith("-")], with_hydra=key.startswith("hydra.")
+        )
+    except Exception:  # noqa: BLE001  another override is wrong too: no suggestion
         return []
     parent = key.rpartition(".")[0]
     node = OmegaConf.select(cfg, parent) if parent else cfg

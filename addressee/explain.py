@@ -12,13 +12,12 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-import addressee.config  # registers the ${outputs_dir:} resolver; check_overrides
+import addressee.config  # registers the ${outputs_dir:} resolver; one_line_errors
 from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.evaluation.explanations import explain_network
-from addressee.models.loading import TrainedRun
 from addressee.models.loading import load_network
-from addressee.models.protocol import Network
+from addressee.models.protocol import TrainedRun
 from addressee.models.registry import logged_model
 from addressee.paths import CONF_DIR
 from addressee.schemas import check
@@ -28,7 +27,7 @@ from addressee.training.journal import read_run_record
 def explain(cfg: DictConfig) -> dict:
     check("explain", cfg)
     net = load_network(cfg.run, cfg.tracking_uri)
-    assert net.run is not None  # from_run always says where the network came from
+    assert net.run is not None  # the loader always says where the network came from
     out = Path(cfg.out) if cfg.out else net.run.folder / "explain"
     return explain_network(net, net.run.cfg, cfg, out, net.title, mlflow_target(cfg, net.run))
 
@@ -63,5 +62,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    exit_on_error(addressee.config.check_overrides)("explain")
+    addressee.config.one_line_errors("explain")
     main()

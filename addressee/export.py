@@ -7,7 +7,7 @@ from __future__ import annotations
 import hydra
 from omegaconf import DictConfig
 
-import addressee.config  # registers the ${outputs_dir:} resolver; check_overrides
+import addressee.config  # registers the ${outputs_dir:} resolver; one_line_errors
 from addressee.errors import exit_on_error
 from addressee.paths import CONF_DIR
 from addressee.schemas import check
@@ -22,5 +22,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    exit_on_error(addressee.config.check_overrides)("export")
+    addressee.config.one_line_errors("export")
     main()

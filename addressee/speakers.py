@@ -12,7 +12,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from addressee.config import check_overrides  # also registers the ${outputs_dir:} resolver
+from addressee.config import one_line_errors  # also registers the ${outputs_dir:} resolver
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.files import atomic_write_bytes
 from addressee.paths import CONF_DIR
@@ -102,5 +102,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    exit_on_error(check_overrides)("speakers")
+    one_line_errors("speakers")
     main()

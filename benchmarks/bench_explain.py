@@ -32,8 +32,7 @@ from addressee.evaluation.attribution import attribute
 from addressee.evaluation.explanations import default_options, explain_network
 from addressee.evaluation.sanity import PLANTED_TRAINING, RESEEDS, planted_cue_store, rank_correlation
 from addressee.models import build_model
-from addressee.models.network import AddresseeNet
-from addressee.models.transform import InputTransform
+from addressee.models.loading import load_network
 from addressee.training.build import build_datamodule
 from addressee.training.run import train
 
@@ -42,7 +41,7 @@ TINY = SyntheticConfig(seed=0, scale=0.15, n_slots=3)  # the tests' corpus (test
 
 def ig_per_joint(net, faces, poses, steps: int = 8) -> np.ndarray:
     """The rejected keypoint importance: |integrated gradients| of the pose input summed per joint."""
-    face, pose = InputTransform.for_network(net).eval()(faces, poses)
+    face, pose = net.eval_transform()(faces, poses)
     with torch.no_grad():
         target = net(face, pose).argmax(1)
     ig = IntegratedGradients(lambda p, f: net(f, p)).attribute(
@@ -54,7 +53,7 @@ def ig_per_joint(net, faces, poses, steps: int = 8) -> np.ndarray:
 
 def fresh(net, seed: int):
     torch.manual_seed(seed)
-    return build_model(net.fusion_name, net.head_name, image_size=net.face_encoder.image_size).eval()
+    return build_model(net.name, net.head_name, image_size=net.face_encoder.image_size).eval()
 
 
 def main() -> None:
@@ -75,7 +74,7 @@ def main() -> None:
             start = time.perf_counter()
             scores = train(cfg)
             trained = time.perf_counter() - start
-            nets[informative], stores[informative] = AddresseeNet.from_run(run), store
+            nets[informative], stores[informative] = load_network(run), store
             table = pd.read_csv(explain_run(nets[informative], cfg, options, tmp / f"{informative}_explain"))
             shares = table.groupby("label")["face_share"].mean()
             print(
@@ -105,7 +104,7 @@ def main() -> None:
         rho = [np.nanmean(rank_correlation(ig, ig_per_joint(fresh(net, s), faces, poses), detected)) for s in RESEEDS]
         print(f"  keypoints (IG per joint, rejected): trained {fmt(rho)}")
     if args.run:
-        model = AddresseeNet.from_run(args.run)
+        model = load_network(args.run)
         datamodule = build_datamodule(model.run.cfg)
         datamodule.setup("test")
         test = datamodule.sets["test"]
@@ -122,7 +121,7 @@ def main() -> None:
 
 
 def explain_run(net, cfg, options, out: Path) -> Path:
-    explain_network(net, cfg, options, out, f"{net.fusion_name} fusion")
+    explain_network(net, cfg, options, out, net.title)
     return out / "explain.csv"
 
 

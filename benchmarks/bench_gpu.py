@@ -27,7 +27,7 @@ import lightning as L
 import torch
 
 from addressee.config import compose
-from addressee.models import FUSIONS
+from addressee.models.assembly import FUSIONS
 from addressee.training.build import build_datamodule, build_module, build_trainer
 
 PAPER_EPOCHS = 50  # method §7: up to 50 epochs a run (early stopping may end sooner)

@@ -49,7 +49,7 @@ from torch import nn
 
 from addressee.config import compose
 from addressee.data.datamodule import AddresseeDataModule
-from addressee.models import FUSIONS
+from addressee.models.assembly import FUSIONS
 from addressee.models.network import AddresseeNet
 from addressee.training.build import build_datamodule, build_module, build_trainer
 from addressee.training.memory import keep_freed_memory
@@ -108,7 +108,7 @@ def describe(module: nn.Module) -> str:
 def parts_of(net: nn.Module) -> dict[str, nn.Module]:
     """The roofline's parts: for the 2023 network each layer of the face encoder, the pose encoder whole,
     each LSTM and linear layer of the fusion, the head whole; for a composed network its five parts."""
-    if not isinstance(net, AddresseeNet):
+    if not (isinstance(net, AddresseeNet) and net.name in FUSIONS):  # a 2023 network, by its fusion
         return {name: child for name, child in net.named_children() if name != "transform"}
     parts: dict[str, nn.Module] = {}
     if net.face_encoder is not None:

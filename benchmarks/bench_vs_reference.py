@@ -41,7 +41,7 @@ from bench_train import run_steps
 
 from addressee.data.reference import export_reference
 from addressee.data.synthetic import SyntheticConfig, synthetic_store
-from addressee.models import FUSIONS
+from addressee.models.assembly import FUSIONS
 
 #: Our fusion → the reference's `--model` name (B_TRAIN/main_training.py).
 REFERENCE_MODELS = {

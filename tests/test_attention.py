@@ -86,14 +86,14 @@ def test_the_attention_follows_a_planted_pose_cue(tiny_store, tmp_path):
     from addressee.config import compose
     from addressee.data.store import SequenceStore
     from addressee.evaluation.sanity import planted_cue_store
-    from addressee.models.loading import from_run, network_for
+    from addressee.models.loading import load_network, network_for
     from addressee.training.run import train
 
     store = planted_cue_store(tiny_store, tmp_path / "store", "pose")
     out = tmp_path / "run"
     scores = train(compose(["data=store", f"data.path={store}", *SMALL_XAE, f"output_dir={out}"]))
     assert scores["test/sequence/f1_weighted"] > 0.8  # the cue was learned: there is something to explain
-    net = from_run(out)
+    net = load_network(out)
     faces, poses = SequenceStore(store).take(np.arange(40))
     faces, poses = torch.from_numpy(np.asarray(faces)), torch.from_numpy(np.asarray(poses))
     own = attention.attend(net, faces, poses)

@@ -136,12 +136,12 @@ def test_planted_cue_moves_the_modality_share(planted_runs, informative, tmp_pat
 
 def _attributions(run, store, seed=None):
     from addressee.models import build_model
-    from addressee.models.network import AddresseeNet
+    from addressee.models.loading import load_network
 
-    net = AddresseeNet.from_run(run)
+    net = load_network(run)
     if seed is not None:  # the same architecture, re-initialised
         torch.manual_seed(seed)
-        net = build_model(net.fusion_name, net.head_name, image_size=48).eval()
+        net = build_model(net.name, net.head_name, image_size=48).eval()
     faces, poses = SequenceStore(store).take(np.arange(0, 72, 3))
     faces, poses = torch.from_numpy(faces), torch.from_numpy(poses)
     return attribute(net, faces, poses, steps=8), poses

@@ -1,6 +1,6 @@
-"""The follow-up models' face augmentation (addressee/models/augment.py): each op against a hand formula, PIL
-(the library torchvision's PIL path calls; Pillow is installed with matplotlib) or an unbatched reference, the
-random draws, and FaceTransform50's two modes."""
+"""The follow-up models' face augmentation (addressee/models/image_ops.py, transform50.py): each op against a
+hand formula, PIL (the library torchvision's PIL path calls; Pillow is installed with matplotlib) or an
+unbatched reference, the random draws, and FaceTransform50's two modes."""
 
 from __future__ import annotations
 
@@ -12,10 +12,7 @@ import torch
 import torch.nn.functional as F
 from PIL import Image, ImageEnhance
 
-from addressee.models.augment import (
-    FACE_MEAN,
-    FACE_STD,
-    FaceTransform50,
+from addressee.models.image_ops import (
     adjust_brightness,
     adjust_contrast,
     adjust_hue,
@@ -28,9 +25,9 @@ from addressee.models.augment import (
     random_rotation,
     rgb_to_hsv,
     rotate,
-    transform_faces50,
 )
 from addressee.models.transform import shift_poses
+from addressee.models.transform50 import FACE_MEAN, FACE_STD, FaceTransform50, transform_faces50
 
 
 @pytest.fixture(autouse=True)

@@ -10,11 +10,11 @@ import torch
 
 from addressee.config import _hydra_compose, compose
 from addressee.errors import AddresseeError
+from addressee.models.assembly import build_network
 from addressee.models.blocks.faces import FaceCNN50
 from addressee.models.blocks.temporal import RecurrentAttention
-from addressee.models.composed import ComposedNet, build_composed
-from addressee.models.network import count_parameters
-from addressee.models.parts import SequenceModel, split_network
+from addressee.models.network import AddresseeNet, count_parameters
+from addressee.models.split import SequenceModel, split_network
 from addressee.schemas import check
 from addressee.training.build import build_module
 from addressee.training.checks import check_config
@@ -40,10 +40,10 @@ def inputs(b: int = 2, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     return faces, torch.rand((b, 10, 18, 3), generator=g) * 2 - 1
 
 
-def net_of(model: str, *overrides: str) -> ComposedNet:
+def net_of(model: str, *overrides: str) -> AddresseeNet:
     cfg = compose([f"model={model}", *overrides])
     torch.manual_seed(0)
-    return build_composed(cfg.model, cfg.head.name, cfg.input).eval()
+    return build_network(cfg).eval()
 
 
 @pytest.mark.parametrize("model", list(PARAMETERS))
@@ -202,7 +202,7 @@ def test_train_py_trains_xae_logs_it_and_repeats_itself(tiny_data_overrides, tmp
 
     from addressee.data.store import SequenceStore
     from addressee.models import registry
-    from addressee.models.loading import from_run
+    from addressee.models.loading import load_network
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     metrics = []
@@ -227,7 +227,7 @@ def test_train_py_trains_xae_logs_it_and_repeats_itself(tiny_data_overrides, tmp
     assert model is not None
     mlflow.set_tracking_uri(uri)
     pyfunc = mlflow.pyfunc.load_model(f"models:/{model.model_id}")
-    net = from_run(tmp_path / "a")
+    net = load_network(tmp_path / "a")
     faces, poses = SequenceStore(tiny_data_overrides[1].split("=", 1)[1]).take(np.arange(4))
     faces, poses = np.ascontiguousarray(faces), np.ascontiguousarray(poses, dtype=np.float32)
     with torch.inference_mode():
@@ -239,15 +239,15 @@ def test_train_py_trains_xae_logs_it_and_repeats_itself(tiny_data_overrides, tmp
 def test_import_with_a_fresh_modality_attention_as_the_reference_scored_xae(tmp_path):
     """`--fresh-merge` keeps every tensor from the files but the modality attention's, which stays at a
     seeded fresh initialisation: what the XAE code's statistics script scored."""
-    from addressee.models.loading import from_run
+    from addressee.models.loading import load_network
     from addressee.models.xae_checkpoints import export_checkpoints, import_checkpoints
 
     cfg = compose(["model=xae"])
     torch.manual_seed(7)  # "trained" weights: not the seed-0 initialisation the fresh attention gets
-    net = build_composed(cfg.model, cfg.head.name, cfg.input)
+    net = build_network(cfg)
     export_checkpoints(net, tmp_path / "theirs")
-    loaded = from_run(import_checkpoints(tmp_path / "theirs", tmp_path / "all", "xae")).state_dict()
-    fresh = from_run(import_checkpoints(tmp_path / "theirs", tmp_path / "fresh", "xae", fresh_merge=True)).state_dict()
+    loaded = load_network(import_checkpoints(tmp_path / "theirs", tmp_path / "all", "xae")).state_dict()
+    fresh = load_network(tmp_path / "theirs", fresh_merge=True).state_dict()  # their folder, imported on the fly
     trained = net.state_dict()
     for key, tensor in trained.items():
         assert torch.equal(loaded[key], tensor)

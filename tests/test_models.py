@@ -3,7 +3,11 @@ from __future__ import annotations
 import pytest
 import torch
 
-from addressee.models import FUSIONS, HEADS, build_model, count_parameters
+from addressee.config import compose
+from addressee.errors import AddresseeError
+from addressee.labels import CLASSES
+from addressee.models import build_model, build_network, count_parameters
+from addressee.models.assembly import FUSIONS
 
 # method §6, trainable parameters: (3-class, binary)
 EXPECTED = {
@@ -15,7 +19,7 @@ EXPECTED = {
 
 
 @pytest.mark.parametrize("fusion", list(FUSIONS))
-@pytest.mark.parametrize("head", list(HEADS))
+@pytest.mark.parametrize("head", list(CLASSES))
 def test_parameter_counts(fusion, head):
     net = build_model(fusion, head)
     assert count_parameters(net) == EXPECTED[fusion][0 if head == "three_class" else 1]
@@ -34,14 +38,14 @@ def batch():
 
 
 @pytest.mark.parametrize("fusion", list(FUSIONS))
-@pytest.mark.parametrize("head", list(HEADS))
+@pytest.mark.parametrize("head", list(CLASSES))
 def test_forward_shapes_and_none_modality(fusion, head, batch):
     torch.manual_seed(0)
     net = build_model(fusion, head).eval()
     faces, poses = batch
     with torch.no_grad():
         out = net(faces, poses)
-        assert out.shape == (2, HEADS[head])
+        assert out.shape == (2, len(CLASSES[head]))
         torch.testing.assert_close(out.exp().sum(dim=1), torch.ones(2))  # log-probabilities
         if fusion == "pose":
             torch.testing.assert_close(net(None, poses), out)
@@ -59,6 +63,43 @@ def test_overrides_reach_the_fusion():
 def test_unknown_fusion():
     with pytest.raises(ValueError, match="unknown fusion 'attention'"):
         build_model("attention", "three_class")
+
+
+def test_the_fusions_are_the_files_of_their_config_group():
+    assert FUSIONS == ("face", "intermediate", "late", "pose")
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (
+            ["fusion=face", "model.pose={_target_: addressee.models.blocks.poses.PoseCNN}"],
+            r"^model.pose: is set, but the merge FaceOnly does not use the pose",
+        ),
+        (
+            ["fusion=intermediate", "model.pose=null"],
+            r"^model.pose: is null, but the merge RepeatConcat uses the pose$",
+        ),
+        (["model.merge.pose_repeat=0"], r"^model.merge.pose_repeat: must be a whole number ≥ 1, not 0$"),
+        (
+            ["+model.temporal.hiden=3"],
+            r"^model.temporal.hiden: is not an argument of LSTMLast; expected one of hidden, out$",
+        ),
+        (["input.image_size=20"], r"^model.face: image_size 20 is below the face CNN's minimum of 26 pixels"),
+    ],
+)
+def test_parts_that_do_not_fit_are_refused_in_one_line(overrides, message):
+    with pytest.raises(AddresseeError, match=message):
+        build_network(compose(overrides), check_only=True)
+
+
+def test_the_meta_check_builds_nothing_real():
+    """The check a run makes before anything else allocates no weights and draws no random numbers."""
+    torch.manual_seed(0)
+    before = torch.random.get_rng_state()
+    net = build_network(compose([]), check_only=True)
+    assert {p.device.type for p in net.parameters()} == {"meta"}
+    assert torch.equal(torch.random.get_rng_state(), before)
 
 
 def test_channels_last_face_encoder_computes_the_same():

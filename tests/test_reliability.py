@@ -46,7 +46,8 @@ def test_bad_values_are_one_line_before_anything_is_built(tiny_data_overrides, t
 
 def test_a_face_size_below_the_cnns_minimum(tiny_data_overrides, tmp_path):
     cfg = compose([*tiny_data_overrides, "fusion=face", "input.image_size=7", "logger=none", f"output_dir={tmp_path}"])
-    with pytest.raises(AddresseeError, match="input.image_size: is 7: the face CNN's convolutions need at least 26"):
+    message = r"^model.face: image_size 7 is below the face CNN.s minimum of 26 pixels \(input.image_size sets it\)$"
+    with pytest.raises(AddresseeError, match=message):
         train(cfg)
 
 

@@ -13,13 +13,13 @@ from typing import get_args
 
 import pytest
 
-from addressee.config import check_overrides, compose
+from addressee.config import compose
 from addressee.errors import AddresseeError
 from addressee.paths import PROJECT_DIR
 from addressee.schemas import COMMANDS, as_data, check
 from addressee.schemas.fields import Check, Variants, leaves
 from addressee.schemas.report import options
-from addressee.schemas.train import FUSION_PARAMS, PARTS, ComposedModel, ComposedPart, Fusion, FusionName, NetworkPart
+from addressee.schemas.train import FUSIONS, Model, NetworkPart
 from addressee.schemas.trainer import Accelerator, Precision, Trainer
 
 #: The composed configs each command is walked in: its defaults (the `???` keys filled with dummy
@@ -156,20 +156,30 @@ def test_an_unknown_key_names_the_nearest(composed, command, key, nearest):
     assert str(info.value) == f"{key}: is not a key of {command}; did you mean {nearest}?"
 
 
-def test_overrides_of_unknown_keys_are_one_line_before_hydra_runs():
-    with pytest.raises(
-        AddresseeError, match=r"^trainer.precison: is not a key of train; did you mean trainer.precision\?$"
-    ):
-        check_overrides("train", ["trainer.precison=bf16"])
-    with pytest.raises(AddresseeError, match=r"^traner: is not a key of train; did you mean trainer\?$"):
-        check_overrides("train", ["traner.precision=bf16"])
-    with pytest.raises(AddresseeError, match=r"^fusion.params.face_hiden: .*did you mean fusion.params.face_hidden\?$"):
-        check_overrides("train", ["fusion=late", "fusion.params.face_hiden=3"])  # the group's keys, as chosen
-    with pytest.raises(AddresseeError, match=r"^thread: is not a key of estimate; did you mean threads\?$"):
-        check_overrides("estimate", ["run=r", "thread=2"])
-    for left_to_hydra in (["-m", "trainer.precison=1"], ["fold=0,1", "trainer.precison=1"], ["--cfg", "job"],
-                          ["fusion=bogus"], ["trainer.precision=bf16-mixed"]):  # fmt: skip
-        check_overrides("train", left_to_hydra)
+@pytest.mark.parametrize(
+    ("command", "overrides", "message"),
+    [
+        ("train", ["trainer.precison=bf16"],
+         "trainer.precison: is not a key of train; did you mean trainer.precision?"),
+        ("train", ["traner.precision=bf16"], "traner: is not a key of train; did you mean trainer?"),
+        ("train", ["fusion=late", "model.temporal.face_hiden=3"],  # the parts' keys, as chosen
+         "model.temporal.face_hiden: is not a key of train; did you mean model.temporal.face_hidden?"),
+        ("estimate", ["run=r", "thread=2"], "thread: is not a key of estimate; did you mean threads?"),
+        ("train", ["fusion=bogus"],
+         "fusion=bogus: is not an option of fusion; expected one of face, intermediate, late, pose"),
+        ("train", ["model=bogus"], "model=bogus: is not an option of model; expected one of fvp_only, gru_only, iae, "
+                                   "no_fvp, no_gru, no_vit, paper2023, vit_only, xae"),
+        ("train", ["model=xae", "fusion=late"],
+         "fusion: is not a group of this config: another choice made (such as model=) leaves it out"),
+    ],
+)  # fmt: skip
+def test_a_config_that_does_not_compose_is_one_line(command, overrides, message):
+    """What `one_line_errors` prints for a command line that Hydra cannot compose (the same function)."""
+    from addressee.config import CONFIG_NAMES
+
+    with pytest.raises(AddresseeError) as info:
+        compose(overrides, CONFIG_NAMES[command])
+    assert str(info.value) == message
 
 
 @pytest.mark.parametrize(
@@ -178,7 +188,7 @@ def test_overrides_of_unknown_keys_are_one_line_before_hydra_runs():
         ("train", ["trainer.precision=float8"], "trainer.precision: is 'float8'; expected 32-true, bf16-mixed"),
         ("train", ["trainer.limit_val_batches=1.5"], "trainer.limit_val_batches: must be a number of batches ≥ 0"),
         ("train", ["data=store"], "data.path: is required with data=store (data.path=DIR)"),
-        ("train", ["fusion.name=bogus"], "fusion.name: is 'bogus'; expected intermediate, late, face or pose"),
+        ("train", ["fusion.name=bogus"], "fusion.name: is 'bogus'; expected face, intermediate, late or pose"),
         ("train", ["data.labeling=binary"], "data.labeling: is 'binary' but the head is 'three_class'"),
         ("train", ["+trainer.gradient_clip_val=-1"], "trainer.gradient_clip_val: must be a gradient norm"),
         ("estimate", ["threads=abc"], "threads: must be a whole number ≥ 1 or null, not 'abc'"),
@@ -211,19 +221,18 @@ def test_the_names_listed_by_hand_are_the_codes():
     from lightning.fabric.connector import _PRECISION_INPUT
     from lightning.pytorch.accelerators import AcceleratorRegistry
 
-    from addressee.models.network import FUSIONS, build_model
+    from addressee.models.assembly import FUSIONS as CODE_FUSIONS
+    from addressee.models.assembly import build_model
 
-    assert set(get_args(FusionName)) == set(FUSIONS) == set(FUSION_PARAMS) == set(Fusion.members)
-    for name, strategy in FUSIONS.items():  # each fusion's params are its constructor's keyword arguments
-        arguments = set(inspect.signature(strategy).parameters) - {"face_features", "pose_features"}
-        assert set(FUSION_PARAMS[name].model_fields) == arguments, name
+    assert FUSIONS == CODE_FUSIONS == ("face", "intermediate", "late", "pose")
     assert set(get_args(Precision)) == {p for group in get_args(_PRECISION_INPUT) for p in get_args(group)}
     assert set(get_args(Accelerator)) == AcceleratorRegistry.available_accelerators() | {"auto", "gpu"}
     set_by_the_run = {"self", "callbacks", "logger", "default_root_dir", "enable_checkpointing"}
     trainer_arguments = set(inspect.signature(lightning.Trainer.__init__).parameters) - set_by_the_run
     assert set(Trainer.model_fields) == trainer_arguments | {"channels_last", "keep_freed_memory"}
-    parts = {name for name, _ in build_model("intermediate", "binary", image_size=26).named_children()}
-    assert set(get_args(NetworkPart)) == parts
+    modules = {name for name, _ in build_model("intermediate", "binary", image_size=26).named_modules()}
+    assert set(get_args(NetworkPart)) <= modules  # each part an optimiser group may name is a module
+    assert {p.split(".")[0] for p in get_args(NetworkPart)} == {n for n in modules if n and "." not in n}
 
 
 def test_fields_state_no_defaults_but_lightnings():
@@ -280,12 +289,9 @@ def test_faults_are_one_line_and_exit_2(tmp_path, command, message):
     assert done.stderr.strip().count("\n") == 0 and done.stderr.startswith(message), done.stderr[-3000:]
 
 
-def test_the_composed_model_schema_names_the_code_s_parts():
-    from addressee.models.composed import PARTS as CODE_PARTS
-    from addressee.models.composed import build_composed
+def test_the_model_schema_names_the_code_s_parts():
+    from addressee.models.assembly import PARTS, build_network
 
-    assert PARTS == CODE_PARTS and set(PARTS) < set(ComposedModel.model_fields)
-    cfg = compose(["model=xae"])
-    modules = {name for name, _ in build_composed(cfg.model, cfg.head.name, cfg.input).named_modules()}
-    assert set(get_args(ComposedPart)) <= modules  # each part an optimiser group may name is a module
-    assert {p.split(".")[0] for p in get_args(ComposedPart)} == {n for n in modules if n and "." not in n}
+    assert set(PARTS) < set(Model.model_fields)
+    modules = {name for name, _ in build_network(compose(["model=xae"]), check_only=True).named_modules()}
+    assert set(get_args(NetworkPart)) <= modules

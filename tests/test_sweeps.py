@@ -263,7 +263,7 @@ def test_config_hash_ignores_where_a_run_goes_not_what_it_computes():
             "ablation_pose_repeat",
             "intermediate",
             "three_class",
-            {"fusion.params.pose_repeat": "1,29", "fold": "range(10)"},
+            {"model.merge.pose_repeat": "1,29", "fold": "range(10)"},
         ),
     ],
 )
@@ -289,7 +289,7 @@ def test_optuna_sweep_minimises_the_mean_validation_loss_over_folds(tiny_sweep):
     assert len(runs) == 4  # 2 trials × 2 folds, each fold its own child run
     trials = {}
     for run in runs:
-        key = (run.data.params["optim.other.lr"], run.data.params["fusion.params.hidden"])
+        key = (run.data.params["optim.other.lr"], run.data.params["model.temporal.hidden"])
         trials.setdefault(key, []).append(run.data.metrics["val/loss"])
     assert len(trials) == 2 and all(len(v) == 2 for v in trials.values())
     results = OmegaConf.load(next((sweeper.root / "sweeps" / "optuna").glob("*/optimization_results.yaml")))
@@ -301,9 +301,9 @@ def test_report_says_which_settings_differ_between_models():
     from addressee.report.collect import SweepRuns
 
     params = [
-        {"fold": "0", "fusion": "face", "trainer.max_epochs": "4", "seed": "0", "fusion.params.hidden": "512"},
-        {"fold": "1", "fusion": "face", "trainer.max_epochs": "4", "seed": "0", "fusion.params.hidden": "512"},
-        {"fold": "0", "fusion": "pose", "trainer.max_epochs": "50", "seed": "0", "fusion.params.hidden": "256"},
+        {"fold": "0", "fusion": "face", "trainer.max_epochs": "4", "seed": "0", "model.temporal.hidden": "512"},
+        {"fold": "1", "fusion": "face", "trainer.max_epochs": "4", "seed": "0", "model.temporal.hidden": "512"},
+        {"fold": "0", "fusion": "pose", "trainer.max_epochs": "50", "seed": "0", "model.temporal.hidden": "256"},
     ]
     runs = pd.DataFrame({"params": params, "model": ["face", "face", "pose"], "fold": [0, 1, 0]})
     sweep = SweepRuns("s", "p", ["fusion"], runs, pd.DataFrame(columns=["combination", "model", "fold", "status"]), 3)

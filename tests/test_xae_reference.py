@@ -21,8 +21,8 @@ import pytest
 import torch
 from torch import nn
 
-from addressee.models.loading import from_run, network_for
-from addressee.models.parts import SequenceModel
+from addressee.models.loading import load_network, network_for
+from addressee.models.split import SequenceModel
 from addressee.models.xae_checkpoints import FILES, export_checkpoints, model_config, to_ours, to_theirs
 from addressee.paths import PROJECT_DIR
 
@@ -117,7 +117,7 @@ def test_export_then_import_through_the_cli_keeps_every_tensor(tmp_path: Path) -
     export_checkpoints(net, tmp_path / "theirs")
     done = import_xae(tmp_path / "theirs", tmp_path / "run", "xae")
     assert done.returncode == 0, done.stderr
-    assert_same_weights(from_run(tmp_path / "run"), net)
+    assert_same_weights(load_network(tmp_path / "run"), net)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

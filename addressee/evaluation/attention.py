@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 from addressee.evaluation.sanity import RESEEDS, rank_correlation
+from addressee.models.protocol import Network
 
 PHASES = ("start", "middle", "end")
 
@@ -44,14 +44,14 @@ class Attention:
         return any(x is not None for x in (self.modality, self.frames, self.face_maps))
 
 
-def attend(net: nn.Module, faces: torch.Tensor, poses: torch.Tensor, batch_size: int = 32) -> Attention:
+def attend(net: Network, faces: torch.Tensor, poses: torch.Tensor, batch_size: int = 32) -> Attention:
     """Store-format sequences (uint8 faces [N, T, 50, 50, 3], poses [N, T, 18, 3]) → their attention."""
     transform = net.eval_transform()
     got: dict[str, list[np.ndarray]] = {"modality": [], "frames": [], "face_attention": []}
     with torch.inference_mode():
         for i in range(0, len(faces), batch_size):
             x = transform(faces[i : i + batch_size], poses[i : i + batch_size])
-            out = net.explain(*x)  # type: ignore[operator]
+            out = net.explain(*x)
             for key in got:
                 if out[key] is not None:
                     got[key].append(out[key].float().numpy())
@@ -122,7 +122,7 @@ def agreement(
 
 def randomisation(
     att: Attention,
-    rebuild: Callable[[], nn.Module],
+    rebuild: Callable[[], Network],
     faces: torch.Tensor,
     poses: torch.Tensor,
     seeds: tuple[int, ...] = RESEEDS,

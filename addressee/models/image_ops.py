@@ -27,7 +27,6 @@ import math
 import torch
 import torch.nn.functional as F
 
-
 #: ITU-R 601-2 luma, the weights of PIL's convert("L").
 GRAY_WEIGHTS = (0.299, 0.587, 0.114)
 #: The colour-jitter ops by index in an order [N, 4].

@@ -124,7 +124,12 @@ class AddresseeNet(nn.Module):
         else:
             face, pose = self.embed(faces, poses)
         features, modality, frames = self.fusion.forward_with_weights(face, pose)
-        return {"log_probs": self.head(features), "modality": modality, "frames": frames, "face_attention": face_attention}
+        return {
+            "log_probs": self.head(features),
+            "modality": modality,
+            "frames": frames,
+            "face_attention": face_attention,
+        }
 
 
 def count_parameters(net: nn.Module) -> int:

@@ -28,15 +28,47 @@ class Network(Protocol):
     and temporal part: frame embeddings [B, T, F], [B, T, P] → [B, D]) and the classifier head
     ([B, D] → log-probabilities [B, C])."""
 
-    name: str  #: the model in a word: the 2023 model's fusion ("intermediate") or the model ("xae")
-    head_name: str  #: the labelling the head predicts (three_class, binary)
-    classes: tuple[str, ...]  #: the class names, in the order of the log-probabilities
-    title: str  #: e.g. "intermediate fusion, three_class head"
+    @property
+    def name(self) -> str:
+        """The model in a word: the 2023 model's fusion ("intermediate") or the model ("xae")."""
+        ...
+
+    @property
+    def head_name(self) -> str:
+        """The labelling the head predicts (three_class, binary)."""
+        ...
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        """The class names, in the order of the log-probabilities."""
+        ...
+
+    @property
+    def title(self) -> str:
+        """E.g. "intermediate fusion, three_class head"."""
+        ...
+
     run: TrainedRun | None  #: set by the loader (models/loading.py)
-    face_encoder: nn.Module | None  #: images [N, 3, S, S] → [N, F], with `out_features`
-    pose_encoder: nn.Module | None  #: poses [N, 1, 18, 3] → [N, P], with `out_features`
-    fusion: nn.Module
-    head: nn.Module
+
+    @property
+    def face_encoder(self) -> nn.Module | None:
+        """Images [N, 3, S, S] → [N, F], with `out_features`; None for a model without the face."""
+        ...
+
+    @property
+    def pose_encoder(self) -> nn.Module | None:
+        """Poses [N, 1, 18, 3] → [N, P], with `out_features`; None for a model without the pose."""
+        ...
+
+    @property
+    def fusion(self) -> nn.Module:
+        """The merge, then the temporal part: frame embeddings → [B, D]."""
+        ...
+
+    @property
+    def head(self) -> nn.Module:
+        """The classifier head: [B, D] → log-probabilities [B, C]."""
+        ...
 
     def __call__(self, faces: torch.Tensor | None, poses: torch.Tensor | None) -> torch.Tensor: ...
 

@@ -13,10 +13,17 @@ transform and the whole network in one, as the offline test runs it (the export'
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 
 from addressee.models.protocol import Network
+
+
+def features(encoder: nn.Module | None) -> int:
+    """An encoder's embedding size (0 for a modality the network does not use)."""
+    return int(cast(int, encoder.out_features)) if encoder is not None else 0
 
 
 class FrameEncoder(nn.Module):
@@ -26,8 +33,8 @@ class FrameEncoder(nn.Module):
         super().__init__()
         self.face_encoder, self.pose_encoder = net.face_encoder, net.pose_encoder
         self.transform = net.eval_transform()
-        self.face_features = net.face_encoder.out_features if net.face_encoder is not None else 0
-        self.pose_features = net.pose_encoder.out_features if net.pose_encoder is not None else 0
+        self.face_features: int = features(net.face_encoder)
+        self.pose_features: int = features(net.pose_encoder)
         self.out_features: int = self.face_features + self.pose_features
 
     def forward(self, face: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hydra
 from omegaconf import DictConfig
 
-from addressee.config import check_overrides  # also registers the ${outputs_dir:} resolver
+from addressee.config import one_line_errors  # also registers the ${outputs_dir:} resolver
 from addressee.errors import exit_on_error
 from addressee.paths import CONF_DIR
 from addressee.preprocess.pipeline import preprocess, print_summary
@@ -19,5 +19,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    exit_on_error(check_overrides)("preprocess")
+    one_line_errors("preprocess")
     main()

@@ -6,7 +6,7 @@ A schema field is `name: Whole(1, "a number of sequences ≥ 1")`: the type says
 what the default is (the defaults live in conf/, once)."""
 
 from collections.abc import Callable, Iterator
-from typing import Annotated, Any, Union, get_args
+from typing import Annotated, Any, Union, cast, get_args
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, PlainValidator, Tag, create_model
 from pydantic_core import PydanticCustomError
@@ -171,6 +171,18 @@ def MappingOf(annotation: Any, what: str) -> Any:  # noqa: N802
     return Mapping(check_of(annotation), what).field()
 
 
+class Blocks:
+    """The metadata of `BlocksOf`: a mapping of names to blocks of one schema."""
+
+    def __init__(self, schema: type[BaseModel]):
+        self.schema = schema
+
+
+def BlocksOf(schema: type[BaseModel]) -> Any:  # noqa: N802
+    """A mapping of any names to blocks of `schema` (a model's optimiser groups, by name)."""
+    return Annotated[dict[str, schema], Blocks(schema)]
+
+
 class Loose(BaseModel):
     """A variant not known: only the key that tells the variants apart is checked (and refused)."""
 
@@ -200,7 +212,7 @@ class Variants:
         return Union[union, None] if nullable else union  # noqa: UP007
 
 
-def describe(model: type[BaseModel], key: str) -> Check | Variants | type[BaseModel] | None:
+def describe(model: type[BaseModel], key: str) -> Check | Variants | Blocks | type[BaseModel] | None:
     """What checks the key `key` (as written in the config: `_target_`) of the block `model`: a Check, a
     Variants, a block schema, or None when the block has no such key."""
     for name, info in model.model_fields.items():
@@ -208,7 +220,7 @@ def describe(model: type[BaseModel], key: str) -> Check | Variants | type[BaseMo
             continue
         for annotation in (info, info.annotation, *get_args(info.annotation)):
             found = [m for m in getattr(annotation, "metadata", getattr(annotation, "__metadata__", ()))
-                     if isinstance(m, Check | Variants)]  # fmt: skip
+                     if isinstance(m, Check | Variants | Blocks)]  # fmt: skip
             if found:
                 return found[0]
             if isinstance(annotation, type) and issubclass(annotation, BaseModel):
@@ -228,7 +240,7 @@ def required(model: type[BaseModel]) -> list[str]:
 
 def leaves(
     model: type[BaseModel], data: dict, prefix: str = ""
-) -> Iterator[tuple[str, Check | Variants | type[BaseModel], bool]]:
+) -> Iterator[tuple[str, Check | Variants | Blocks | type[BaseModel], bool]]:
     """Every leaf key of `data` (dotted), what checks it and whether it is required, following `data` into
     blocks, variants and mappings: the tests try bad values on each, so a new key is tried once it exists."""
     for key, value in data.items():
@@ -238,8 +250,11 @@ def leaves(
         must = key in required(model)
         if isinstance(what, Mapping) and isinstance(value, dict) and value:
             yield from ((f"{prefix}{key}.{name}", what.value, False) for name in value)
+        elif isinstance(what, Blocks) and isinstance(value, dict) and value:
+            for name, block in value.items():
+                yield from leaves(what.schema, block, f"{prefix}{key}.{name}.")
         elif isinstance(what, Check) or not isinstance(value, dict) or not value:
             yield f"{prefix}{key}", what, must
         else:
             block = what.schema(value) if isinstance(what, Variants) else what
-            yield from leaves(block, value, f"{prefix}{key}.")
+            yield from leaves(cast(type[BaseModel], block), value, f"{prefix}{key}.")

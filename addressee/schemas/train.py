@@ -12,6 +12,7 @@ from pydantic import Field, model_validator
 from addressee.labels import Labeling
 from addressee.paths import CONF_DIR
 from addressee.schemas.fields import (
+    BlocksOf,
     Check,
     Choice,
     Flag,
@@ -269,6 +270,8 @@ def is_part(value) -> bool:
 Part = Check(
     "a part: a _target_ class of addressee.models.blocks and its arguments", is_part, "abc", {"_target_": "os.system"}
 ).field()
+
+
 class GroupOptimizer(Optimizer):
     weight_decay: Number("a weight decay ≥ 0", ge=0) = None  # torch's default (0) unless set
 
@@ -279,12 +282,18 @@ class ExponentialLR(Schema):
     gamma: Number("a factor > 0", gt=0)
 
 
+Schedulers = Variants("_target_", {"torch.optim.lr_scheduler.StepLR": StepLR,
+                                   "torch.optim.lr_scheduler.ExponentialLR": ExponentialLR}, by_target)  # fmt: skip
+
+
 class OptimizerGroup(Schema):
     """One optimiser over the network modules it names (`parts: null`: every parameter no other group takes)."""
 
-    parts: Maybe(ListOf(Choice(NetworkPart), "a list of network parts (face_encoder, …, fusion.merge, head)", empty=False))
+    parts: Maybe(
+        ListOf(Choice(NetworkPart), "a list of network parts (face_encoder, …, fusion.merge, head)", empty=False)
+    )
     optimizer: GroupOptimizer
-    scheduler: StepLR | ExponentialLR | None
+    scheduler: Schedulers.field(nullable=True)
 
 
 class Model(Schema):
@@ -297,7 +306,7 @@ class Model(Schema):
     merge: Part
     temporal: Part
     classifier: Part
-    optimizers: dict[str, OptimizerGroup]
+    optimizers: BlocksOf(OptimizerGroup)
     frozen: ListOf(Choice(NetworkPart), "a list of network parts (face_encoder, pose_encoder, fusion, head)") = None
 
 
@@ -323,6 +332,10 @@ class Train(Schema):
     # the run's own keys first: a bad `seed` is named as `seed`, not as the `data.seed` that follows it
     fold: Slot
     seed: Seed
+    # the 2023 model's groups (conf/model/paper2023.yaml includes them) before the model, whose optimiser
+    # groups take their settings from `optim`: a bad `optim.face.lr` is named as such
+    fusion: Fusion | None = None
+    optim: Optim | None = None
     model: Model
     input: Inputs.field()
     checkpoint: Checkpoint
@@ -330,9 +343,7 @@ class Train(Schema):
     evaluation: Evaluation
     sweep: Sweep
     data: Data
-    fusion: Fusion | None = None  # the 2023 model's (conf/model/paper2023.yaml includes conf/fusion)
     head: Head
-    optim: Optim | None = None  # likewise
     callbacks: Callbacks
     trainer: Trainer
     logger: Logger.field(nullable=True)

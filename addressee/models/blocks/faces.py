@@ -65,7 +65,8 @@ class FaceCNN160(nn.Module):
         super().__init__()
         if image_size < MIN_IMAGE_SIZE:
             raise ValueError(
-                f"image_size {image_size} is below the face CNN's minimum of {MIN_IMAGE_SIZE} pixels (input.image_size sets it)"
+                f"image_size {image_size} is below the face CNN's minimum of {MIN_IMAGE_SIZE} pixels "
+                "(input.image_size sets it)"
             )
         self.features = nn.Sequential(
             nn.Conv2d(3, 6, 7),

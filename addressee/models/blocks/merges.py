@@ -17,7 +17,6 @@ from torch import nn
 
 from addressee.models.blocks.activations import activation
 
-
 BOTH = ("face", "pose")
 
 
