@@ -237,8 +237,9 @@ class Feed:
 
     def frame(self, image: np.ndarray, time_ms: float, people: People = None) -> list[Estimate]:
         """A camera frame (BGR uint8 [H, W, 3], time in ms) and its people: COCO-18 poses in pixels, a
-        function that finds them (called only if they are needed here), or None (the estimator's pose
-        source finds them when they are needed). Returns the estimates this frame completed."""
+        function that finds them (without an estimator, called only on the frames the tracker looks at),
+        or None (the estimator's pose source finds them when they are needed). Returns the estimates this
+        frame completed."""
         estimator, tracker = self.estimator, self.tracker
         decided: list[SpeechEvent] = []
         in_order = estimator is None or estimator.accepts(time_ms)
