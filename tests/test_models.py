@@ -2,12 +2,14 @@ from __future__ import annotations
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from addressee.config import compose
 from addressee.errors import AddresseeError
 from addressee.labels import CLASSES
 from addressee.models import build_model, build_network, count_parameters
 from addressee.models.assembly import FUSIONS
+from addressee.models.loading import load_network
 
 # method §6, trainable parameters: (3-class, binary)
 EXPECTED = {
@@ -114,3 +116,48 @@ def test_channels_last_face_encoder_computes_the_same():
     with torch.inference_mode():
         assert torch.allclose(plain(faces, None), fast(faces, None), atol=1e-5)
     assert all(torch.equal(v, plain.state_dict()[k]) for k, v in fast.state_dict().items())
+
+
+def _saved(folder, cfg, state):
+    folder.mkdir()
+    OmegaConf.save(cfg, folder / "config.yaml")
+    torch.save(state, folder / "weights.pt")
+    return folder
+
+
+def test_a_2023_run_saved_before_the_networks_had_parts_loads_as_it_was(tmp_path):
+    """A run folder as earlier versions wrote it: `fusion.name` + `fusion.params` and no parts in its config,
+    the head's weights as `head.1.*` and the late fusion's as `fusion.face|pose|merge.*`."""
+    torch.manual_seed(0)
+    net = build_model("late", "binary", image_size=32, pose_hidden=64).eval()
+    old = {"head.out.": "head.1.", "fusion.temporal.face.": "fusion.face.", "fusion.temporal.pose.": "fusion.pose.",
+           "fusion.temporal.merge.": "fusion.merge."}  # fmt: skip
+    state = {}
+    for key, tensor in net.state_dict().items():
+        prefix = next((p for p in old if key.startswith(p)), None)
+        state[old[prefix] + key[len(prefix) :] if prefix else key] = tensor
+    assert "head.1.weight" in state and "fusion.face.lstm.weight_ih_l0" in state
+    cfg = {"model": {"name": "paper2023"}, "head": {"name": "binary"},
+           "fusion": {"name": "late", "params": {"face_hidden": 512, "pose_hidden": 64, "out": 128}},
+           "input": {"_target_": "addressee.models.transform.InputTransform", "image_size": 32}}  # fmt: skip
+    loaded = load_network(_saved(tmp_path / "old", cfg, state))
+    assert loaded.title == "late fusion, binary head" and loaded.fusion.temporal.pose.lstm.hidden_size == 64
+    faces, poses = torch.randn(2, 10, 3, 32, 32), torch.randn(2, 10, 1, 18, 3)
+    with torch.no_grad():
+        assert torch.equal(loaded(faces, poses), net(faces, poses))
+
+
+def test_a_composed_run_of_an_earlier_version_loads_as_it_was(tmp_path):
+    """Earlier versions saved a composed model's config with the unused 2023 `fusion` and `optim` beside it
+    and its input transform under `addressee.models.augment`."""
+    cfg = compose(["model=xae"])
+    torch.manual_seed(0)
+    net = build_network(cfg).eval()
+    old = OmegaConf.to_container(cfg, resolve=True)
+    old["fusion"] = {"name": "intermediate", "params": {"pose_repeat": 29, "hidden": 512, "out": 128}}
+    old["input"]["_target_"] = "addressee.models.augment.FaceTransform50"
+    loaded = load_network(_saved(tmp_path / "old", old, net.state_dict()))
+    assert loaded.title == "xae model, three_class head" and "fusion" not in loaded.run.cfg
+    faces, poses = torch.randn(2, 10, 3, 50, 50), torch.randn(2, 10, 1, 18, 3)
+    with torch.no_grad():
+        assert torch.equal(loaded(faces, poses), net(faces, poses))

@@ -18,8 +18,8 @@ from addressee.errors import AddresseeError
 from addressee.paths import PROJECT_DIR
 from addressee.schemas import COMMANDS, as_data, check
 from addressee.schemas.fields import Check, Variants, leaves
-from addressee.schemas.report import options
 from addressee.schemas.model_parts import FUSIONS, Model, NetworkPart
+from addressee.schemas.report import options
 from addressee.schemas.trainer import Accelerator, Precision, Trainer
 
 #: The composed configs each command is walked in: its defaults (the `???` keys filled with dummy

@@ -22,6 +22,8 @@ MLFLOW_SCHEMES = ("runs:/", "models:/")
 #: State-dict prefixes of the 2023 networks as versions before the part-built network saved them → today's.
 LEGACY_KEYS = (("head.1.", "head.out."), ("fusion.face.", "fusion.temporal.face."),
                ("fusion.pose.", "fusion.temporal.pose."), ("fusion.merge.", "fusion.temporal.merge."))  # fmt: skip
+#: Classes a run config of an earlier version names where they no longer are → where they are now.
+MOVED_TARGETS = {"addressee.models.augment.FaceTransform50": "addressee.models.transform50.FaceTransform50"}
 
 
 def run_folder(source: str | Path, tracking_uri: str | None = None) -> Path:
@@ -50,12 +52,27 @@ def read_run_config(folder: Path, source: str | Path) -> DictConfig:
     missing = [key for key in ("model.name", "head.name") if OmegaConf.select(cfg, key) is None]
     if not isinstance(cfg, DictConfig) or missing:
         raise AddresseeError(config, f"is not a training run's config: it lacks {', '.join(missing) or 'keys'}")
-    return cfg if any(part in cfg.model for part in PARTS) else legacy_config(cfg, config)
+    return upgraded(cfg, config)
+
+
+def upgraded(cfg: DictConfig, where: Path) -> DictConfig:
+    """A run config as earlier versions wrote it → today's. A 2023 run (`fusion.name` and `fusion.params`,
+    no parts) gets the parts those settings pick; a composed model's run loses the `fusion` and `optim`
+    it carried unused; a class that moved is named where it is now."""
+    target = OmegaConf.select(cfg, "input._target_")
+    with open_dict(cfg):
+        if target in MOVED_TARGETS:
+            cfg.input._target_ = MOVED_TARGETS[target]
+        if not any(part in cfg.model for part in PARTS):
+            return legacy_config(cfg, where)
+        if cfg.model.name != "paper2023":
+            cfg.pop("fusion", None)
+            cfg.pop("optim", None)
+    return cfg
 
 
 def legacy_config(cfg: DictConfig, where: Path) -> DictConfig:
-    """A 2023 run's config as versions before the part-built network wrote it (`fusion.name` and
-    `fusion.params`, no parts) → today's, with the parts those settings pick."""
+    """A 2023 run's config as versions before the part-built network wrote it → today's."""
     from addressee.config import compose
 
     name = OmegaConf.select(cfg, "fusion.name")

@@ -57,7 +57,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--by",
         nargs="+",
         default=["fusion", "head"],
-        help="run params that tell models apart (default: fusion head; e.g. fusion.params.pose_repeat)",
+        help="run params that tell models apart (default: fusion head; e.g. model.merge.pose_repeat)",
     )
     parser.add_argument("--no-log", action="store_true", help="do not log the report to the parent runs")
     return parser.parse_args(argv)

@@ -7,7 +7,7 @@ from addressee.schemas.fields import Choice, Flag, ListOf, MappingOf, Maybe, Num
 
 
 class MediaPipe(Schema):
-    """MediaPipe Pose 0.10.14 as a pose source (addressee/perception/mediapipe.py, docs/preprocessing.md)."""
+    """MediaPipe Pose 0.10.14 as a pose source (addressee/perception/vision/mediapipe.py, docs/preprocessing.md)."""
 
     max_people: Whole(1, "a number of people ≥ 1")
     model_complexity: Choice(0, 1, 2)

@@ -12,7 +12,7 @@ class Report(Schema):
     experiment: Text("an experiment name") = Field(alias="--experiment")
     tracking_uri: Maybe(Text("a tracking URI")) = Field(alias="--tracking-uri")
     out: Maybe(Text("a folder")) = Field(alias="--out")
-    by: ListOf(Text("a run param (fusion, fusion.params.pose_repeat, …)"), "a list of run params", empty=False) = Field(
+    by: ListOf(Text("a run param (fusion, model.merge.pose_repeat, …)"), "a list of run params", empty=False) = Field(
         alias="--by"
     )
     no_log: Flag() = Field(alias="--no-log")

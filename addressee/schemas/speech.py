@@ -20,7 +20,7 @@ from addressee.schemas.preprocess import AddresseeMap, MediaPipe, Speakers
 
 
 def _positions(value) -> bool:
-    """A preset's name, or at least two [x, y, z] positions in metres (perception.microphones.mic_array
+    """A preset's name, or at least two [x, y, z] positions in metres (perception.audio.microphones.mic_array
     checks the name and the geometry, where the presets live)."""
     if isinstance(value, str):
         return value != ""

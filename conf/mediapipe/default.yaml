@@ -1,5 +1,5 @@
 # MediaPipe Pose 0.10.14 as a pose source (pose.source=mediapipe): BlazePose's 33 landmarks mapped to COCO-18
-# (addressee/perception/mediapipe.py, docs/preprocessing.md). Preprocessing and the streaming estimator both
+# (addressee/perception/vision/mediapipe.py, docs/preprocessing.md). Preprocessing and the streaming estimator both
 # read it as `pose.mediapipe`, so a video is posed the same way offline and on a robot.
 max_people: 2  # passes per frame at most: each finds one person, whose box is then masked out
 model_complexity: 1  # 1 = the model inside the wheel; 0 (lite) and 2 (heavy) need their file installed

@@ -9,6 +9,18 @@ from torch import nn
 from addressee.models.blocks.activations import activation
 
 
+def _block(c_in: int, c_mid: int, c_out: int, activation_name: str, dropout: float) -> list[nn.Module]:
+    """Two 5×5 convolutions, each with its activation, a 2×2 max-pool and dropout (FaceCNN50's halves)."""
+    return [
+        nn.Conv2d(c_in, c_mid, 5),
+        activation(activation_name),
+        nn.Conv2d(c_mid, c_out, 5),
+        activation(activation_name),
+        nn.MaxPool2d(2, 2),
+        nn.Dropout(dropout),
+    ]
+
+
 class FaceCNN50(nn.Module):
     """The follow-up models' face CNN: [N, 3, 50, 50] → [N, out_features].
 
@@ -28,18 +40,8 @@ class FaceCNN50(nn.Module):
         super().__init__()
         c = [3, *channels]
         self.features = nn.Sequential(
-            nn.Conv2d(c[0], c[1], 5),
-            activation(activation_name),
-            nn.Conv2d(c[1], c[2], 5),
-            activation(activation_name),
-            nn.MaxPool2d(2, 2),
-            nn.Dropout(dropout),
-            nn.Conv2d(c[2], c[3], 5),
-            activation(activation_name),
-            nn.Conv2d(c[3], c[4], 5),
-            activation(activation_name),
-            nn.MaxPool2d(2, 2),
-            nn.Dropout(dropout),
+            *_block(c[0], c[1], c[2], activation_name, dropout),
+            *_block(c[2], c[3], c[4], activation_name, dropout),
             nn.Flatten(),
         )
         with torch.no_grad():
