@@ -14,6 +14,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from addressee.errors import AddresseeError, first_line
+from addressee.models import xae_checkpoints
 from addressee.models.assembly import PARTS, build_network, describe_model
 from addressee.models.network import AddresseeNet
 from addressee.models.protocol import TrainedRun
@@ -105,8 +106,6 @@ def load_network(
     came from (`TrainedRun`: source, folder, config). `tracking_uri`: the store for runs:/ and models:/.
     A folder of the XAE code's files is read as the model preset `variant` (`fresh_merge`: the modality
     attention left as initialised, as that code's statistics scored XAE; docs/models.md)."""
-    from addressee.models import xae_checkpoints
-
     folder = run_folder(source, tracking_uri)
     if xae_checkpoints.is_checkpoint_folder(folder):
         cfg = xae_checkpoints.model_config(variant)

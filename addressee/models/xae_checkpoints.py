@@ -20,6 +20,7 @@ from torch import nn
 
 from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
+from addressee.models.assembly import build_network, group_choices
 
 #: Their file per part of ours (the prefix of our state dict's keys).
 FILES: dict[str, str] = {
@@ -126,7 +127,6 @@ def to_theirs(net: nn.Module) -> dict[str, dict[str, torch.Tensor]]:
 def model_config(variant: str, overrides: list[str] = ()) -> DictConfig:  # type: ignore[assignment]
     """The run config of model preset `variant` (conf/model/<variant>.yaml) with `overrides`."""
     from addressee.config import compose
-    from addressee.models.assembly import group_choices
 
     presets = [name for name in group_choices("model") if name != "paper2023"]
     if variant == "paper2023":
@@ -146,8 +146,6 @@ def read_state(folder: Path, cfg: DictConfig, net: nn.Module, fresh_merge: bool 
     attention as freshly initialised (seed 0) instead of `self_attention_net_model.pth` — how the XAE code's
     statistics script scored XAE, which never loads that file (docs/models.md). The file must still be
     there and fit."""
-    from addressee.models.assembly import build_network
-
     if not folder.is_dir():
         raise AddresseeError(folder, "is not a folder of the XAE code's saved state dicts")
     state = to_ours(folder, net)
@@ -166,8 +164,6 @@ def import_checkpoints(
     fresh_merge: bool = False,
 ) -> Path:
     """Their checkpoint folder → our run folder `out` (config.yaml + weights.pt), written whole or not at all."""
-    from addressee.models.assembly import build_network
-
     folder, out = Path(folder), Path(out)
     cfg = model_config(variant, list(overrides))
     net = build_network(cfg)
