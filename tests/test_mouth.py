@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
+from addressee.data.synthetic.gaze import FaceState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import make_scene
 from addressee.errors import AddresseeError
@@ -23,7 +23,7 @@ def render(seed: int, talks: np.ndarray) -> list[tuple[np.ndarray, list[np.ndarr
     silent, each with both people's poses ordered left to right."""
     rng = np.random.default_rng(seed)
     scene = make_scene(rng, "test")
-    states = [HeadState(), HeadState()]
+    states = [FaceState(), FaceState()]
     script = script_utterance(rng, scene, scene.speakers[0], "ROBOT", len(talks), states[0])
     out = []
     for i, talk in enumerate(talks):

@@ -9,6 +9,7 @@ and the input transform from `cfg.input`.
 
 from __future__ import annotations
 
+import functools
 import inspect
 from contextlib import nullcontext
 from typing import Any, cast
@@ -138,12 +139,19 @@ def build_model(fusion: str, head: str, **overrides: Any) -> AddresseeNet:
     """method §10: the plain 2023 network of `fusion` and `head`, as `python train.py fusion=… head=…`
     builds it. `overrides` set its parts: `pose_repeat` the merge's, `image_size` the input's (and so the
     face encoder's), any other the temporal part's (e.g. `hidden=256`)."""
-    from addressee.config import compose
 
     def key(name: str) -> str:
         return {"pose_repeat": "model.merge", "image_size": "input"}.get(name, "model.temporal")
 
-    if fusion not in group_choices("fusion"):
-        raise ValueError(f"unknown fusion {fusion!r}; expected one of {list(group_choices('fusion'))}")
-    settings = [f"{key(name)}.{name}={value}" for name, value in overrides.items()]
-    return build_network(compose([f"fusion={fusion}", f"head={head}", *settings]))
+    if fusion not in FUSIONS:
+        raise ValueError(f"unknown fusion {fusion!r}; expected one of {list(FUSIONS)}")
+    settings = tuple(f"{key(name)}.{name}={value}" for name, value in overrides.items())
+    return build_network(_paper_config(fusion, head, settings))
+
+
+@functools.lru_cache(maxsize=64)
+def _paper_config(fusion: str, head: str, settings: tuple[str, ...]) -> DictConfig:
+    """The composed config of a 2023 network, once per choice (building reads it, never changes it)."""
+    from addressee.config import compose
+
+    return compose([f"fusion={fusion}", f"head={head}", *settings])

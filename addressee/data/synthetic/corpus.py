@@ -1,9 +1,9 @@
 """The embedded synthetic corpus (method §11): Vernissage's structure, rendered, offline, from a seed.
 
 Ten slots, each with two speakers standing left and right of a robot in a room with paintings
-(`scene`). Each utterance has an addressee; the speaker's head, eyes and body follow a gaze script
+(`scene`). Each utterance has an addressee; the speaker's face, eyes and body follow a gaze script
 (`gaze`) in which the addressee is the most likely but not the only target, with per-speaker
-idiosyncrasies, robot head motion that shifts and shakes the view, keypoint jitter and misses, blur and
+idiosyncrasies, the robot's camera motion that shifts and shakes the view, keypoint jitter and misses, blur and
 lighting changes (`render`). The speaker's mouth opens and closes with their speech's envelope (`sound`,
 which also synthesises what the robot hears for the raw-recording form).
 
@@ -30,7 +30,7 @@ from tqdm import tqdm
 from addressee.data.augment import add_flipped
 from addressee.data.sequences import append_sequences, sequence_frames
 from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
-from addressee.data.synthetic.gaze import HeadState, listener_frame, script_utterance
+from addressee.data.synthetic.gaze import FaceState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
 from addressee.data.synthetic.sound import SlotKey, speaker_voice, utterance_speech
@@ -145,12 +145,12 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
 
 
 class _World:
-    """What carries over from one utterance to the next in a slot: the people's head states and the
+    """What carries over from one utterance to the next in a slot: the people's face states and the
     robot's camera, which drifts and shakes."""
 
     def __init__(self, scene: Scene):
         self.scene = scene
-        self.states = [HeadState(), HeadState()]
+        self.states = [FaceState(), FaceState()]
         self.camera = np.zeros(2)
         self.drift = np.zeros(2)
 
@@ -165,7 +165,7 @@ class _World:
         blur = int(rng.choice([0, 0, 0, 0, 3, 5]))
         frames, reason = [], None
         for i in range(n):
-            self.drift = 0.9 * self.drift + rng.normal(0, 1.2, 2)  # the robot moves its head
+            self.drift = 0.9 * self.drift + rng.normal(0, 1.2, 2)  # the robot's camera moves
             self.camera = np.clip(self.camera + self.drift * 0.3, -MARGIN + 4, MARGIN - 4) + rng.normal(0, 1.0, 2)
             per_person: list[dict | None] = [None, None]
             per_person[side] = script[i]

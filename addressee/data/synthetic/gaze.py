@@ -1,7 +1,7 @@
-"""The gaze script: where each person's head, eyes, body and arms point, frame by frame (method §11).
+"""The gaze script: where each person's face, eyes, body and arms point, frame by frame (method §11).
 
 The speaker mostly looks at the addressee but often at a painting or the other listener; the body turns
-more slowly than the head; gestures point at the addressee or at a painting."""
+more slowly than the face; gestures point at the addressee or at a painting."""
 
 from __future__ import annotations
 
@@ -22,16 +22,16 @@ def _directions(speaker: Speaker) -> dict[str, tuple[float, float]]:
 
 
 @dataclass
-class HeadState:
+class FaceState:
     yaw: float = 0.0
     pitch: float = 0.0
     body: float = 0.0
 
 
 def script_utterance(
-    rng: np.random.Generator, scene: Scene, speaker: Speaker, addressee: str, n: int, state: HeadState
+    rng: np.random.Generator, scene: Scene, speaker: Speaker, addressee: str, n: int, state: FaceState
 ) -> list[dict]:
-    """Per-frame head yaw/pitch, eye direction, body yaw and arm pose for one utterance of n frames."""
+    """Per-frame face yaw/pitch, eye direction, body yaw and arm pose for one utterance of n frames."""
     dirs = _directions(speaker)
     target_name = "OTHER" if addressee in ("LEFT", "RIGHT") else "ROBOT"
     frames = []
@@ -59,7 +59,7 @@ def script_utterance(
                     target = dirs["ROBOT" if target_name == "OTHER" else "OTHER"]
         fixation_left -= 1
         assert target is not None  # a fixation that found no addressee picked a painting or the other
-        yaw_goal = speaker.head_gain * target[0]
+        yaw_goal = speaker.face_gain * target[0]
         pitch_goal = 0.7 * target[1]
         state.yaw += 0.5 * (yaw_goal - state.yaw) + rng.normal(0, 0.04)
         state.pitch += 0.5 * (pitch_goal - state.pitch) + rng.normal(0, 0.03)
@@ -82,10 +82,10 @@ def script_utterance(
     return frames
 
 
-def listener_frame(rng: np.random.Generator, listener: Speaker, state: HeadState) -> dict:
+def listener_frame(rng: np.random.Generator, listener: Speaker, state: FaceState) -> dict:
     dirs = _directions(listener)
     goal = dirs["OTHER"] if rng.random() < 0.8 else dirs["ROBOT"]
-    state.yaw += 0.3 * (listener.head_gain * goal[0] - state.yaw) + rng.normal(0, 0.03)
+    state.yaw += 0.3 * (listener.face_gain * goal[0] - state.yaw) + rng.normal(0, 0.03)
     state.pitch += 0.3 * (0.6 * goal[1] - state.pitch)
     state.body += 0.05 * (listener.body_gain * goal[0] - state.body)
     return {"yaw": state.yaw, "pitch": state.pitch, "body": state.body, "eyes": np.zeros(2), "arm": 0.0, "arm_dir": 0.0}

@@ -8,8 +8,8 @@ import numpy as np
 
 from addressee.data.synthetic.scene import HEIGHT, MARGIN, WIDTH, Scene, Speaker
 
-# Head-local 3-D points (x toward image right when facing the camera, y down, z toward the camera).
-_HEAD_POINTS = {0: (0, 5, 22), 14: (-9, -5, 17), 15: (9, -5, 17), 16: (-21, 0, -1), 17: (21, 0, -1)}
+# Face-local 3-D points (x toward image right when facing the camera, y down, z toward the camera).
+_FACE_POINTS = {0: (0, 5, 22), 14: (-9, -5, 17), 15: (9, -5, 17), 16: (-21, 0, -1), 17: (21, 0, -1)}
 
 
 def _rotate(p: np.ndarray, yaw: float, pitch: float) -> np.ndarray:
@@ -23,13 +23,13 @@ def _person_keypoints(
     person: Speaker, f: dict, camera: np.ndarray, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pixel COCO-18 keypoints (x, y, conf) of one person in one frame, with jitter and misses, and the
-    head's centre in pixels."""
+    face's centre in pixels."""
     s = person.scale
     kp = np.zeros((18, 3), np.float32)
     neck = np.array([person.base_x + 30 * s * np.sin(f["body"]), person.base_y]) + camera
     cb = np.cos(f["body"])
     half = 52 * s * cb
-    head = neck + np.array([8 * s * np.sin(f["yaw"]), -50 * s])
+    face_centre = neck + np.array([8 * s * np.sin(f["yaw"]), -50 * s])
     kp[1, :2] = neck
     kp[2, :2] = neck + [-half, 4 * s]  # RShoulder: image left when facing the camera
     kp[5, :2] = neck + [half, 4 * s]
@@ -44,10 +44,10 @@ def _person_keypoints(
         kp[knee, :2] = kp[hip, :2] + [0, 120 * s]
         kp[ankle, :2] = kp[knee, :2] + [0, 115 * s]
     visible = np.ones(18, bool)
-    for index, point in _HEAD_POINTS.items():
+    for index, point in _FACE_POINTS.items():
         p = _rotate(np.array(point, float), f["yaw"], f["pitch"])
-        kp[index, :2] = head + s * p[:2]
-        if index in (16, 17):  # an ear is seen only while the head turns it toward the camera
+        kp[index, :2] = face_centre + s * p[:2]
+        if index in (16, 17):  # an ear is seen only while the face turns it toward the camera
             visible[index] = (np.sin(f["yaw"]) * (1 if index == 16 else -1)) > -0.35
         else:
             visible[index] = p[2] > 4
@@ -58,13 +58,15 @@ def _person_keypoints(
     inside = (kp[:, 0] >= 0) & (kp[:, 0] <= WIDTH - 1) & (kp[:, 1] >= 0) & (kp[:, 1] <= HEIGHT - 1)
     keep = visible & ~miss & inside
     kp[~keep] = 0.0
-    return kp, head
+    return kp, face_centre
 
 
-def _draw_person(img: np.ndarray, person: Speaker, f: dict, kp: np.ndarray, head: np.ndarray, talking: float) -> None:
+def _draw_person(
+    img: np.ndarray, person: Speaker, f: dict, kp: np.ndarray, face_centre: np.ndarray, talking: float
+) -> None:
     s = person.scale
     pt = lambda p: (int(round(p[0])), int(round(p[1])))  # noqa: E731
-    neck = kp[1, :2] if kp[1, 2] > 0 else head + [0, 50 * s]
+    neck = kp[1, :2] if kp[1, 2] > 0 else face_centre + [0, 50 * s]
     cb = np.cos(f["body"])
     torso = np.array(
         [
@@ -83,28 +85,30 @@ def _draw_person(img: np.ndarray, person: Speaker, f: dict, kp: np.ndarray, head
     for a, b in ((2, 3), (3, 4), (5, 6), (6, 7)):
         if kp[a, 2] > 0 and kp[b, 2] > 0:
             cv2.line(img, pt(kp[a]), pt(kp[b]), person.shirt, int(14 * s), cv2.LINE_AA)
-    cv2.line(img, pt(neck), pt(head + [0, 20 * s]), person.skin, int(16 * s), cv2.LINE_AA)
+    cv2.line(img, pt(neck), pt(face_centre + [0, 20 * s]), person.skin, int(16 * s), cv2.LINE_AA)
     yaw, pitch = f["yaw"], f["pitch"]
     axes = (int(21 * s * (0.85 + 0.15 * abs(np.cos(yaw)))), int(26 * s))
-    cv2.ellipse(img, pt(head), axes, 0, 0, 360, person.skin, -1, cv2.LINE_AA)
-    hair_c = head + [-10 * s * np.sin(yaw), -12 * s - 6 * s * np.sin(pitch)]
+    cv2.ellipse(img, pt(face_centre), axes, 0, 0, 360, person.skin, -1, cv2.LINE_AA)
+    hair_c = face_centre + [-10 * s * np.sin(yaw), -12 * s - 6 * s * np.sin(pitch)]
     cv2.ellipse(img, pt(hair_c), (int(22 * s), int(16 * s)), 0, 180, 360, person.hair, -1, cv2.LINE_AA)
     for ear in (16, 17):
-        p = _rotate(np.array(_HEAD_POINTS[ear], float), yaw, pitch)
+        p = _rotate(np.array(_FACE_POINTS[ear], float), yaw, pitch)
         if p[2] > -12 and abs(np.sin(yaw)) > 0.15:
-            cv2.ellipse(img, pt(head + s * p[:2]), (int(4 * s), int(7 * s)), 0, 0, 360, person.skin, -1, cv2.LINE_AA)
+            cv2.ellipse(
+                img, pt(face_centre + s * p[:2]), (int(4 * s), int(7 * s)), 0, 0, 360, person.skin, -1, cv2.LINE_AA
+            )
     dark = tuple(int(v * 0.35) for v in person.skin)
     for eye in (14, 15):
-        p = _rotate(np.array(_HEAD_POINTS[eye], float), yaw, pitch)
+        p = _rotate(np.array(_FACE_POINTS[eye], float), yaw, pitch)
         if p[2] > 2:
-            centre = head + s * p[:2]
+            centre = face_centre + s * p[:2]
             cv2.ellipse(img, pt(centre), (int(5 * s * max(0.3, p[2] / 17)), int(3 * s)), 0, 0, 360, (235, 235, 235), -1)
             pupil = centre + 3.2 * s * np.asarray(f["eyes"]) * [1, -1]
             cv2.circle(img, pt(pupil), max(1, int(2 * s)), (25, 20, 15), -1, cv2.LINE_AA)
-    nose = head + s * _rotate(np.array(_HEAD_POINTS[0], float), yaw, pitch)[:2]
-    bridge = head + s * _rotate(np.array([0, -3, 19.0]), yaw, pitch)[:2]
+    nose = face_centre + s * _rotate(np.array(_FACE_POINTS[0], float), yaw, pitch)[:2]
+    bridge = face_centre + s * _rotate(np.array([0, -3, 19.0]), yaw, pitch)[:2]
     cv2.line(img, pt(bridge), pt(nose), dark, max(1, int(2 * s)), cv2.LINE_AA)
-    mouth = head + s * _rotate(np.array([0, 13, 18.0]), yaw, pitch)[:2]
+    mouth = face_centre + s * _rotate(np.array([0, 13, 18.0]), yaw, pitch)[:2]
     cv2.ellipse(
         img, pt(mouth), (int(7 * s * abs(np.cos(yaw)) + 2), int(1 + 4 * s * talking)), 0, 0, 360, (60, 30, 40), -1
     )
@@ -116,8 +120,8 @@ def render_frame(scene: Scene, frames: list[dict], camera: np.ndarray, blur: int
     img = scene.background[oy : oy + HEIGHT, ox : ox + WIDTH].copy()
     detections = []
     for person, f, t in zip(scene.speakers, frames, talk, strict=True):
-        kp, head = _person_keypoints(person, f, camera, rng)
-        _draw_person(img, person, f, kp, head, t)
+        kp, face_centre = _person_keypoints(person, f, camera, rng)
+        _draw_person(img, person, f, kp, face_centre, t)
         detections.append(kp)
     if blur:
         img = cv2.GaussianBlur(img, (blur, blur), 0)

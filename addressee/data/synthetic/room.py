@@ -52,7 +52,7 @@ def draw_room(rng: np.random.Generator, speakers: Sequence[Speaker], hfov_deg: f
     snr = float(rng.uniform(15, 25))
     placements = []
     for person in speakers:
-        mouth_y = person.base_y - 50 * person.scale + 13 * person.scale  # render.py's head centre and mouth
+        mouth_y = person.base_y - 50 * person.scale + 13 * person.scale  # render.py's face centre and mouth
         elevation = math.degrees(math.atan(((HEIGHT - 1) / 2.0 - mouth_y) / focal_px(WIDTH, hfov_deg)))
         placements.append(
             Placement(bearing_deg(person.base_x, WIDTH, hfov_deg), elevation, float(rng.uniform(1.5, 2.2)))

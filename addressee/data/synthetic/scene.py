@@ -18,7 +18,7 @@ class Speaker:
     base_x: float
     base_y: float  # neck height in pixels
     scale: float
-    head_gain: float  # fraction of a gaze shift the head follows (some barely move their head)
+    face_gain: float  # fraction of a gaze shift the face follows (some barely turn their face)
     focus: float  # probability that a fixation lands on the addressee
     gesture_rate: float
     body_gain: float
@@ -66,8 +66,8 @@ def make_scene(rng: np.random.Generator, slot: str) -> Scene:
                 side=side,
                 base_x=(0.30 if side == 0 else 0.70) * WIDTH + rng.normal(0, 18),
                 base_y=HEIGHT * 0.43 + rng.normal(0, 12),
-                scale=float(rng.uniform(1.2, 1.45)),  # heads of 55–75 px, as at 1.5–2 m from Nao's camera
-                head_gain=float(rng.uniform(0.4, 1.0)),
+                scale=float(rng.uniform(1.2, 1.45)),  # faces of 55–75 px, as at 1.5–2 m from Nao's camera
+                face_gain=float(rng.uniform(0.4, 1.0)),
                 focus=float(rng.uniform(0.5, 0.85)),
                 gesture_rate=float(rng.uniform(0.05, 0.35)),
                 body_gain=float(rng.uniform(0.15, 0.45)),
