@@ -48,12 +48,14 @@ train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, f
 ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command uses: python -m addressee.tracking uri)
 	$(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
 
-lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy) + no module over 350 lines
+lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy) + no module over 350 lines, no module name twice
 	$(BIN)/ruff check addressee tests benchmarks docs train.py
 	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	@find addressee -name '*.py' -exec wc -l {} + | sort -k2 | awk '$$2 != "total" && $$1 > 350 {print "over 350 lines: " $$2 " (" $$1 ")"; over = 1} END {exit over}'
+	@twice=$$(find addressee -name '*.py' ! -name '__init__.py' ! -name '__main__.py' -printf '%f\n' | sort | uniq -d); \
+	if [ -n "$$twice" ]; then echo "module file names used twice in the package: $$twice"; exit 1; fi
 
 bench: $(STAMP)  ## data, training, preprocessing, serving, speech, export, explanation and model figures (RUN=, VIDEO=, SPEECH_VIDEO=, XAE_CODE= optional)
 	$(BIN)/python benchmarks/bench_data.py
