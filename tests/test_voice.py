@@ -199,20 +199,21 @@ def test_a_push_that_does_not_follow_on_is_refused():
 @pytest.mark.parametrize(
     ("values", "key", "says"),
     [
-        ({"backend": "pyannote"}, "speech.voice.backend", "expected one of silero, webrtc"),
-        ({"onset": 0.3}, "speech.voice.offset", "below speech.voice.onset"),
-        ({"onset": 0.5, "offset": 0.5}, "speech.voice.offset", "below speech.voice.onset"),
-        ({"onset": 1.5}, "speech.voice.onset", "in (0, 1]"),
-        ({"offset": 0.0}, "speech.voice.offset", "above 0"),
-        ({"min_speech_ms": -1}, "speech.voice.min_speech_ms", "duration ≥ 0"),
-        ({"pad_ms": float("nan")}, "speech.voice.pad_ms", "finite number"),
-        ({"min_silence_ms": "100"}, "speech.voice.min_silence_ms", "finite number"),
-        ({"webrtc_mode": 4}, "speech.voice.webrtc_mode", "whole number 0–3"),
-        ({"webrtc_mode": True}, "speech.voice.webrtc_mode", "whole number 0–3"),
-        ({"threads": 0}, "speech.voice.threads", "whole number 1–256"),
+        ({"backend": "pyannote"}, "speech.voice.backend", "is 'pyannote'; expected silero or webrtc"),
+        ({"onset": 0.3}, "speech.voice.offset", "is 0.35: the offset threshold must be above 0 and below the onset's"),
+        ({"onset": 0.5, "offset": 0.5}, "speech.voice.offset", "is 0.5: the offset threshold must be above 0"),
+        ({"onset": 1.5}, "speech.voice.onset", "must be a probability from 0 to 1, not 1.5"),
+        ({"offset": 0.0}, "speech.voice.offset", "is 0.0: the offset threshold must be above 0"),
+        ({"min_speech_ms": -1}, "speech.voice.min_speech_ms", "must be a duration in ms ≥ 0, not -1"),
+        ({"pad_ms": float("nan")}, "speech.voice.pad_ms", "must be a duration in ms ≥ 0, not nan"),
+        ({"min_silence_ms": "100"}, "speech.voice.min_silence_ms", "must be a duration in ms ≥ 0, not '100'"),
+        ({"webrtc_mode": 4}, "speech.voice.webrtc_mode", "is 4; expected 0, 1, 2 or 3"),
+        ({"webrtc_mode": True}, "speech.voice.webrtc_mode", "is true; expected 0, 1, 2 or 3"),
+        ({"threads": 0}, "speech.voice.threads", "must be a number of threads from 1 to 256, not 0"),
     ],
 )
 def test_bad_settings_name_their_key(values, key, says):
+    """A Python caller's settings are checked by the same schema as a command's (schemas/speech.py `Voice`)."""
     with pytest.raises(AddresseeError) as caught:
         VoiceConfig(**values)
     assert caught.value.where == key

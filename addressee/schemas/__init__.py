@@ -48,6 +48,16 @@ def check(command: str, cfg: DictConfig | dict) -> None:
         raise refusal(command, dict(err.errors()[0]), data) from None
 
 
+def check_block(schema: type[BaseModel], data: dict, prefix: str) -> None:
+    """One block of a config checked by its schema where no command composed it (a Python caller's
+    settings): the first problem refused in one line naming `<prefix>.<key>`, as `check` would."""
+    try:
+        schema.model_validate(data)
+    except ValidationError as err:
+        inner = refusal(prefix, dict(err.errors()[0]), data, schema)
+        raise AddresseeError(f"{prefix}.{inner.where}" if inner.where else prefix, inner.problem) from None
+
+
 def as_data(cfg: DictConfig | dict) -> dict:
     """The config as plain, resolved data (the Hydra section left out); a broken interpolation → one line."""
     if not isinstance(cfg, DictConfig | ListConfig):
@@ -67,8 +77,8 @@ def flat(data: Any, prefix: str = "") -> list[tuple[str, Any]]:
     return [leaf for key, value in data.items() for leaf in flat(value, f"{prefix}.{key}" if prefix else str(key))]
 
 
-def refusal(command: str, error: dict, data: dict) -> AddresseeError:
-    """pydantic's error → the one line the user sees."""
+def refusal(command: str, error: dict, data: dict, schema: type[BaseModel] | None = None) -> AddresseeError:
+    """pydantic's error → the one line the user sees. `schema`: the block's, when not the command's."""
     loc, kind = tuple(error["loc"]), error["type"]
     key = dotted(loc, data, missing=kind in ("missing", "extra_forbidden"))
     if kind == ERROR:
@@ -78,7 +88,7 @@ def refusal(command: str, error: dict, data: dict) -> AddresseeError:
         return AddresseeError(key, f"is missing: {command} needs it (its default belongs in conf/)")
     if kind == "extra_forbidden":
         parent = key.rpartition(".")[0]
-        known = [f"{parent}.{k}" if parent else k for k in keys(block_at(COMMANDS[command], loc[:-1]))]
+        known = [f"{parent}.{k}" if parent else k for k in keys(block_at(schema or COMMANDS[command], loc[:-1]))]
         return unknown_key(key, command, known)
     if kind in ("model_type", "model_attributes_type", "dict_type"):
         return AddresseeError(key, f"must be a block of keys, not {shown(error['input'])}")
@@ -110,4 +120,4 @@ def block_at(model: type[BaseModel], loc: tuple) -> type[BaseModel]:
     return node.unknown if isinstance(node, Variants) else node
 
 
-__all__ = ["COMMANDS", "check"]
+__all__ = ["COMMANDS", "check", "check_block"]

@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from math import isfinite
+from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
 
-from addressee.errors import AddresseeError
 from addressee.perception.audio.segmenter import Segmenter
 from addressee.perception.audio.track import RATE, resample
 from addressee.perception.audio.vad import FRAME_SAMPLES, SileroVAD, WebRtcVAD
@@ -57,31 +55,12 @@ class VoiceConfig:
     threads: int = 1
 
     def __post_init__(self) -> None:
-        def number(key: str, value: object) -> float:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not isfinite(value):
-                raise AddresseeError(f"{CONFIG_KEY}.{key}", f"is {value!r}; expected a finite number")
-            return float(value)
+        # the constraints are the schema's (conf/speech's `voice` block), checked the same way here for a
+        # Python caller's settings as for a command's config
+        from addressee.schemas import check_block
+        from addressee.schemas.speech import Voice
 
-        if self.backend not in FRAME_SAMPLES:
-            raise AddresseeError(
-                f"{CONFIG_KEY}.backend", f"is {self.backend!r}; expected one of {', '.join(FRAME_SAMPLES)}"
-            )
-        onset, offset = number("onset", self.onset), number("offset", self.offset)
-        if not 0.0 < onset <= 1.0:
-            raise AddresseeError(f"{CONFIG_KEY}.onset", f"is {onset}; expected a speech score in (0, 1]")
-        if not 0.0 < offset < onset:
-            raise AddresseeError(
-                f"{CONFIG_KEY}.offset",
-                f"is {offset}; expected a score above 0 and below {CONFIG_KEY}.onset ({onset}), "
-                "so that speech ends on a lower score than it starts on",
-            )
-        for key in ("min_speech_ms", "min_silence_ms", "pad_ms"):
-            if number(key, getattr(self, key)) < 0:
-                raise AddresseeError(f"{CONFIG_KEY}.{key}", f"is {getattr(self, key)}; expected a duration ≥ 0 ms")
-        for key, low, high in (("webrtc_mode", 0, 3), ("threads", 1, 256)):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                raise AddresseeError(f"{CONFIG_KEY}.{key}", f"is {value!r}; expected a whole number {low}–{high}")
+        check_block(Voice, asdict(self), CONFIG_KEY)
 
     @property
     def frame_samples(self) -> int:
