@@ -20,23 +20,18 @@ from omegaconf import DictConfig, OmegaConf
 from addressee.errors import AddresseeError, first_line
 from addressee.labels import Labeling, class_names
 from addressee.models.network import AddresseeNet
-from addressee.paths import CONF_DIR
+from addressee.paths import group_options
 
 #: The parts of a model, in the order data flows through them (conf/model/<part>/).
 PARTS = ("face", "pose", "merge", "temporal", "classifier")
 #: The arguments a part's class is given by `AddresseeNet`, not by its YAML.
 WIRED = {"face_features", "pose_features", "in_features", "n_classes"}
-#: The modality each encoder part reads.
-ENCODERS = {"face": "face", "pose": "pose"}
-
-
-def group_choices(group: str) -> tuple[str, ...]:
-    """The options of a config group, as its files under conf/ name them (the one list there is)."""
-    return tuple(sorted(path.stem for path in (CONF_DIR / group).glob("*.yaml")))
+#: The encoder parts, each named after the modality it reads.
+ENCODERS = ("face", "pose")
 
 
 #: The 2023 model's fusions (conf/fusion/), the options of `fusion=`.
-FUSIONS: tuple[str, ...] = group_choices("fusion")
+FUSIONS: tuple[str, ...] = group_options("fusion")
 
 
 def model_name(cfg: DictConfig) -> str:
@@ -94,13 +89,13 @@ def build_network(cfg: DictConfig, check_only: bool = False) -> AddresseeNet:
 
 def _check_modalities(model: DictConfig, built: dict[str, Any]) -> None:
     """An encoder for each modality the merge uses, and none for one it does not."""
-    uses = getattr(built["merge"].func, "uses", ("face", "pose"))
-    for part, modality in ENCODERS.items():
-        name = built["merge"].func.__name__
-        if modality in uses and built[part] is None:
-            raise AddresseeError(f"model.{part}", f"is null, but the merge {name} uses the {modality}")
-        if modality not in uses and built[part] is not None:
-            raise AddresseeError(f"model.{part}", f"is set, but the merge {name} does not use the {modality}: null")
+    uses = getattr(built["merge"].func, "uses", ENCODERS)
+    name = built["merge"].func.__name__
+    for modality in ENCODERS:
+        if modality in uses and built[modality] is None:
+            raise AddresseeError(f"model.{modality}", f"is null, but the merge {name} uses the {modality}")
+        if modality not in uses and built[modality] is not None:
+            raise AddresseeError(f"model.{modality}", f"is set, but the merge {name} does not use the {modality}: null")
 
 
 def check_arguments(part: str, block: DictConfig) -> None:

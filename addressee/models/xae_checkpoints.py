@@ -20,7 +20,8 @@ from torch import nn
 
 from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
-from addressee.models.assembly import build_network, group_choices
+from addressee.models.assembly import build_network
+from addressee.paths import group_options
 
 #: Their file per part of ours (the prefix of our state dict's keys).
 FILES: dict[str, str] = {
@@ -128,7 +129,7 @@ def model_config(variant: str, overrides: list[str] = ()) -> DictConfig:  # type
     """The run config of model preset `variant` (conf/model/<variant>.yaml) with `overrides`."""
     from addressee.config import compose
 
-    presets = [name for name in group_choices("model") if name != "paper2023"]
+    presets = [name for name in group_options("model") if name != "paper2023"]
     if variant == "paper2023":
         raise AddresseeError("variant=paper2023", "is the 2023 model, which the XAE code does not save")
     if variant not in presets:

@@ -9,7 +9,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from addressee.paths import CONF_DIR
+from addressee.paths import group_options
 from addressee.schemas.fields import (
     BlocksOf,
     Check,
@@ -28,7 +28,7 @@ from addressee.schemas.fields import (
 )
 
 #: The 2023 model's fusions: the options of the `fusion` group, as its files under conf/fusion/ name them.
-FUSIONS = tuple(sorted(path.stem for path in (CONF_DIR / "fusion").glob("*.yaml")))
+FUSIONS = group_options("fusion")
 #: The network's modules an optimiser group takes or `frozen` leaves out (`AddresseeNet`; a test holds them).
 NetworkPart = Literal["face_encoder", "pose_encoder", "fusion", "fusion.merge", "fusion.temporal", "head"]
 
