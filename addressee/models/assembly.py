@@ -135,13 +135,17 @@ def build_model(fusion: str, head: str, **overrides: Any) -> AddresseeNet:
     builds it. `overrides` set its parts: `pose_repeat` the merge's, `image_size` the input's (and so the
     face encoder's), any other the temporal part's (e.g. `hidden=256`)."""
 
-    def key(name: str) -> str:
-        return {"pose_repeat": "model.merge", "image_size": "input"}.get(name, "model.temporal")
-
     if fusion not in FUSIONS:
         raise ValueError(f"unknown fusion {fusion!r}; expected one of {list(FUSIONS)}")
-    settings = tuple(f"{key(name)}.{name}={value}" for name, value in overrides.items())
+    settings = tuple(paper_setting(name, value) for name, value in overrides.items())
     return build_network(_paper_config(fusion, head, settings))
+
+
+def paper_setting(name: str, value: Any) -> str:
+    """A 2023 fusion setting as the override that sets it: the repetition is the merge's, the face size
+    the input's, any other the temporal part's (`hidden=256` → `model.temporal.hidden=256`)."""
+    where = {"pose_repeat": "model.merge", "image_size": "input"}.get(name, "model.temporal")
+    return f"{where}.{name}={value}"
 
 
 @functools.lru_cache(maxsize=64)

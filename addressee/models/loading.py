@@ -15,7 +15,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from addressee.errors import AddresseeError, first_line
 from addressee.models import xae_checkpoints
-from addressee.models.assembly import PARTS, build_network, describe_model
+from addressee.models.assembly import PARTS, build_network, describe_model, paper_setting
 from addressee.models.network import AddresseeNet
 from addressee.models.protocol import TrainedRun
 
@@ -81,7 +81,7 @@ def legacy_config(cfg: DictConfig, where: Path) -> DictConfig:
         raise AddresseeError(where, "is not a training run's config: it has neither model parts nor fusion.name")
     params = cast(dict[str, Any], OmegaConf.to_container(cfg.fusion.get("params") or {}, resolve=True))
     image_size = OmegaConf.select(cfg, "input.image_size", default=160)
-    settings = [f"{'model.merge' if k == 'pose_repeat' else 'model.temporal'}.{k}={v}" for k, v in params.items()]
+    settings = [paper_setting(name, value) for name, value in params.items()]
     try:
         today = compose([f"fusion={name}", f"head={cfg.head.name}", f"input.image_size={image_size}", *settings])
     except AddresseeError as err:
