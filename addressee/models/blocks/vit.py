@@ -63,6 +63,14 @@ class PatchEmbed(nn.Module):
         return self.proj(x).flatten(2).transpose(1, 2)  # [N, E, grid, grid] → [N, grid², E]
 
 
+def padded_head_dim(head_dim: int) -> int:
+    """The head size the attention kernel runs at: head_dim below 16 is padded with zeros to 16. Zero
+    columns add nothing to q·kᵀ and give zero output columns, which are dropped, so the function is the
+    same; torch's CPU flash kernel runs a 7-wide head (XAE's 42 / 6) ≈ 1.3× slower padded to 16 than not
+    (its inner loops are written for vector-width heads; docs/benchmarks.md)."""
+    return max(head_dim, 16)
+
+
 class Attention(nn.Module):
     """Multi-head self-attention over tokens [N, T, E] → [N, T, E] (one fused qkv projection, then proj)."""
 
@@ -76,22 +84,41 @@ class Attention(nn.Module):
         self.qkv = nn.Linear(dim, 3 * dim)
         self.proj = nn.Linear(dim, dim)
 
-    def _qkv(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Tokens [N, T, E] → q, k, v, each [N, heads, T, head_dim]."""
+    def _qkv(self, x: torch.Tensor, pad: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Tokens [N, T, E] → q, k, v, each [N, heads, T, head_dim + pad] (`pad` zeros after each head's values)."""
         n, t, e = x.shape
-        qkv = self.qkv(x).reshape(n, t, 3, self.num_heads, self.head_dim).permute(2, 0, 3, 1, 4)
-        q, k, v = qkv.unbind(0)
+        qkv = self.qkv(x).reshape(n, t, 3, self.num_heads, self.head_dim)
+        if pad:
+            qkv = F.pad(qkv, (0, pad))
+        q, k, v = qkv.permute(2, 0, 3, 1, 4).unbind(0)
         return q, k, v
 
     def _merge(self, x: torch.Tensor) -> torch.Tensor:
-        """Per-head outputs [N, heads, T, head_dim] → projected tokens [N, T, E]."""
-        n, h, t, d = x.shape
-        return self.proj(x.transpose(1, 2).reshape(n, t, h * d))
+        """Per-head outputs [N, heads, T, ≥ head_dim] → projected tokens [N, T, E] (a padding is dropped)."""
+        n, h, t, _ = x.shape
+        return self.proj(x[..., : self.head_dim].transpose(1, 2).reshape(n, t, h * self.head_dim))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Tokens [N, T, E] → [N, T, E], by `scaled_dot_product_attention` (the fused kernel where there is one)."""
-        q, k, v = self._qkv(x)
-        return self._merge(F.scaled_dot_product_attention(q, k, v))
+        """Tokens [N, T, E] → [N, T, E], by `scaled_dot_product_attention` (the fused kernel where there is one),
+        each head padded with zeros to `padded_head_dim` (see there; the scale stays head_dim^-0.5)."""
+        pad = padded_head_dim(self.head_dim) - self.head_dim
+        q, k, v = self._qkv(x, pad)
+        return self._merge(F.scaled_dot_product_attention(q, k, v, scale=self.scale))
+
+    def forward_class_token(self, x: torch.Tensor) -> torch.Tensor:
+        """Tokens [N, T, E] → the class token's output [N, 1, E] alone: forward(x)[:, :1], with the query
+        of the class token only (keys and values of every token). What the last block needs, since only
+        the class token reaches the head."""
+        n, t, e = x.shape
+        d, pad = self.head_dim, padded_head_dim(self.head_dim) - self.head_dim
+        weight, bias = self.qkv.weight, self.qkv.bias
+        q = F.linear(x[:, :1], weight[:e], bias[:e]).reshape(n, 1, self.num_heads, d)
+        kv = F.linear(x, weight[e:], bias[e:]).reshape(n, t, 2, self.num_heads, d)
+        if pad:
+            q, kv = F.pad(q, (0, pad)), F.pad(kv, (0, pad))
+        k, v = kv.permute(2, 0, 3, 1, 4).unbind(0)
+        out = F.scaled_dot_product_attention(q.transpose(1, 2), k, v, scale=self.scale)
+        return self._merge(out)
 
     def forward_with_attention(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Tokens [N, T, E] → ([N, T, E], attention [N, heads, T, T]), the attention computed explicitly:
@@ -126,6 +153,11 @@ class Block(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = x + self.attn(self.norm1(x))
+        return x + self.mlp(self.norm2(x))
+
+    def forward_class_token(self, x: torch.Tensor) -> torch.Tensor:
+        """Tokens [N, T, E] → forward(x)[:, :1]: the class token's output [N, 1, E], the rest not computed."""
+        x = x[:, :1] + self.attn.forward_class_token(self.norm1(x))
         return x + self.mlp(self.norm2(x))
 
     def forward_with_attention(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -195,7 +227,12 @@ class VisionTransformer(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Images [N, in_chans, img_size, img_size] float → logits [N, num_classes]."""
-        tokens = self.blocks(self._tokens(x))
+        blocks = self._block_list()
+        tokens = self._tokens(x)
+        for block in blocks[:-1]:
+            tokens = block(tokens)
+        # only the class token leaves the last block: its query alone (the same function, ~1/6 less work)
+        tokens = blocks[-1].forward_class_token(tokens) if blocks else tokens
         return self.head(self.norm(tokens)[:, 0])
 
     def forward_with_attention(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
