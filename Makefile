@@ -12,11 +12,13 @@ help:  ## list the targets
 
 # CPU torch first, with pip (docs/dependencies.md): pip finds the CPU wheel where the machine keeps it, and a
 # bare `torch` requirement would pull a multi-GB CUDA build. Then the package and the rest with uv, which
-# resolves the same versions from PyPI as pip would, in parallel (≈ 6 s instead of ≈ 55 s).
+# resolves the same versions from PyPI as pip would, in parallel (≈ 6 s instead of ≈ 55 s). uv writes no
+# bytecode unless told: without it, and with PYTHONDONTWRITEBYTECODE set (as on CI machines), every process
+# would compile Lightning, MLflow and Hydra from source again — ≈ 13 s more per `python train.py` start.
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q torch==2.13.0 'uv>=0.5,<1'
-	$(BIN)/uv pip install -q --python $(BIN)/python -e '.[dev]'
+	$(BIN)/uv pip install -q --compile-bytecode --python $(BIN)/python -e '.[dev]'
 	touch $(STAMP)
 
 install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev tools)
@@ -46,7 +48,7 @@ train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, f
 	$(BIN)/python train.py experiment=quickstart fold=0
 
 ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command uses: python -m addressee.tracking uri)
-	$(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
+	MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false $(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
 
 lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy) + no module over 350 lines, no module name twice
 	$(BIN)/ruff check addressee tests benchmarks docs train.py

@@ -1,12 +1,15 @@
-"""How long the paper's protocol takes on a GPU: time per step and per epoch, peak memory, at paper scale.
+"""How long the protocols take on a GPU: time per step and per epoch, sequences/s, peak memory, at paper scale.
 
-    python benchmarks/bench_gpu.py [--epochs 1] [--concurrent 1] [Hydra overrides]
+    python benchmarks/bench_gpu.py [--epochs 1] [--concurrent 1] [--no-compile] [Hydra overrides]
 
-For each fusion, one run exactly as `python train.py trainer=gpu` builds it (bf16 mixed precision, the
-paper's batch of 10 sequences, the synthetic corpus at its paper-like scale), for `--epochs` training
-epochs with validation: the median step time, the epoch time and the peak GPU memory
-(`torch.cuda.max_memory_allocated`). From them: the 50-run protocol (Exp. 1: 4 fusions × 10 folds; Exp. 2:
-2 heads × 5) at up to 50 epochs a run, and how many runs fit on the device at once by memory.
+For each fusion of the 2023 model, and for IAE and XAE, one run exactly as `python train.py trainer=gpu`
+builds it (bf16 mixed precision, channels-last, each model's own batch, the synthetic corpus at its
+paper-like scale), for `--epochs` training epochs with validation: the median step time, sequences/s, the
+epoch time and the peak GPU memory (`torch.cuda.max_memory_allocated`); then the same with the network
+compiled (`torch.compile`, its warm-up left out of the median step) unless `--no-compile`, so that the
+first run on a new device says whether compiling pays there. From them: the 2023 protocol (Exp. 1: 4
+fusions × 10 folds; Exp. 2: 2 heads × 5) at up to 50 epochs a run, the follow-up's (10 folds × 5 seeds
+of XAE, 8 epochs), and how many runs fit on the device at once by memory.
 `--concurrent k` then trains k intermediate-fusion runs at once in k processes on the one device and
 prints the throughput gained, which is what a sweep with `hydra/launcher=joblib hydra.launcher.n_jobs=k`
 would see. Without a CUDA device it says so and exits 0.
@@ -32,6 +35,8 @@ from addressee.training.build import build_datamodule, build_module, build_train
 
 PAPER_EPOCHS = 50  # method §7: up to 50 epochs a run (early stopping may end sooner)
 PROTOCOL_RUNS = {"intermediate": 10, "late": 10, "face": 10, "pose": 10, "binary (intermediate)": 10}
+#: The rows: label → train.py overrides (the 2023 model's four fusions, then the follow-up's two models).
+MODELS = {**{fusion: [f"fusion={fusion}"] for fusion in FUSIONS}, "IAE": ["model=iae"], "XAE": ["model=xae"]}
 
 
 class Timer(L.Callback):
@@ -54,19 +59,22 @@ class Timer(L.Callback):
         self.epochs.append(time.perf_counter() - self.epoch_start)
 
 
-def train(overrides: list[str], fusion: str, epochs: int) -> dict[str, float]:
+def train(overrides: list[str], model: list[str], epochs: int, compiled: bool = False) -> dict[str, float]:
     cfg = compose(
-        ["trainer=gpu", f"fusion={fusion}", f"trainer.max_epochs={epochs}", "logger=none", "callbacks/stopping=none",
+        ["trainer=gpu", *model, f"trainer.max_epochs={epochs}", "logger=none", "callbacks/stopping=none",
          "checkpoint.save=false", "trainer.enable_progress_bar=false", *overrides]
     )  # fmt: skip
     L.seed_everything(cfg.seed, verbose=False)
     torch.cuda.reset_peak_memory_stats()
     dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), Timer()
+    if compiled:
+        module.net.compile()  # in place: the same module, its forward compiled on first use
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         build_trainer(cfg, [timer], False, Path(out)).fit(module, datamodule=dm)
         wall = time.perf_counter() - start
     return {
+        "batch": int(cfg.data.batch_size),
         "step_s": statistics.median(timer.steps[5:] or timer.steps),
         "epoch_s": statistics.median(timer.epochs),
         "wall_s": wall,
@@ -77,7 +85,7 @@ def train(overrides: list[str], fusion: str, epochs: int) -> dict[str, float]:
 def _worker(overrides, epochs, queue) -> None:
     logging.getLogger("lightning.pytorch").setLevel(logging.ERROR)
     warnings.filterwarnings("ignore")
-    queue.put(train(overrides, "intermediate", epochs)["wall_s"])
+    queue.put(train(overrides, MODELS["intermediate"], epochs)["wall_s"])
 
 
 def concurrent(overrides: list[str], epochs: int, k: int) -> None:
@@ -98,13 +106,15 @@ def concurrent(overrides: list[str], epochs: int, k: int) -> None:
 def main(argv: list[str]) -> None:
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     warnings.filterwarnings("ignore", module="lightning")
-    epochs, k, overrides = 1, 1, []
+    epochs, k, compiled, overrides = 1, 1, True, []
     args = iter(argv)
     for a in args:
         if a == "--epochs":
             epochs = int(next(args))
         elif a == "--concurrent":
             k = int(next(args))
+        elif a == "--no-compile":
+            compiled = False
         else:
             overrides.append(a)
     if not torch.cuda.is_available():
@@ -114,19 +124,25 @@ def main(argv: list[str]) -> None:
     total_gb = props.total_memory / 2**30
     print(f"{props.name}, {total_gb:.0f} GiB, torch {torch.__version__}, bf16 mixed precision, {epochs} epoch(s)")
     results = {}
-    for fusion in FUSIONS:
-        r = train(overrides, fusion, epochs)
-        results[fusion] = r
-        print(
-            f"{fusion:<13} step {1000 * r['step_s']:7.1f} ms   epoch {r['epoch_s']:6.1f} s (train + val)   "
-            f"peak {r['peak_gb']:5.2f} GiB   → {int(total_gb // max(r['peak_gb'], 1e-3))} such runs fit by memory"
-        )
+    for label, model in MODELS.items():
+        for compile_it in (False, True) if compiled else (False,):
+            r = train(overrides, model, epochs, compile_it)
+            if not compile_it:
+                results[label] = r
+            print(
+                f"{label + (' compiled' if compile_it else ''):<22} step {1000 * r['step_s']:7.1f} ms  "
+                f"{r['batch'] / r['step_s']:7.1f} sequences/s  epoch {r['epoch_s']:6.1f} s (train + val)  "
+                f"peak {r['peak_gb']:5.2f} GiB → {int(total_gb // max(r['peak_gb'], 1e-3))} such runs fit by memory"
+            )
     epoch_s = {
-        **{f: r["epoch_s"] for f, r in results.items()},
+        **{f: results[f]["epoch_s"] for f in FUSIONS},
         "binary (intermediate)": results["intermediate"]["epoch_s"],
     }
     serial = sum(PROTOCOL_RUNS[f] * PAPER_EPOCHS * epoch_s[f] for f in PROTOCOL_RUNS)
     print(f"the 50-run protocol at {PAPER_EPOCHS} epochs a run, one run at a time: {serial / 3600:.1f} h (upper bound)")
+    xae_epochs = compose(["model=xae"]).trainer.max_epochs
+    print(f"the follow-up's protocol (XAE, 10 folds × 5 seeds, {xae_epochs} epochs a run), one run at a time: "
+          f"{50 * xae_epochs * results['XAE']['epoch_s'] / 3600:.1f} h")  # fmt: skip
     if k > 1:
         alone = concurrent(overrides, epochs, 1)
         together = concurrent(overrides, epochs, k)

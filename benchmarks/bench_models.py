@@ -33,6 +33,7 @@ from pathlib import Path
 import torch
 
 from addressee.config import compose
+from addressee.training.build import has_fast_bf16
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_train import fit_steps  # noqa: E402
@@ -45,28 +46,41 @@ MODELS = (
     ("XAE (bf16 autocast)", ["model=xae", "trainer.precision=bf16-mixed"]),
 )
 
-#: The plain loop over the XAE code's modules, run in its own interpreter with `--reference` on its path.
+#: The plain loop over the XAE code's modules, run in its own interpreter with `--reference` on its path:
+#: XAE (timm's ViT, the pose MLP, the face-versus-pose attention, the recurrent attention; four optimisers)
+#: or IAE (the "large" face CNN, the pose MLP, a GRU; three optimisers), with the sizes and rates of
+#: conf/model/xae.yaml and conf/model/iae.yaml.
 REFERENCE_LOOP = r"""
 import json, statistics, sys, time
 import torch
 from torch import nn
-from timm.models.vision_transformer import VisionTransformer
-from XAE.BASE.models import PoseModel, RecurrentAttentionGRU, SelfAttention
+from XAE.BASE.models import FaceModel, FusionModelGRU, PoseModel, RecurrentAttentionGRU, SelfAttention
 
 torch.set_num_threads(int(sys.argv[1]))
-steps, autocast = int(sys.argv[2]), sys.argv[3] == "bf16"
+steps, autocast, model = int(sys.argv[2]), sys.argv[3] == "bf16", sys.argv[4]
 torch.manual_seed(0)
 b, t = 16, 10
-face = VisionTransformer(img_size=50, patch_size=4, in_chans=3, num_classes=185, embed_dim=42, depth=6, num_heads=6)
-pose = PoseModel(nn.Tanh, 73, 185)
-attention = SelfAttention(14, 185, 20, nn.ReLU)
-temporal = RecurrentAttentionGRU(t, b, "cpu", nn.Tanh, 3, 185, 20, 20, 81, True, True, use_pose=False)
-optimisers = [
-    torch.optim.RMSprop(face.parameters(), lr=3.791e-5),
-    torch.optim.RMSprop(pose.parameters(), lr=1.17708e-3),
-    torch.optim.RMSprop(attention.parameters(), lr=1.85e-3),
-    torch.optim.Adam(temporal.parameters(), lr=6.085e-5),
-]
+if model == "xae":
+    from timm.models.vision_transformer import VisionTransformer
+
+    face = VisionTransformer(img_size=50, patch_size=4, in_chans=3, num_classes=185, embed_dim=42, depth=6, num_heads=6)
+    pose = PoseModel(nn.Tanh, 73, 185)
+    attention = SelfAttention(14, 185, 20, nn.ReLU)
+    temporal = RecurrentAttentionGRU(t, b, "cpu", nn.Tanh, 3, 185, 20, 20, 81, True, True, use_pose=False)
+    parts = [(face, torch.optim.RMSprop, 3.791e-5), (pose, torch.optim.RMSprop, 1.17708e-3),
+             (attention, torch.optim.RMSprop, 1.85e-3), (temporal, torch.optim.Adam, 6.085e-5)]
+
+    def forward(images, poses):
+        return temporal(attention(face(images.reshape(b * t, 3, 50, 50)), pose(poses)))[0]
+else:
+    face = FaceModel("large", nn.Tanh, 256, 32, 0.2)
+    pose = PoseModel(nn.Tanh, 32, 20)
+    fusion = FusionModelGRU(nn.Tanh, 52, 32, 20, t, b, "cpu", 3, 0.2)
+    parts = [(face, torch.optim.RMSprop, 1.8e-4), (pose, torch.optim.RMSprop, 1e-2), (fusion, torch.optim.Adam, 9e-5)]
+
+    def forward(images, poses):
+        return fusion(torch.cat((face(images), pose(poses)), 1))[0]
+optimisers = [make(net.parameters(), lr=lr) for net, make, lr in parts]
 images, poses = torch.randn(b, t, 3, 50, 50), torch.rand(b, t, 18, 3) * 2 - 1
 labels = torch.randint(0, 3, (b,))
 loss_fn = nn.NLLLoss()
@@ -76,9 +90,7 @@ for step in range(steps + 3):
     for o in optimisers:
         o.zero_grad()
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=autocast):
-        merged = attention(face(images.reshape(b * t, 3, 50, 50)), pose(poses))
-        out, _ = temporal(merged)
-        loss = loss_fn(out.float(), labels)
+        loss = loss_fn(forward(images, poses).float(), labels)
     loss.backward()
     for o in optimisers:
         o.step()
@@ -94,11 +106,11 @@ def our_step(overrides: list[str], steps: int) -> tuple[float, int, int]:
     return statistics.median(timer.times[3:]), int(cfg.data.batch_size), len(dm.train_dataloader())
 
 
-def reference_step(path: str, steps: int, precision: str) -> float:
+def reference_step(path: str, steps: int, precision: str, model: str = "xae") -> float:
     env = {**os.environ, "PYTHONPATH": path}
     threads = str(torch.get_num_threads())
     done = subprocess.run(
-        [sys.executable, "-c", REFERENCE_LOOP, threads, str(steps), precision],
+        [sys.executable, "-c", REFERENCE_LOOP, threads, str(steps), precision, model],
         capture_output=True, text=True, env=env, check=False,
     )  # fmt: skip
     if done.returncode:
@@ -106,13 +118,20 @@ def reference_step(path: str, steps: int, precision: str) -> float:
     return float(json.loads(done.stdout.strip().splitlines()[-1])["step_s"])
 
 
+#: The rows timed against the XAE code's own modules, ours / theirs in turn: (label, train.py model, theirs).
+COMPARED = (("XAE (fp32)", "xae"), ("IAE (fp32)", "iae"))
+
+
 def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20, help="timed steps per model (after 3 warm-up ones)")
     parser.add_argument("--reference", default=None, help="PYTHONPATH that imports the XAE code and timm")
-    parser.add_argument("--rounds", type=int, default=3, help="with --reference: XAE ours and theirs in turn, N times")
+    parser.add_argument("--rounds", type=int, default=3, help="with --reference: ours and theirs in turn, N times")
     parser.add_argument("--only", default=None, help="time only the rows whose label contains this (e.g. XAE)")
+    parser.add_argument("--threads", type=int, default=None, help="CPU threads for both sides (default: torch's)")
     args, overrides = parser.parse_known_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     warnings.filterwarnings("ignore")
     print(f"{torch.get_num_threads()} CPU threads, torch {torch.__version__}; sequences/s = batch / median step")
@@ -121,30 +140,34 @@ def main(argv: list[str]) -> None:
     for label, model in MODELS:
         if args.only and args.only not in label:
             continue
+        if "bf16" in label and not has_fast_bf16():
+            print(f"  ours   {label:<26} not timed: this CPU has no fast bf16 (no AVX-512; docs/training.md)")
+            continue
         step, batch, per_epoch = our_step([*overrides, *model], args.steps)
         rows[label] = batch / step
         print(f"  ours   {label:<26} step {1000 * step:7.1f} ms  batch {batch:>2}  {batch / step:6.1f} sequences/s")
         if label == "XAE (fp32)":
             xae_step, xae_epoch = step, per_epoch
-    if args.reference and args.rounds > 1 and xae_step is not None:  # the machine's noise: ours and theirs in turn
-        ratios = []
-        for _ in range(args.rounds):
-            ours = our_step([*overrides, "model=xae"], args.steps)[0]
-            theirs = reference_step(args.reference, args.steps, "fp32")
-            ratios.append(theirs / ours)
-            print(f"  round: ours XAE {16 / ours:5.1f}, theirs {16 / theirs:5.1f} sequences/s → {theirs / ours:.2f}×")
-        print(f"  XAE ours / theirs (fp32), median of {args.rounds} rounds in turn: {statistics.median(ratios):.2f}×")
-    if args.reference:
-        for precision in ("fp32", "bf16"):
-            step = reference_step(args.reference, args.steps, precision)
-            rows[f"their XAE modules, plain loop ({precision})"] = 16 / step
-            print(f"  theirs XAE modules, plain loop ({precision:<4})  step {1000 * step:7.1f} ms  batch 16  "
-                  f"{16 / step:6.1f} sequences/s")  # fmt: skip
-        if "XAE (fp32)" in rows:
-            ratio = rows["XAE (fp32)"] / rows["their XAE modules, plain loop (fp32)"]
-            print(f"  XAE through our full training path / their plain loop (fp32): {ratio:.2f}×")
-    else:
+    if not args.reference:
         print("  theirs: not measured (give --reference PYTHONPATH to time the XAE code's own modules)")
+    for label, model in COMPARED if args.reference else ():
+        if label not in rows:
+            continue
+        for precision in ("fp32", "bf16") if model == "xae" and has_fast_bf16() else ("fp32",):
+            step = reference_step(args.reference, args.steps, precision, model)
+            print(f"  theirs {model.upper()} modules, plain loop ({precision:<4})  step {1000 * step:7.1f} ms  "
+                  f"batch 16  {16 / step:6.1f} sequences/s")  # fmt: skip
+        ratios = []  # the machine's noise: ours and theirs in turn, the median of the rounds' ratios
+        for _ in range(args.rounds):
+            ours = our_step([*overrides, f"model={model}"], args.steps)[0]
+            theirs = reference_step(args.reference, args.steps, "fp32", model)
+            ratios.append(theirs / ours)
+            print(f"  round: ours {model.upper()} {16 / ours:5.1f}, theirs {16 / theirs:5.1f} sequences/s → "
+                  f"{theirs / ours:.2f}×")  # fmt: skip
+        if not ratios:
+            continue
+        print(f"  {model.upper()} through our full training path / their plain loop (fp32), median of "
+              f"{len(ratios)} rounds in turn: {statistics.median(ratios):.2f}×")  # fmt: skip
     if xae_step is None:
         return
     epochs = compose(["model=xae"]).trainer.max_epochs

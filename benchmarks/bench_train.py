@@ -51,7 +51,7 @@ from addressee.config import compose
 from addressee.data.datamodule import AddresseeDataModule
 from addressee.models.assembly import FUSIONS
 from addressee.models.network import AddresseeNet
-from addressee.training.build import build_datamodule, build_module, build_trainer
+from addressee.training.build import build_datamodule, build_module, build_trainer, native_precision
 from addressee.training.memory import keep_freed_memory
 
 
@@ -78,6 +78,7 @@ def fit_steps(overrides: list[str], steps: int | None) -> tuple[StepTimer, DictC
     limit = f"trainer.limit_train_batches={steps}" if steps else "trainer.limit_train_batches=null"
     run = [*overrides, "trainer.max_epochs=1", limit, "trainer.limit_val_batches=0"]
     cfg = compose([*run, "trainer.enable_progress_bar=false", "logger=none", "callbacks/stopping=none"])
+    native_precision(cfg)  # trainer=cpu_fast: fp32 where the CPU has no fast bf16, as train.py does
     L.seed_everything(cfg.seed, verbose=False)
     dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), StepTimer()
     with tempfile.TemporaryDirectory() as out:

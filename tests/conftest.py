@@ -4,11 +4,23 @@ tiers (`make test`, `make test-fast`) and the `slow` marker are described in doc
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-import pytest
+#: pytest-xdist runs the suite in worker processes, one per core (pyproject.toml). Each worker, and every
+#: process it starts, gets one CPU thread: two workers' thread pools on the same two cores slow each other
+#: many times over (docs/testing.md, "In parallel"). Set before torch is imported.
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.update(ONE_THREAD)
 
-from addressee.data.synthetic import SyntheticConfig, synthetic_store
+import pytest  # noqa: E402
+import torch  # noqa: E402
+
+from addressee.data.synthetic import SyntheticConfig, synthetic_store  # noqa: E402
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    torch.set_num_threads(1)
 
 #: A tiny synthetic corpus: 3 slots, ~15 % of the paper's size per slot (a second to generate).
 TINY = SyntheticConfig(seed=0, scale=0.15, n_slots=3)

@@ -137,15 +137,30 @@ def test_report_numbers_are_the_child_runs_metrics(tiny_sweep, tmp_path):
     assert "report/report.md" in logged and "report/table2.png" in logged
 
 
+def results_table(stdout: str) -> list[str]:
+    """The table a named sweep prints at its end (`sweeps.results_table`), as lines."""
+    lines = stdout.splitlines()
+    start = end = lines.index("test weighted F1 (%), mean ± std over the finished runs:") + 1
+    while end < len(lines) and lines[end].startswith("  "):
+        end += 1
+    return lines[start - 1 : end]
+
+
 @pytest.mark.slow
 def test_rerun_skips_finished_runs(tiny_sweep):
-    sweeper, _ = tiny_sweep
+    sweeper, first = tiny_sweep
     result = sweeper.run("sweep.name=tiny", "fusion=pose,late", "fold=0,1")
     assert result.returncode == 0, result.stderr[-3000:]
     assert result.stdout.count("skipped: this config already finished") == 4
     assert "0 runs this time" in result.stdout
     _, _, runs = sweeper.children("tiny")
     assert len(runs) == 4
+    table = results_table(result.stdout)
+    assert table == results_table(first.stdout)  # the resumed sweep prints the whole sweep's scores again
+    assert [line.split()[:3] for line in table[2:]] == [["late", "three_class", "2"], ["pose", "three_class", "2"]]
+    mine = [r for r in runs if r.data.params["fusion"] == "pose"]
+    values = 100 * np.array([r.data.metrics["test/utterance/f1_weighted"] for r in mine])
+    assert f"{values.mean():6.2f} ± {values.std():5.2f}" in table[3]
 
 
 @pytest.mark.slow

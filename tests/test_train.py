@@ -10,6 +10,7 @@ from mlflow import MlflowClient
 
 from addressee.config import compose
 from addressee.evaluation.metrics import f1_weighted
+from addressee.training import build
 from addressee.training.build import build_datamodule, build_module
 from addressee.training.callbacks import PaperEarlyStopping
 from addressee.training.run import train
@@ -95,6 +96,20 @@ def test_mlflow_run_holds_spec_keys_and_predictions(hydra_run, tmp_path):
         "confusion.png",
         "config.yaml",
     }
+
+
+@pytest.mark.parametrize("fast_bf16", [True, False])
+def test_cpu_fast_trains_in_bf16_only_where_the_cpu_has_fast_bf16(monkeypatch, capsys, tmp_path, fast_bf16):
+    monkeypatch.setattr(build, "has_fast_bf16", lambda: fast_bf16)
+    cfg = compose(["trainer=cpu_fast"])
+    build.native_precision(cfg)
+    assert cfg.trainer.precision == ("bf16-mixed" if fast_bf16 else "32-true")
+    said = capsys.readouterr().out
+    assert ("bf16-mixed → 32-true: this CPU has no fast bf16" in said) != fast_bf16
+    explicit = compose(["trainer=cpu", "trainer.precision=bf16-mixed"])  # asked for by name: kept
+    build.native_precision(explicit)
+    assert explicit.trainer.precision == "bf16-mixed"
+    assert build.build_trainer(cfg, [], False, tmp_path).precision == cfg.trainer.precision  # not a Trainer argument
 
 
 @pytest.mark.slow

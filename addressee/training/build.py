@@ -13,7 +13,7 @@ import lightning as L
 from hydra.utils import get_class, instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import MLFlowLogger
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from addressee.data.datamodule import AddresseeDataModule
 from addressee.errors import AddresseeError
@@ -115,6 +115,7 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
     arguments = cast(dict[str, Any], OmegaConf.to_container(cfg.trainer, resolve=True))
     arguments.pop("channels_last", None)  # the face CNN's memory format (build_module), not a Trainer argument
+    arguments.pop("bf16_where_native", None)  # applied to the config by native_precision
     if arguments.pop("keep_freed_memory", False):  # the process's allocator, not a Trainer argument
         callbacks = [*callbacks, KeptMemory()]
     return L.Trainer(
@@ -124,6 +125,29 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
         default_root_dir=out,
         enable_checkpointing=checkpointing,
     )
+
+
+def has_fast_bf16() -> bool:
+    """Whether this CPU multiplies bf16 matrices at speed: oneDNN's bf16 kernels need AVX-512 (AMX or
+    AVX512-BF16 do it natively); without it torch falls back to a scalar kernel, hundreds of times slower
+    than fp32 for some products (docs/training.md#the-cpu-fast-path)."""
+    import torch
+
+    return bool(torch.cpu._is_avx512_supported() or torch.cpu._is_avx512_bf16_supported())
+
+
+def native_precision(cfg: DictConfig) -> None:
+    """`trainer.bf16_where_native` (trainer=cpu_fast): a bf16 precision on a CPU run becomes 32-true where the
+    CPU has no fast bf16 (`has_fast_bf16`), in the config itself — the saved config, the logged params and
+    a sweep's config hash say what ran — with one line saying so."""
+    trainer = cfg.trainer
+    if not trainer.get("bf16_where_native") or "bf16" not in str(trainer.precision) or trainer.accelerator != "cpu":
+        return
+    if has_fast_bf16():
+        return
+    print(f"trainer.precision: {trainer.precision} → 32-true: this CPU has no fast bf16 matrix products (no AVX-512)")
+    with open_dict(cfg):
+        trainer.precision = "32-true"
 
 
 def is_mlflow(cfg: DictConfig) -> bool:

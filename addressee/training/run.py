@@ -28,6 +28,7 @@ from addressee.training.build import (
     build_trainer,
     is_mlflow,
     is_primary,
+    native_precision,
     tested_weights,
 )
 from addressee.training.checks import check_config, check_resume
@@ -52,6 +53,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     In a named sweep (`sweep.name`), a config that already FINISHED under the sweep's parent run is not
     trained again: its logged metrics are returned. A run that raises is marked FAILED in MLflow."""
     check_config(cfg)
+    native_precision(cfg)
     with tracking.bounded_retries():
         return _logged(cfg)
 

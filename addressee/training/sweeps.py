@@ -22,6 +22,7 @@ from mlflow import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from addressee import tracking
+from addressee.evaluation.keys import LEVELS, level_key
 from addressee.training import sweep_runs
 from addressee.training.build import is_mlflow
 
@@ -134,7 +135,39 @@ class SweepCallback(Callback):
             f"sweep {config.sweep.name}: {len(now)} runs this time ({len(failed)} failed), "
             f"{len(finished)} distinct finished configs in all (parent {parent.info.run_id})"
         )
+        for line in results_table(runs):
+            print(line)
         if failed:
             names = ", ".join(r.info.run_name for r in failed)
             print(f"error: {len(failed)} runs of sweep {config.sweep.name} failed: {names}", file=sys.stderr)
             sys.exit(1)
+
+
+def results_table(runs: list) -> list[str]:
+    """The sweep's scores so far, as printed at its end: per model (fusion, head) the mean ± standard
+    deviation (%, over its runs) of the weighted F1 at each level, and how many runs — every FINISHED
+    child, the latest one per config, whether it ran this time or an earlier one (a resumed sweep prints
+    the table of the whole sweep). Empty when nothing finished."""
+    latest: dict[str, Any] = {}
+    for run in sorted(runs, key=lambda r: r.info.start_time):
+        if run.info.status == "FINISHED":
+            latest[run.data.tags.get(tracking.HASH_TAG, run.info.run_id)] = run
+    groups: dict[tuple[str, str], list] = {}
+    for run in latest.values():
+        groups.setdefault((run.data.tags.get("fusion", "?"), run.data.tags.get("head", "?")), []).append(run)
+    if not groups:
+        return []
+    header = f"  {'model':<16} {'head':<12} {'runs':>4}  " + "  ".join(f"{LEVELS[lv]:>13}" for lv in LEVELS)
+    lines = ["test weighted F1 (%), mean ± std over the finished runs:", header]
+    for (model, head), group in sorted(groups.items()):
+        cells = []
+        for level in LEVELS:
+            values = [100 * r.data.metrics[level_key(level)] for r in group if level_key(level) in r.data.metrics]
+            if values:
+                mean = sum(values) / len(values)
+                std = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+                cells.append(f"{mean:6.2f} ± {std:5.2f}")
+            else:
+                cells.append(f"{'—':>13}")
+        lines.append(f"  {model:<16} {head:<12} {len(group):>4}  " + "  ".join(cells))
+    return lines

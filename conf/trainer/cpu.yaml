@@ -12,4 +12,5 @@ limit_train_batches: null
 limit_val_batches: null
 limit_test_batches: null
 channels_last: false  # not a Trainer argument: the face CNN's memory format (training/build.py)
+bf16_where_native: false  # not a Trainer argument: true turns a bf16 precision into 32-true on a CPU without bf16 matmul (training/build.py)
 keep_freed_memory: true  # not a Trainer argument: freed large blocks reused, not page-faulted anew (training/memory.py)
