@@ -85,7 +85,7 @@ class Trainer(Schema):
     limit_val_batches: Batches
     limit_test_batches: Batches
     channels_last: Flag()  # not a Trainer argument: the face CNN's memory format (training/build.py)
-    bf16_where_native: Flag() = False  # not a Trainer argument: bf16 only on a CPU with fast bf16 (training/build.py)
+    bf16_where_native: Flag()  # not a Trainer argument: bf16 only on a CPU with fast bf16 (training/build.py)
     keep_freed_memory: Flag()  # not a Trainer argument: large blocks kept for the next step (training/memory.py)
     # every other Trainer argument: Lightning's default when absent
     strategy: Text("a strategy name (auto, ddp, ddp_spawn, fsdp, …)") = None
