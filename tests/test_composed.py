@@ -189,6 +189,8 @@ def test_the_sweeps_compose(sweep, models, seeds):
     params = cfg.hydra.sweeper.params
     assert params.get("model", cfg.model.name) == models and params.seed == seeds and params.fold == "range(10)"
     assert cfg.sweep.name == sweep
+    if sweep == "xae_protocol":  # two runs at once, one thread each: the faster layout on two cores
+        assert "JoblibLauncher" in cfg.hydra.launcher._target_ and cfg.hydra.launcher.n_jobs == 2
 
 
 @pytest.mark.slow
