@@ -18,8 +18,10 @@ from addressee.paths import PROJECT_DIR
 
 #: One short epoch: two training batches and one validation batch (seconds on the tiny corpus).
 ONE_SHORT_EPOCH = ["trainer.max_epochs=1", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1"]
-#: A short run of the paper's model that writes no weights.
-FAST = [*ONE_SHORT_EPOCH, "checkpoint.save=false"]
+#: A short run of the paper's model that writes no weights, on 48-pixel faces: the architecture at the size
+#: the paper's 160 would make it costs about 20 s more a run on one core, for nothing these tests check
+#: (test_train.py's `hydra_run` trains it at 160).
+FAST = [*ONE_SHORT_EPOCH, "checkpoint.save=false", "input.image_size=48"]
 #: A short run of the pose-only network, the smallest, with its weights kept (weights.pt, an MLflow model).
 FAST_POSE = ["fusion=pose", *ONE_SHORT_EPOCH]
 

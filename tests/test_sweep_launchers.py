@@ -155,15 +155,16 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(sweeper):
     """submitit_local, two jobs at once: one gets SIGTERM then SIGKILL (what SLURM sends at a time limit or
     `scancel`). It is marked KILLED and so is the sweep's parent; the other finishes; a rerun redoes only
     the killed one, and the parent is FINISHED with one finished run per configuration."""
-    overrides = ["sweep.name=scancel", "fusion=late", "fold=0,1", "input.image_size=48", "trainer.max_epochs=60",
-                 "callbacks/stopping=none", "hydra/launcher=submitit_local"]  # fmt: skip
+    overrides = ["sweep.name=scancel", "fusion=late", "fold=0,1", "trainer.max_epochs=12", "callbacks/stopping=none",
+                 "hydra/launcher=submitit_local"]  # fmt: skip
     process = subprocess.Popen(sweeper.command(*overrides), env=sweeper.env, cwd=sweeper.root, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     # both jobs have begun training: each run folder's journal has its first step (trainer.log_every_n_steps=1)
     journals = sweeper.root / "sweeps" / "scancel"
     wait_for(lambda: len(list(journals.glob("*/*/metrics.jsonl"))) == 2, 180, "both jobs' metrics.jsonl",
              process=process)  # fmt: skip
-    job = min(submitit_jobs(process), key=lambda p: p.pid)  # one of the two jobs, as a scheduler would stop it
+    # the job that started last, as a scheduler would stop one: it has only begun, so it is still training
+    job = max(submitit_jobs(process), key=lambda p: p.create_time())
     job.send_signal(signal.SIGTERM)
     try:
         job.wait(timeout=3)  # the grace a scheduler gives (SLURM's KillWait) before SIGKILL

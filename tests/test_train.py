@@ -32,11 +32,12 @@ STABLE_METRICS = [
 
 @pytest.fixture(scope="module")
 def hydra_run(tiny_data_overrides, tmp_path_factory):
-    """Two optimisation steps of the paper's model through the real `python train.py`."""
+    """Two optimisation steps of the paper's model, at the paper's face size, through the real `python train.py`."""
     out = tmp_path_factory.mktemp("run")
     result = run_train(
         *tiny_data_overrides,
         *FAST,
+        "input.image_size=160",  # the paper's network, 91.7 M parameters (checked below)
         "fold=2",  # slot 2 has utterances of 3+ sequences: every time bucket is scored
         f"logger.artifact_location={out}/artifacts",
         env={"MLFLOW_TRACKING_URI": f"sqlite:///{out}/mlflow.db", "ADDRESSEE_OUTPUTS": str(out)},
