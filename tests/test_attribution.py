@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from launcher import run_python
 
 from addressee.data.store import SequenceStore
 from addressee.evaluation.attribution import attribute
@@ -38,6 +39,38 @@ def test_attributions_sum_to_the_output_difference(batch):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("fusion", ["intermediate", "late"])
+def test_occlusions_on_the_embeddings_equal_occlusions_on_the_inputs(batch, fusion):
+    """The frame, joint and modality occlusions run on the per-frame embeddings; Captum on the whole
+    network's raw inputs gives the same summaries. An untrained network's early frames move its output by
+    about 1e-7, the size of float32 rounding (the encoders see the frames in batches of another size), so
+    shares agree to 5e-3 here; a wrong axis or baseline would be off by tenths."""
+    from captum.attr import FeatureAblation, ShapleyValues
+
+    from addressee.evaluation.attribution import _group_mask, _per_group, _share
+
+    net = model(fusion)
+    result = attribute(net, *batch, steps=2)
+    with torch.no_grad():
+        inputs = net.eval_transform()(*batch)
+    baselines = tuple(torch.zeros_like(x) for x in inputs)
+    target = torch.from_numpy(result.target)
+    frames = _per_group(FeatureAblation(net).attribute(inputs, baselines=baselines, target=target,
+                        feature_mask=tuple(_group_mask(x, 1, 10) for x in inputs))[0], 1).abs()  # fmt: skip
+    assert np.allclose(result.frames, _share(frames, frames.sum(1, keepdim=True)).numpy(), atol=5e-3)
+    joints = _per_group(FeatureAblation(lambda p: net(inputs[0], p)).attribute(inputs[1], baselines=0.0,
+                        target=target, feature_mask=_group_mask(inputs[1], 3, 18)), 3).abs()  # fmt: skip
+    assert np.allclose(result.keypoints, _share(joints, joints.sum(1, keepdim=True)).numpy(), atol=5e-3)
+    masks = (
+        torch.zeros(1, *inputs[0].shape[1:], dtype=torch.long),
+        torch.ones(1, *inputs[1].shape[1:], dtype=torch.long),
+    )
+    phi = ShapleyValues(net).attribute(inputs, baselines=baselines, target=target, feature_mask=masks)
+    phi = torch.stack([m.flatten(1)[:, 0] for m in phi], 1).abs()
+    assert np.allclose(result.face_share, (phi[:, 0] / phi.sum(1)).numpy(), atol=5e-3)
+
+
+@pytest.mark.slow
 def test_summaries_are_shares_and_deterministic(batch):
     a = attribute(model("late"), *batch, steps=8)
     b = attribute(model("late"), *batch, steps=8)
@@ -61,18 +94,16 @@ def test_a_single_modality_model_has_all_the_share(batch, fusion, face, pose):
 def test_explain_cli_end_to_end(tmp_path, tiny_store):
     """`python -m addressee.explain` on a run: one row per test sequence, shares that sum to one, the
     summary's keys, the figures; a second run with the same seed writes the same table."""
-    import subprocess
-    import sys
 
     import pandas as pd
 
     from addressee.models.loading import untrained_run
 
     run = untrained_run(tmp_path / "run", "intermediate", image_size=48)
-    command = [sys.executable, "-m", "addressee.explain", f"run={run}", "data.source=store", f"data.path={tiny_store}",
+    command = ["-m", "addressee.explain", f"run={run}", "data.source=store", f"data.path={tiny_store}",
                "data.val_per_class=3", "max_sequences=6", "steps=4"]  # fmt: skip
     for out in ("a", "b"):
-        done = subprocess.run([*command, f"out={tmp_path / out}"], capture_output=True, text=True)
+        done = run_python(*command, f"out={tmp_path / out}")
         assert done.returncode == 0, done.stderr[-2000:]
     table = pd.read_csv(tmp_path / "a" / "explain.csv")
     assert len(table) == 6 and np.allclose(table["face_share"] + table["pose_share"], 1.0)
@@ -181,8 +212,6 @@ def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
     """`evaluation.explain=true`: the run folder gets explain/, and its MLflow run the explain/ artifacts and
     metrics; `python -m addressee.explain run=<that folder>` finds the same run through run.json."""
     import json
-    import subprocess
-    import sys
 
     from mlflow import MlflowClient
 
@@ -206,18 +235,13 @@ def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
         "explain/frames.png",
     }
     assert len(pd.read_csv(run / "explain" / "explain.csv")) == 5
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "addressee.explain",
-            f"run={run}",
-            "steps=2",
-            "max_sequences=3",
-            f"out={tmp_path / 'again'}",
-        ],
-        capture_output=True,
-        text=True,
+    done = run_python(
+        "-m",
+        "addressee.explain",
+        f"run={run}",
+        "steps=2",
+        "max_sequences=3",
+        f"out={tmp_path / 'again'}",
         env={k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"},
     )
     assert done.returncode == 0, done.stderr[-2000:]

@@ -21,6 +21,12 @@ with the method that passed the sanity checks at that grain (docs/explain.md):
 - face saliency: integrated gradients (`IntegratedGradients`) on the face pixels, |attribution|
   summed over colour channels, per frame [T, S, S]. IG's attributions over both inputs sum to
   f(x) − f(baseline) up to the integration error Captum reports (`delta`): completeness.
+
+The encoders see one frame at a time, so an occlusion that swaps whole frames or a whole modality
+for its baseline swaps their per-frame embeddings: the modality shares and the frame importance are
+computed on the embeddings (each encoder runs twice, on the input and on its baseline, instead of
+once per perturbation), and the keypoint importance re-runs only the pose encoder. The result is the
+same function of the network; only the face encoder's repeated passes are saved.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from captum.attr import FeatureAblation, IntegratedGradients, ShapleyValues
+from torch import nn
 
 from addressee.models.protocol import Network
 
@@ -68,25 +75,30 @@ def _per_group(attribution: torch.Tensor, axis: int) -> torch.Tensor:
 
 
 def _modality_shares(
-    forward: Callable[..., torch.Tensor], inputs: tuple[torch.Tensor, ...], baselines: tuple, target: torch.Tensor
+    classify: Callable[..., torch.Tensor], embedded: tuple[torch.Tensor, ...], baselines: tuple, target: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The face's and the pose's share of each decision: exact two-player Shapley values, one feature group
-    per modality (a sequence with no attribution at all gives both 0)."""
-    face_in, pose_in = inputs
-    modality = ShapleyValues(forward).attribute(
-        inputs, baselines=baselines, target=target,
-        feature_mask=(torch.zeros(1, *face_in.shape[1:], dtype=torch.long),
-                      torch.ones(1, *pose_in.shape[1:], dtype=torch.long)),
+    per modality, on the frame embeddings (a sequence with no attribution at all gives both 0)."""
+    face, pose = embedded
+    modality = ShapleyValues(classify).attribute(
+        embedded, baselines=baselines, target=target,
+        feature_mask=(torch.zeros(1, *face.shape[1:], dtype=torch.long),
+                      torch.ones(1, *pose.shape[1:], dtype=torch.long)),
     )  # fmt: skip
     phi = torch.stack([m.flatten(1)[:, 0] for m in modality], 1).abs()  # [B, 2]
     face_share = _share(phi[:, 0], phi.sum(1))
     return face_share, torch.where(phi.sum(1) > 0, 1 - face_share, 0.0)
 
 
-def _joint_shares(forward: Callable[..., torch.Tensor], inputs: tuple[torch.Tensor, ...], target: torch.Tensor):
-    """Each of the 18 joints' share, by occluding it in all 10 frames (the pose is the last input)."""
-    pose_in = inputs[-1]
-    pose_only: Callable[[torch.Tensor], torch.Tensor] = lambda p: forward(*inputs[:-1], p)  # noqa: E731
+def _joint_shares(
+    classify: Callable[..., torch.Tensor], embedded: tuple[torch.Tensor, ...], pose_encoder: nn.Module,
+    pose_in: torch.Tensor, target: torch.Tensor,
+):  # fmt: skip
+    """Each of the 18 joints' share, by occluding it in all 10 frames: only the pose encoder runs again
+    (the pose is the last input)."""
+    pose_only: Callable[[torch.Tensor], torch.Tensor] = lambda p: classify(  # noqa: E731
+        *embedded[:-1], pose_encoder(p.flatten(0, 1)).view(*p.shape[:2], -1)
+    )
     joint_ablation = FeatureAblation(pose_only).attribute(
         pose_in, baselines=0.0, target=target, feature_mask=_group_mask(pose_in, 3, pose_in.shape[3])
     )
@@ -112,22 +124,38 @@ def attribute(
         pose = next(it) if uses[1] else None
         return net(face, pose)
 
-    with torch.no_grad():
-        output = forward(*inputs)
-        target = output.argmax(dim=1)
-        difference = (output - forward(*baselines)).gather(1, target[:, None])[:, 0]
-    b, t = faces.shape[:2]
-    if all(uses):
-        face_share, pose_share = _modality_shares(forward, inputs, baselines, target)
-    else:
-        face_share = torch.full((b,), 1.0 if uses[0] else 0.0)
-        pose_share = 1 - face_share
+    encoders = tuple(e for e in (net.face_encoder, net.pose_encoder) if e is not None)
 
-    frame_ablation = FeatureAblation(forward).attribute(
-        inputs, baselines=baselines, target=target, feature_mask=tuple(_group_mask(x, 1, t) for x in inputs)
-    )
-    frames = _per_group(frame_ablation[0], 1).abs()  # [B, T]
-    keypoints = _joint_shares(forward, inputs, target) if uses[1] else None
+    def classify(*embedded: torch.Tensor) -> torch.Tensor:  # per-frame embeddings → log-probabilities
+        it = iter(embedded)
+        return net.head(net.fusion(next(it) if uses[0] else None, next(it) if uses[1] else None))
+
+    b, t = faces.shape[:2]
+    with torch.no_grad():
+        embedded = tuple(e(x.flatten(0, 1)).view(b, t, -1) for e, x in zip(encoders, inputs, strict=True))
+        # every frame's baseline is the same input, so its embedding is computed once and repeated
+        embedded_baselines = tuple(
+            e(x[:1, :1].flatten(0, 1)).view(1, 1, -1).expand(b, t, -1).contiguous()
+            for e, x in zip(encoders, baselines, strict=True)
+        )
+        output = classify(*embedded)
+        target = output.argmax(dim=1)
+        difference = (output - classify(*embedded_baselines)).gather(1, target[:, None])[:, 0]
+        if all(uses):
+            face_share, pose_share = _modality_shares(classify, embedded, embedded_baselines, target)
+        else:
+            face_share = torch.full((b,), 1.0 if uses[0] else 0.0)
+            pose_share = 1 - face_share
+        frame_ablation = FeatureAblation(classify).attribute(
+            embedded, baselines=embedded_baselines, target=target,
+            feature_mask=tuple(_group_mask(x, 1, t) for x in embedded),
+        )  # fmt: skip
+        frames = _per_group(frame_ablation[0], 1).abs()  # [B, T]
+        keypoints = (
+            _joint_shares(classify, embedded, net.pose_encoder, inputs[-1], target)
+            if net.pose_encoder is not None
+            else None
+        )
 
     ig = IntegratedGradients(forward)
     gradients, delta = ig.attribute(
