@@ -13,6 +13,7 @@ from typing import TypeVar
 
 import numpy as np
 import pytest
+from launcher import run_python
 
 from addressee.paths import PROJECT_DIR
 
@@ -40,16 +41,10 @@ def run_train(
     timeout: float = 600,
     multirun: bool = False,
 ) -> subprocess.CompletedProcess:
-    """Runs `python train.py OVERRIDES…` to its end with its output captured; `env` is set on top of this
-    process's environment."""
-    return subprocess.run(
-        train_command(*overrides, multirun=multirun),
-        capture_output=True,
-        text=True,
-        env={**os.environ, **(env or {})},
-        cwd=cwd,
-        timeout=timeout,
-    )
+    """Runs `python train.py OVERRIDES…` to its end with its output captured (through the test worker's
+    fork server: launcher.py); `env` is set on top of this process's environment."""
+    return run_python(*train_command(*overrides, multirun=multirun)[1:], env={**os.environ, **(env or {})},
+                      cwd=cwd, timeout=timeout)  # fmt: skip
 
 
 def wait_for(

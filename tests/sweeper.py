@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 
 from helpers import FAST, run_train, train_command
+from launcher import run_python
 from mlflow import MlflowClient
 
 from addressee.paths import PROJECT_DIR
@@ -43,14 +43,7 @@ class Sweeper:
         return run_train(*self.overrides(*overrides), multirun=True, env=self.env, cwd=self.root, timeout=900)
 
     def report(self, *args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(
-            [sys.executable, "-m", "addressee.report", *args],
-            capture_output=True,
-            text=True,
-            env=self.env,
-            cwd=PROJECT_DIR,
-            timeout=300,
-        )
+        return run_python("-m", "addressee.report", *args, env=self.env, cwd=PROJECT_DIR, timeout=300)
 
     def children(self, name: str):
         client = MlflowClient(self.uri)

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
+from launcher import run_python
 
 from addressee import tracking
 from addressee.config import compose
@@ -58,9 +56,7 @@ def test_tracking_uri_env_wins_over_config(monkeypatch, tmp_path):
     assert tracking.resolve_uri("http://127.0.0.1:1") == "http://127.0.0.1:1"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", "sqlite:///elsewhere/db.sqlite")
     assert tracking.resolve_uri("http://127.0.0.1:1") == "sqlite:///elsewhere/db.sqlite"
-    printed = subprocess.run(
-        [sys.executable, "-m", "addressee.tracking", "uri"], capture_output=True, text=True, check=True
-    ).stdout.strip()
+    printed = run_python("-m", "addressee.tracking", "uri", check=True).stdout.strip()
     assert printed == "sqlite:///elsewhere/db.sqlite"
 
 

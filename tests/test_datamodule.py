@@ -1,10 +1,8 @@
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
 import torch
+from launcher import run_python
 
 from addressee.config import compose
 from addressee.training.build import build_datamodule, build_module
@@ -63,12 +61,7 @@ def test_same_seed_same_order(tiny_data_overrides):
 
 @pytest.mark.slow
 def test_summary_last_line(tiny_store):
-    result = subprocess.run(
-        [sys.executable, "-m", "addressee.data", "summary", "data=store", f"data.path={tiny_store}"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+    result = run_python("-m", "addressee.data", "summary", "data=store", f"data.path={tiny_store}", check=True)
     last = result.stdout.strip().splitlines()[-1].split()
     assert last[0] == "sequences" and last[2::2] == ["ROBOT", "LEFT", "RIGHT", "GROUP"]
     assert int(last[1]) == sum(int(v) for v in last[3::2])

@@ -4,12 +4,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import torch
+from launcher import run_python
 
 from addressee.data.store import SequenceStore
 from addressee.errors import AddresseeError
@@ -129,11 +128,7 @@ def test_bad_input(tmp_path):
 
 @pytest.mark.slow
 def test_the_export_command_refuses_what_is_not_a_run(tmp_path):
-    done = subprocess.run(
-        [sys.executable, "-m", "addressee.export", f"run={tmp_path / 'nowhere'}", f"out={tmp_path / 'out'}"],
-        capture_output=True,
-        text=True,
-    )
+    done = run_python("-m", "addressee.export", f"run={tmp_path / 'nowhere'}", f"out={tmp_path / 'out'}")
     assert done.returncode == 2 and done.stderr.strip().endswith(
         "is not a run folder, a runs:/<run_id> or a models:/<name>/<version>"
     )

@@ -2,12 +2,11 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
+from launcher import run_python
 
 from addressee.config import compose
 from addressee.data.store import SequenceStore
@@ -170,19 +169,9 @@ def test_bad_input_is_one_line_naming_the_file(raw_corpus, tmp_path, damage, mes
 
 @pytest.mark.slow
 def test_cli_help_and_error_exit(raw_corpus, tmp_path):
-    result = subprocess.run([sys.executable, "-m", "addressee.preprocess", "--help"], capture_output=True, text=True)
+    result = run_python("-m", "addressee.preprocess", "--help")
     assert result.returncode == 0 and "annotations" in result.stdout and "corpus" in result.stdout
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "addressee.preprocess",
-            f"corpus.root={tmp_path / 'nowhere'}",
-            f"output={tmp_path / 's'}",
-        ],
-        capture_output=True,
-        text=True,
-    )
+    result = run_python("-m", "addressee.preprocess", f"corpus.root={tmp_path / 'nowhere'}", f"output={tmp_path / 's'}")
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == f"error: {tmp_path / 'nowhere'}: corpus folder is missing"
 
@@ -236,14 +225,14 @@ def test_parallel_jobs_report_the_same_error_as_one_job(raw_corpus, tmp_path):
     messages = []
     for jobs in (1, 2):
         out = tmp_path / f"s{jobs}"
-        command = [sys.executable, "-m", "addressee.preprocess", f"corpus.root={root}", f"output={out}",
-                   "annotations.format=csv", f"jobs={jobs}"]  # fmt: skip
-        done = subprocess.run(command, capture_output=True, text=True)
+        command = ["-m", "addressee.preprocess", f"corpus.root={root}", f"output={out}", "annotations.format=csv",
+                   f"jobs={jobs}"]  # fmt: skip
+        done = run_python(*command)
         assert done.returncode == 2, done.stderr[-2000:]
         messages.append(done.stderr.strip().splitlines()[-1])
         assert "Traceback" not in done.stderr
     assert messages[0] == messages[1] and "slot01/naovideo.avi" in messages[0]
-    done = subprocess.run([*command[:-1], "jobs=abc"], capture_output=True, text=True)
+    done = run_python(*command[:-1], "jobs=abc")
     assert (
         done.returncode == 2
         and done.stderr.strip().splitlines()[-1] == "error: jobs: must be a number of processes ≥ 1, not 'abc'"

@@ -1,12 +1,10 @@
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import cv2
 import numpy as np
 import pandas as pd
 import pytest
+from launcher import run_python
 
 from addressee.data.augment import flip_poses
 from addressee.data.reference import EXPORT_LABEL_FILE, export_reference, import_reference
@@ -113,17 +111,8 @@ def test_missing_face_file_is_one_line_through_the_cli(tmp_path):
     write_layout(tmp_path / "dataset_slots")
     victim = sorted((tmp_path / "dataset_slots" / "09" / "face_s").iterdir())[3]
     victim.unlink()
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "addressee.data",
-            "import-reference",
-            str(tmp_path / "dataset_slots"),
-            str(tmp_path / "store"),
-        ],
-        capture_output=True,
-        text=True,
+    result = run_python(
+        "-m", "addressee.data", "import-reference", str(tmp_path / "dataset_slots"), str(tmp_path / "store")
     )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines()[-1] == f"error: {victim}: face image is missing or not a readable image"

@@ -11,6 +11,7 @@ import sys
 
 import pytest
 from helpers import FAST_POSE, run_train, train_command, wait_for
+from launcher import run_python
 
 from addressee.config import compose
 from addressee.errors import AddresseeError
@@ -264,10 +265,10 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
         assert (run / name).is_file(), name
     server.start()
     try:
-        sync = [sys.executable, "-m", "addressee.tracking", "sync", str(run)]
-        first = subprocess.run(sync, env=env, capture_output=True, text=True, timeout=300)
+        sync = ["-m", "addressee.tracking", "sync", str(run)]
+        first = run_python(*sync, env=env, timeout=300)
         assert first.returncode == 0, first.stderr[-2000:]
-        second = subprocess.run(sync, env=env, capture_output=True, text=True, timeout=300)
+        second = run_python(*sync, env=env, timeout=300)
         assert second.returncode == 0 and "nothing was missing" in second.stdout, second.stdout + second.stderr[-2000:]
         client = MlflowClient(server.uri)
         logged = client.get_run(json.loads((run / "run.json").read_text())["run_id"])

@@ -8,10 +8,10 @@ from __future__ import annotations
 import copy
 import inspect
 import subprocess
-import sys
 from typing import get_args
 
 import pytest
+from launcher import run_python
 
 from addressee.config import compose
 from addressee.errors import AddresseeError
@@ -264,7 +264,7 @@ def test_fields_state_no_defaults_but_lightnings():
 
 def run(*command: str, tmp_path) -> subprocess.CompletedProcess:
     env = {**__import__("os").environ, "ADDRESSEE_OUTPUTS": str(tmp_path)}
-    return subprocess.run([sys.executable, *command], capture_output=True, text=True, env=env, cwd=PROJECT_DIR)
+    return run_python(*command, env=env, cwd=PROJECT_DIR)
 
 
 @pytest.mark.slow

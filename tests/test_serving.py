@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import cv2
@@ -16,6 +14,7 @@ import psutil
 import pytest
 import torch
 from helpers import two_people
+from launcher import run_python
 
 from addressee.config import compose
 from addressee.data.store import SequenceStore
@@ -364,16 +363,11 @@ def test_bad_input_is_one_line_and_leaves_no_output(recording, tmp_path, pose_ru
 
 @pytest.mark.slow
 def test_cli_help_and_exit_code(recording, tmp_path, pose_run):
-    help_text = subprocess.run(
-        [sys.executable, "-m", "addressee.estimate", "--help"], capture_output=True, text=True, check=True
-    ).stdout
+    help_text = run_python("-m", "addressee.estimate", "--help", check=True).stdout
     for key in ("run:", "video:", "out:", "utterances:", "speaker:", "pose:", "hop:", "bridge:"):
         assert key in help_text
-    done = subprocess.run(
-        [sys.executable, "-m", "addressee.estimate", f"run={pose_run}", f"video={tmp_path / 'none.avi'}",
-         f"out={tmp_path / 'out'}", "speaker=left", "pose.source=mediapipe"],
-        capture_output=True, text=True,
-    )  # fmt: skip
+    done = run_python("-m", "addressee.estimate", f"run={pose_run}", f"video={tmp_path / 'none.avi'}",
+                      f"out={tmp_path / 'out'}", "speaker=left", "pose.source=mediapipe")  # fmt: skip
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"error: {tmp_path / 'none.avi'}: video file is missing"]
     assert not (tmp_path / "out").exists()

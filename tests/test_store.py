@@ -1,11 +1,9 @@
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pandas as pd
 import pytest
+from launcher import run_python
 
 from addressee.data.store import FRAME_COLUMNS, SequenceStore, SlotData, StoreWriter, write_store
 from addressee.errors import AddresseeError
@@ -131,11 +129,7 @@ def test_wrong_dtype_and_broken_sequence(store_dir):
 def test_cli_reports_one_line(store_dir):
     root, _ = store_dir
     (root / "slots" / "a" / "poses.npy").write_bytes(b"garbage")
-    result = subprocess.run(
-        [sys.executable, "-m", "addressee.data", "summary", "data=store", f"data.path={root}"],
-        capture_output=True,
-        text=True,
-    )
+    result = run_python("-m", "addressee.data", "summary", "data=store", f"data.path={root}")
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "poses.npy" in lines[0]

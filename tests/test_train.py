@@ -1,11 +1,10 @@
 from __future__ import annotations
 
-import subprocess
-
 import pandas as pd
 import pytest
 import torch
 from helpers import FAST, run_train, train_command
+from launcher import run_python
 from mlflow import MlflowClient
 
 from addressee.config import compose
@@ -199,7 +198,7 @@ def test_gpu_trainer_composes():
 
 @pytest.mark.slow
 def test_help_lists_the_groups():
-    result = subprocess.run(train_command("--help"), capture_output=True, text=True)
+    result = run_python(*train_command("--help")[1:])
     assert result.returncode == 0
     for group in ("data:", "fusion:", "head:", "trainer:", "logger:", "experiment:"):
         assert group in result.stdout

@@ -13,12 +13,12 @@ from __future__ import annotations
 import functools
 import json
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 import torch
+from launcher import run_python
 from torch import nn
 
 from addressee.models.loading import load_network, network_for
@@ -56,8 +56,8 @@ def seeded_network(variant: str) -> nn.Module:
 
 def import_xae(folder: Path, out: Path, variant: str) -> subprocess.CompletedProcess[str]:
     """`python -m addressee.models import-xae FOLDER OUT variant=VARIANT` with this interpreter."""
-    command = [sys.executable, "-m", "addressee.models", "import-xae", str(folder), str(out), f"variant={variant}"]
-    return subprocess.run(command, capture_output=True, text=True, cwd=PROJECT_DIR, timeout=120)
+    return run_python("-m", "addressee.models", "import-xae", str(folder), str(out), f"variant={variant}",
+                      cwd=PROJECT_DIR, timeout=120)  # fmt: skip
 
 
 def test_the_golden_covers_xae_and_iae() -> None:
