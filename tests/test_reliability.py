@@ -177,7 +177,8 @@ def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_over
     assert process.returncode == code, stderr[-2000:]
     assert f"stopped by {signal.Signals(signum).name}: MLflow run" in stderr
     (run,) = MlflowClient(uri).search_runs([MlflowClient(uri).get_experiment_by_name("addressee").experiment_id])
-    assert run.info.status == "KILLED" and run.data.tags["error"] == f"Interrupted: {signal.Signals(signum).name}"
+    assert run.info.status == "KILLED", stderr[-3000:]
+    assert run.data.tags["error"] == f"Interrupted: {signal.Signals(signum).name}"
     assert not (tmp_path / "r" / "weights.pt").exists()
 
 
