@@ -96,9 +96,10 @@ def _joint_shares(
 ):  # fmt: skip
     """Each of the 18 joints' share, by occluding it in all 10 frames: only the pose encoder runs again
     (the pose is the last input)."""
-    pose_only: Callable[[torch.Tensor], torch.Tensor] = lambda p: classify(  # noqa: E731
-        *embedded[:-1], pose_encoder(p.flatten(0, 1)).view(*p.shape[:2], -1)
-    )
+
+    def pose_only(p: torch.Tensor) -> torch.Tensor:
+        return classify(*embedded[:-1], pose_encoder(p.flatten(0, 1)).view(*p.shape[:2], -1))
+
     joint_ablation = FeatureAblation(pose_only).attribute(
         pose_in, baselines=0.0, target=target, feature_mask=_group_mask(pose_in, 3, pose_in.shape[3])
     )
