@@ -41,7 +41,7 @@ test: lint $(MP_STAMP)  ## the layer contract and style (make lint), then every 
 	$(BIN)/python -m pytest
 
 # MediaPipe's stamp: a fast test checks the COCO-18 mapping against MediaPipe's own landmark enum.
-test-fast: $(MP_STAMP)  ## the tests not marked slow (no process launched, none over ~3 s): one to three minutes
+test-fast: $(MP_STAMP)  ## the tests not marked slow (no process launched, none over ~3 s): a few minutes on 2 cores
 	$(BIN)/python -m pytest -m "not slow"
 
 train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)
