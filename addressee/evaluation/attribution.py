@@ -74,6 +74,11 @@ def _per_group(attribution: torch.Tensor, axis: int) -> torch.Tensor:
     return attribution[tuple(index)]
 
 
+def _per_frame(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """[B, T, …] → [B, T, features]: a per-frame encoder over every frame (as the network's forward)."""
+    return encoder(x.flatten(0, 1)).view(*x.shape[:2], -1)
+
+
 def _modality_shares(
     classify: Callable[..., torch.Tensor], embedded: tuple[torch.Tensor, ...], baselines: tuple, target: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -98,7 +103,7 @@ def _joint_shares(
     (the pose is the last input)."""
 
     def pose_only(p: torch.Tensor) -> torch.Tensor:
-        return classify(*embedded[:-1], pose_encoder(p.flatten(0, 1)).view(*p.shape[:2], -1))
+        return classify(*embedded[:-1], _per_frame(pose_encoder, p))
 
     joint_ablation = FeatureAblation(pose_only).attribute(
         pose_in, baselines=0.0, target=target, feature_mask=_group_mask(pose_in, 3, pose_in.shape[3])
@@ -133,11 +138,10 @@ def attribute(
 
     b, t = faces.shape[:2]
     with torch.no_grad():
-        embedded = tuple(e(x.flatten(0, 1)).view(b, t, -1) for e, x in zip(encoders, inputs, strict=True))
+        embedded = tuple(_per_frame(e, x) for e, x in zip(encoders, inputs, strict=True))
         # every frame's baseline is the same input, so its embedding is computed once and repeated
         embedded_baselines = tuple(
-            e(x[:1, :1].flatten(0, 1)).view(1, 1, -1).expand(b, t, -1).contiguous()
-            for e, x in zip(encoders, baselines, strict=True)
+            _per_frame(e, x[:1, :1]).expand(b, t, -1).contiguous() for e, x in zip(encoders, baselines, strict=True)
         )
         output = classify(*embedded)
         target = output.argmax(dim=1)
