@@ -7,6 +7,7 @@ import torch
 from torch import nn
 
 from addressee.models.blocks.activations import activation
+from addressee.models.blocks.conv_tanh import conv_tanh, dropout_mask, fused_available
 
 
 def _block(c_in: int, c_mid: int, c_out: int, activation_name: str, dropout: float) -> list[nn.Module]:
@@ -50,9 +51,25 @@ class FaceCNN50(nn.Module):
             nn.Linear(flat, hidden), activation(activation_name), nn.Linear(hidden, out_features)
         )
         self.image_size, self.out_features = image_size, out_features
+        self.fused_tanh = activation_name == "tanh"
 
     def forward(self, faces: torch.Tensor) -> torch.Tensor:
+        if self.training and self.fused_tanh and fused_available(faces):
+            return self.project(self._fused_features(faces))
         return self.project(self.features(faces))
+
+    def _fused_features(self, faces: torch.Tensor) -> torch.Tensor:
+        """`self.features` in training, with fewer passes over memory (conv_tanh.py): channels-last,
+        each convolution and its tanh as one oneDNN call, and dropout masks drawn from uniforms."""
+        x = faces.contiguous(memory_format=torch.channels_last)
+        for layer in self.features:
+            if isinstance(layer, nn.Conv2d):
+                x = conv_tanh(x, layer)
+            elif isinstance(layer, nn.Dropout):
+                x = dropout_mask(x, layer.p)
+            elif not isinstance(layer, nn.Tanh):  # the tanh is applied with the convolution before it
+                x = layer(x)
+        return x
 
 
 #: The smallest face size FaceCNN160's convolutions and pools leave a feature map for: ((S − 10) // 2 − 6) // 2 ≥ 1.
