@@ -25,7 +25,12 @@ from addressee.data.store import FACE_SHAPE, FRAMES_PER_SEQUENCE, POSE_SHAPE, Se
 
 #: How the sanity checks train on a planted-cue store (train.py overrides, beside data=store data.path=…):
 #: intermediate fusion, briefly, at a small face size: about 25 s on 2 CPU cores for the tests' tiny corpus.
-PLANTED_TRAINING = ("data.val_per_class=3", "logger=none", "input.image_size=48", "trainer.max_epochs=30")
+#: The weights tested and explained are those with the lowest val/loss, not the last epoch's. On one CPU
+#: the last epoch of the face-informative run scored a weighted F1 of 0.56 against 0.75 for the best
+#: epoch, and 40 epochs ended at 0.19: this short training does not settle.
+PLANTED_TRAINING = (
+    "data.val_per_class=3", "logger=none", "input.image_size=48", "trainer.max_epochs=30", "callbacks/checkpoint=best",
+)  # fmt: skip
 #: Model randomisation re-initialises the network with these seeds; ρ is averaged over them.
 RESEEDS = (1, 2, 3)
 
