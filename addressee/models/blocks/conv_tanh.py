@@ -53,10 +53,10 @@ class _ConvTanh(torch.autograd.Function):
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         x, weight, y = ctx.saved_tensors
         grad_z = torch.ops.aten.tanh_backward(grad.contiguous(memory_format=torch.channels_last), y)
-        mask = [ctx.needs_input_grad[0], ctx.needs_input_grad[1], ctx.needs_input_grad[2]]
         grad_x, grad_w, grad_b = torch.ops.aten.convolution_backward(
-            grad_z, x, weight, [weight.shape[0]], _STRIDE, _PADDING, _DILATION, False, [0, 0], 1, mask
-        )
+            grad_z, x, weight, [weight.shape[0]], _STRIDE, _PADDING, _DILATION, False, [0, 0], 1,
+            list(ctx.needs_input_grad),
+        )  # fmt: skip
         return grad_x, grad_w, grad_b
 
 
