@@ -25,7 +25,7 @@ from addressee.data.store import FACE_SHAPE, FRAMES_PER_SEQUENCE, POSE_SHAPE, Se
 
 #: How the sanity checks train on a planted-cue store (train.py overrides, beside data=store data.path=…):
 #: intermediate fusion, briefly, at a small face size: about 25 s on 2 CPU cores for the tests' tiny corpus.
-#: The weights tested and explained are those with the lowest val/loss, not the last epoch's. On one CPU
+#: The weights tested and explained are those with the lowest val/loss, not the last epoch's. On one VM, at one thread,
 #: the last epoch of the face-informative run scored a weighted F1 of 0.56 against 0.75 for the best
 #: epoch, and 40 epochs ended at 0.19: this short training does not settle.
 PLANTED_TRAINING = (
