@@ -18,6 +18,7 @@ from lightning.pytorch.utilities import rank_zero_only
 
 from addressee.errors import AddresseeError, first_line
 from addressee.files import atomic_write_text
+from addressee.training.signals import deferred
 
 JOURNAL = "metrics.jsonl"  # one line per logging call: {"step", "timestamp", "metrics": {key: value}}
 
@@ -40,7 +41,8 @@ class JournaledMLFlowLogger(MLFlowLogger):
             self.lost.append(what)
             return False
         try:
-            call()
+            with deferred():  # a signal waits for the call's end: a write cut half-way can lock the store
+                call()
             return True
         except Exception as err:  # the server went away: connection, HTTP and MLflow errors alike
             self.error = f"{type(err).__name__}: {first_line(err, 200)}"
