@@ -168,3 +168,17 @@ def test_every_trainer_keeps_memory_while_it_runs_and_only_then():
     assert any(isinstance(c, KeptMemory) for c in trainer.callbacks)
     cfg = compose(["logger=none", "trainer.keep_freed_memory=false"])
     assert not any(isinstance(c, KeptMemory) for c in build_trainer(cfg, [], False, PROJECT_DIR / "outputs").callbacks)
+
+
+def test_deterministic_trainers_leave_new_tensors_unfilled_unless_asked():
+    cfg = compose(["logger=none"])
+    assert cfg.trainer.deterministic
+    build_trainer(cfg, [], False, PROJECT_DIR / "outputs")
+    assert torch.are_deterministic_algorithms_enabled()
+    assert not torch.utils.deterministic.fill_uninitialized_memory
+    try:
+        build_trainer(compose(["logger=none", "trainer.fill_uninitialized_memory=true"]), [], False, PROJECT_DIR / "outputs")
+        assert torch.utils.deterministic.fill_uninitialized_memory
+        assert torch.isnan(torch.empty(4)).all()  # torch's fill: NaN in every new float tensor
+    finally:
+        torch.utils.deterministic.fill_uninitialized_memory = False

@@ -115,13 +115,17 @@ def test_cpu_fast_trains_in_bf16_only_where_the_cpu_has_fast_bf16(monkeypatch, c
 @pytest.mark.slow
 @pytest.mark.parametrize("trainer", ["cpu", "cpu_fast"])  # fp32 and bf16, both with fused optimiser steps
 def test_same_seed_same_metrics(tiny_data_overrides, tmp_path, trainer):
-    def run(name):
+    """Twice the same, and the same again with torch's fill of new tensors switched on (NaN in every new
+    tensor: a kernel that read memory it never wrote would change the metrics or make them NaN)."""
+
+    def run(name, fill=False):
         cfg = compose(
             [
                 *tiny_data_overrides,
                 *FAST,
                 f"trainer={trainer}",
                 "trainer.limit_test_batches=2",
+                f"trainer.fill_uninitialized_memory={str(fill).lower()}",
                 "logger=none",
                 f"output_dir={tmp_path / name}",
                 "trainer.enable_progress_bar=false",
@@ -129,10 +133,10 @@ def test_same_seed_same_metrics(tiny_data_overrides, tmp_path, trainer):
         )
         return train(cfg)
 
-    a, b = run("a"), run("b")
+    a, b, filled = run("a"), run("b"), run("filled", fill=True)
     keys = [k for k in a if k.startswith("test/")]
-    assert keys and {k: a[k] for k in keys} == {k: b[k] for k in keys}
-    assert a["val/loss"] == b["val/loss"]
+    assert keys and {k: a[k] for k in keys} == {k: b[k] for k in keys} == {k: filled[k] for k in keys}
+    assert a["val/loss"] == b["val/loss"] == filled["val/loss"]
 
 
 @pytest.mark.slow

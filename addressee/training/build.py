@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, cast
 
 import lightning as L
+import torch
 from hydra.utils import get_class, instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import MLFlowLogger
@@ -118,6 +119,9 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     arguments.pop("bf16_where_native", None)  # applied to the config by native_precision
     if arguments.pop("keep_freed_memory", False):  # the process's allocator, not a Trainer argument
         callbacks = [*callbacks, KeptMemory()]
+    # torch's own switch, which Lightning's `deterministic` leaves on: every new tensor filled with NaN
+    # first, a debugging aid for kernels that read memory they never wrote (docs/training.md)
+    torch.utils.deterministic.fill_uninitialized_memory = bool(arguments.pop("fill_uninitialized_memory", True))
     return L.Trainer(
         **arguments,
         callbacks=callbacks,
@@ -131,8 +135,6 @@ def has_fast_bf16() -> bool:
     """Whether this CPU multiplies bf16 matrices at speed: oneDNN's bf16 kernels need AVX-512 (AMX or
     AVX512-BF16 do it natively); without it torch falls back to a scalar kernel, hundreds of times slower
     than fp32 for some products (docs/training.md#the-cpu-fast-path)."""
-    import torch
-
     return bool(torch.cpu._is_avx512_supported() or torch.cpu._is_avx512_bf16_supported())
 
 

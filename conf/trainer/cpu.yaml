@@ -14,3 +14,4 @@ limit_test_batches: null
 channels_last: false  # not a Trainer argument: the face CNN's memory format (training/build.py)
 bf16_where_native: false  # not a Trainer argument: true turns a bf16 precision into 32-true on a CPU without bf16 matmul (training/build.py)
 keep_freed_memory: true  # not a Trainer argument: freed large blocks reused, not page-faulted anew (training/memory.py)
+fill_uninitialized_memory: false  # not a Trainer argument: with deterministic, torch's fill of every new tensor (a debugging aid; training/build.py)
