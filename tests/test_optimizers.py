@@ -177,7 +177,8 @@ def test_deterministic_trainers_leave_new_tensors_unfilled_unless_asked():
     assert torch.are_deterministic_algorithms_enabled()
     assert not torch.utils.deterministic.fill_uninitialized_memory
     try:
-        build_trainer(compose(["logger=none", "trainer.fill_uninitialized_memory=true"]), [], False, PROJECT_DIR / "outputs")
+        filled = compose(["logger=none", "trainer.fill_uninitialized_memory=true"])
+        build_trainer(filled, [], False, PROJECT_DIR / "outputs")
         assert torch.utils.deterministic.fill_uninitialized_memory
         assert torch.isnan(torch.empty(4)).all()  # torch's fill: NaN in every new float tensor
     finally:

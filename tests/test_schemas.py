@@ -229,7 +229,8 @@ def test_the_names_listed_by_hand_are_the_codes():
     assert set(get_args(Accelerator)) == AcceleratorRegistry.available_accelerators() | {"auto", "gpu"}
     set_by_the_run = {"self", "callbacks", "logger", "default_root_dir", "enable_checkpointing"}
     trainer_arguments = set(inspect.signature(lightning.Trainer.__init__).parameters) - set_by_the_run
-    assert set(Trainer.model_fields) == trainer_arguments | {"channels_last", "keep_freed_memory", "bf16_where_native", "fill_uninitialized_memory"}
+    ours = {"channels_last", "keep_freed_memory", "bf16_where_native", "fill_uninitialized_memory"}
+    assert set(Trainer.model_fields) == trainer_arguments | ours
     modules = {name for name, _ in build_model("intermediate", "binary", image_size=26).named_modules()}
     assert set(get_args(NetworkPart)) <= modules  # each part an optimiser group may name is a module
     assert {p.split(".")[0] for p in get_args(NetworkPart)} == {n for n in modules if n and "." not in n}

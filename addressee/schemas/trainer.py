@@ -87,7 +87,7 @@ class Trainer(Schema):
     channels_last: Flag()  # not a Trainer argument: the face CNN's memory format (training/build.py)
     bf16_where_native: Flag()  # not a Trainer argument: bf16 only on a CPU with fast bf16 (training/build.py)
     keep_freed_memory: Flag()  # not a Trainer argument: large blocks kept for the next step (training/memory.py)
-    fill_uninitialized_memory: Flag()  # not a Trainer argument: torch's fill of new tensors under deterministic (training/build.py)
+    fill_uninitialized_memory: Flag()  # not a Trainer argument: torch's NaN fill of new tensors (training/build.py)
     # every other Trainer argument: Lightning's default when absent
     strategy: Text("a strategy name (auto, ddp, ddp_spawn, fsdp, …)") = None
     num_nodes: Whole(1, "a number of machines ≥ 1") = None

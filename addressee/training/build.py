@@ -120,8 +120,10 @@ def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Pat
     if arguments.pop("keep_freed_memory", False):  # the process's allocator, not a Trainer argument
         callbacks = [*callbacks, KeptMemory()]
     # torch's own switch, which Lightning's `deterministic` leaves on: every new tensor filled with NaN
-    # first, a debugging aid for kernels that read memory they never wrote (docs/training.md)
-    torch.utils.deterministic.fill_uninitialized_memory = bool(arguments.pop("fill_uninitialized_memory", True))
+    # first, a debugging aid for kernels that read memory they never wrote (docs/training.md). The module
+    # holds it as a property of its own class, which torch's stubs do not show.
+    fill = bool(arguments.pop("fill_uninitialized_memory", True))
+    torch.utils.deterministic.fill_uninitialized_memory = fill  # type: ignore[attr-defined]
     return L.Trainer(
         **arguments,
         callbacks=callbacks,
