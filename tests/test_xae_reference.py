@@ -111,6 +111,7 @@ def assert_same_weights(imported: nn.Module, original: nn.Module) -> None:
         assert torch.equal(got[name], tensor), name
 
 
+@pytest.mark.slow  # launches python -m addressee.models
 def test_export_then_import_through_the_cli_keeps_every_tensor(tmp_path: Path) -> None:
     """XAE's weights written in the reference layout and read back by the CLI are the same tensors."""
     net = seeded_network("xae")
