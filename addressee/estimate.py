@@ -1,4 +1,4 @@
-"""`python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left|right) [...]`:
+"""`python -m addressee.estimate run=RUN video=VIDEO out=DIR (utterances=CSV | speaker=left|right|alone) [...]`:
 a trained model on a video file or a camera, frame by frame as a robot runs it (`--help` lists every
 option; docs/serving.md)."""
 

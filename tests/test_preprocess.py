@@ -102,13 +102,22 @@ def test_each_drop_rule_is_counted(raw_corpus, tmp_path):
                 "addressee": "ROBOT",
             },  # past the end
             {"speaker": "person2", "start_ms": end + 400, "end_ms": end + 640, "addressee": "ROBOT"},  # 3 frames
+            # found speech's lone speaker (speakers.md): no place in a two-person corpus
+            {"speaker": "alone", "start_ms": 0, "end_ms": 800, "addressee": "ROBOT"},
         ]
     )
     pd.concat([table, extra]).to_csv(slot / "utterances.csv", index=False)
     summary = preprocess(config(root, tmp_path / "store", "annotations.format=csv"), quiet=True)
     added = {reason: n - before[reason] for reason, n in summary["total"]["dropped"].items()}
     # one of each: on top of what the unmodified slot already drops (the corpus has missed noses too)
-    assert added == {"too short": 1, "missing face": 1, "missing pose": 1, "unknown label": 1, "outside the video": 1}
+    assert added == {
+        "too short": 1,
+        "missing face": 1,
+        "missing pose": 1,
+        "unknown label": 1,
+        "outside the video": 1,
+        "one person in view": 1,
+    }
     assert summary["slots"]["slot00"]["unknown_labels"] == {"'PAINTING'": 1}
 
 

@@ -47,6 +47,7 @@ COMPOSITIONS: dict[str, list[list[str]]] = {
         ["run=/run", "video=v.mp4", "out=/out", "speaker=left", "pose.dir=/poses"],
         ["run=/run", "video=0", "out=/out", "utterances=u.csv", "pose.source=mediapipe", "threads=2"],
         ["run=/run", "video=v.mp4", "out=/out", "pose.dir=/p", "labels=l.csv", "speech.direction.microphones=nao"],
+        ["run=/run", "video=0", "out=/out", "speaker=alone", "pose.source=mediapipe"],
     ],
     "speakers": [
         ["video=v.avi", "out=o.csv", "pose.dir=/p"],
@@ -194,6 +195,7 @@ def test_a_config_that_does_not_compose_is_one_line(command, overrides, message)
         ("estimate", ["threads=abc"], "threads: must be a whole number ≥ 1 or null, not 'abc'"),
         ("estimate", ["max_seconds=-5"], "max_seconds: must be a number of seconds > 0 or null, not -5"),
         ("estimate", ["utterances=u.csv"], "speaker: give at most one: an utterance CSV"),
+        ("estimate", ["speaker=middle"], "speaker: is 'middle'; expected left, right or alone or null"),
         ("estimate", ["speaker=null", "labels=u.csv", "speech.cues=ears"], "speech.cues: is 'ears'; expected auto"),
         ("speakers", ["speech.voice.offset=0.9"], "speech.voice.offset: is 0.9: the offset threshold must be above"),
         ("speakers", ["speech.direction.microphones=[[0,0,0]]"], "speech.direction.microphones: must be a microphone"),

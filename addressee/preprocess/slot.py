@@ -29,12 +29,14 @@ from addressee.data.sequences import append_sequences, sequence_frames
 from addressee.data.store import FRAME_COLUMNS, FRAMES_PER_SEQUENCE, SlotData
 from addressee.errors import AddresseeError
 from addressee.labels import ADDRESSEES
-from addressee.perception.vision.frame import MISSING_FACE, MISSING_POSE, SIDES, SpeakerFrame, speaker_frame
+from addressee.perception.vision.frame import ALONE, MISSING_FACE, MISSING_POSE, SIDES, SpeakerFrame, speaker_frame
 from addressee.perception.vision.mediapipe import MediaPipePose
 from addressee.perception.vision.openpose import index_openpose, read_openpose_json
 from addressee.perception.vision.video import VideoReader
 
-DROP_REASONS = ("too short", MISSING_FACE, MISSING_POSE, "unknown label", "outside the video")
+#: Found speech's lone speaker (docs/speakers.md#one-person-in-view): no place in a two-person corpus.
+ONE_IN_VIEW = "one person in view"
+DROP_REASONS = ("too short", MISSING_FACE, MISSING_POSE, "unknown label", "outside the video", ONE_IN_VIEW)
 POSE_SOURCES = ("openpose", "mediapipe")
 
 
@@ -127,6 +129,9 @@ def process_slot(slot_dir: Path, cfg: DictConfig, progress: tqdm | None = None) 
     out: dict[str, list] = {"faces": [], "poses": [], "rows": []}
     sequence_id = 0
     for utterance_id, utterance in enumerate(utterances):
+        if utterance.speaker == ALONE and ALONE not in sides:
+            drops[ONE_IN_VIEW] += 1
+            continue
         if utterance.speaker not in sides:
             raise AddresseeError(slot_dir, f"speaker {utterance.speaker!r} is not in `speakers` ({sorted(sides)})")
         times = utterance.frame_times()

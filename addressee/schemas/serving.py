@@ -73,7 +73,7 @@ class Estimate(Schema):
     backend: Choice("torch", "onnxruntime")
     out: Folder
     utterances: Maybe(Text("an utterance CSV file"))
-    speaker: Maybe(Choice("left", "right"))
+    speaker: Maybe(Choice("left", "right", "alone"))
     labels: Maybe(Text("an utterance CSV file"))
     speech: Speech
     speakers: Speakers
@@ -91,7 +91,7 @@ class Estimate(Schema):
     @model_validator(mode="after")
     def _who_speaks(self):
         if self.utterances is not None and self.speaker is not None:
-            raise refuse("give at most one: an utterance CSV (utterances=CSV), or speaker=left|right", "speaker")
+            raise refuse("give at most one: an utterance CSV (utterances=CSV), or speaker=left|right|alone", "speaker")
         if self.labels is not None and (self.utterances is not None or self.speaker is not None):
             raise refuse(
                 "scores found speech: leave out utterances= and speaker= (or score with utterances=)", "labels"

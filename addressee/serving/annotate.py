@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 
 from addressee.perception.vision.face import face_box
-from addressee.perception.vision.frame import SIDES
+from addressee.perception.vision.frame import ALONE, SIDES
 from addressee.perception.vision.keypoints import order_people
 from addressee.serving.utterance import Estimate
 
@@ -38,9 +38,10 @@ def draw_people(image: np.ndarray, people: list[np.ndarray] | None) -> None:
 
 def draw_face_box(image: np.ndarray, people: list[np.ndarray] | None, speaker: str | None) -> None:
     ordered = order_people(people or [])
-    if speaker is None or len(ordered) < 2:
+    alone = speaker == ALONE
+    if speaker is None or len(ordered) != (1 if alone else 2):
         return
-    box = face_box(ordered[SIDES[speaker]], image.shape[1], image.shape[0])
+    box = face_box(ordered[0 if alone else SIDES[speaker]], image.shape[1], image.shape[0])
     if box is not None:
         x0, y0, side = box
         cv2.rectangle(image, (x0, y0), (x0 + side, y0 + side), SPEAKER_COLOUR, 2)

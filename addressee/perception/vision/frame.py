@@ -16,8 +16,13 @@ from addressee.perception.vision.keypoints import normalise_keypoints, order_peo
 #: Why a frame gives no speaker frame (method §3.6 drops an offline utterance for either).
 MISSING_POSE = "missing pose"
 MISSING_FACE = "missing face"
-#: Where each speaker stands in the robot's view (method §2: person 1 on its left).
-SIDES = {"left": 0, "right": 1}
+#: A lone speaker's frame with someone else in it: whose face is the speaker's is no longer known.
+NOT_ALONE = "not alone"
+#: The speaker who is the one person in view: a robot's commonest case, not the two-person setting of the
+#: paper (method §3.4 needs both people to say who is who; docs/deviations.md).
+ALONE = "alone"
+#: Where each speaker stands in the robot's view (method §2: person 1 on its left), or alone in it.
+SIDES = {"left": 0, "right": 1, ALONE: 2}
 
 
 @dataclass(frozen=True)
@@ -36,12 +41,19 @@ def speaker_frame(image: np.ndarray | Callable[[], np.ndarray], people: list[np.
     `image`: the BGR frame [H, W, 3] as OpenCV reads it, or a function that reads it — called only once
     the speaker's pose is found, so a frame without both people is never decoded. `people`: every
     detected person's COCO-18 pose in pixels [18, 3] (any pose source). `side`: the speaker's place,
-    0 = left (person 1), 1 = right (method §3.4: who is who needs both people in the frame).
+    0 = left (person 1), 1 = right (method §3.4: who is who needs both people in the frame), or
+    2 (`SIDES[ALONE]`): the one person in view, in a frame that must hold exactly one (none: MISSING_POSE;
+    two or more: NOT_ALONE).
     """
     ordered = order_people(people)
-    if len(ordered) < 2:
+    if side == SIDES[ALONE]:
+        if len(ordered) != 1:
+            return SpeakerFrame(None, None, MISSING_POSE if not ordered else NOT_ALONE)
+        pose_px = ordered[0]
+    elif len(ordered) < 2:
         return SpeakerFrame(None, None, MISSING_POSE)
-    pose_px = ordered[side]
+    else:
+        pose_px = ordered[side]
     if callable(image):
         image = image()
     face = crop_face(image, pose_px)  # crop, then BGR → RGB: the same pixels, 1/100 of the work

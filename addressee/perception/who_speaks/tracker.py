@@ -9,7 +9,9 @@ sound's direction and the people's mouths say *who*.
 A stretch's speaker is named `decide_ms` after voice activity confirmed it (its start stays the
 stretch's own, padded start), from the evidence since that start: the direction over the stretch's
 audio mapped onto the people's bearings in the image, and each person's mouth motion. With both cues
-the more confident wins when they disagree. Without audio the mouth alone says when and who.
+the more confident wins when they disagree. Without audio the mouth alone says when and who. With one
+person in view throughout the stretch, that person speaks (`ALONE`) unless their mouth, measured
+still, says someone out of view does.
 
 One `SpeechTracker` serves a file (`python -m addressee.speakers`) and a live stream (fed beside the
 streaming estimator, addressee/serving/replay.py): it is causal, so a recording found offline and
@@ -28,12 +30,19 @@ import numpy as np
 from addressee.perception.audio.direction import DirectionFinder
 from addressee.perception.audio.track import RATE
 from addressee.perception.audio.voice import BLOCK_MS, VoiceActivity, VoiceConfig
+from addressee.perception.vision.frame import ALONE
 from addressee.perception.vision.keypoints import order_people
 from addressee.perception.vision.mouth_motion import MouthMotion
 from addressee.perception.vision.mouth_opening import MouthOpening
 from addressee.perception.who_speaks.bearings import bearings, side_of
 from addressee.perception.who_speaks.found import FoundUtterance, SpeechEvent
 from addressee.perception.who_speaks.plan import Plan
+
+#: The confidence in the one person in view as the speaker when their mouth was not measured (no face
+#: found, or no sight cue): nothing says otherwise, nothing confirms it.
+ALONE_UNSEEN_CONFIDENCE = 0.5
+#: How long the count of people in view is kept (ms): longer than any stretch's wait for its decision.
+VIEW_KEEP_MS = 10_000.0
 
 #: Slack on top of the latencies a late-named start adds up to (`SpeechTracker.lookback_ms`): the start is
 #: backdated to the millisecond, and the frame on screen then must still be kept, a camera frame's
@@ -81,6 +90,7 @@ class SpeechTracker:
         self.seconds = {"voice": 0.0, "direction": 0.0, "mouth": 0.0}
         self.counts = {"voice": 0, "direction": 0, "mouth": 0}
         self.speaking_sight: str | None = None  # mouth-only mode: who is speaking now
+        self.in_view: deque[tuple[float, int]] = deque()  # (frame time, people in it: 0, 1 or 2 for two or more)
 
     def lookback_ms(self) -> float:
         """How far back a speaker named now may start: what the estimator must keep of its frames. With
@@ -130,17 +140,21 @@ class SpeechTracker:
         """A camera frame and its people's COCO-18 poses in pixels: their bearings, and their mouths."""
         ordered = order_people(people)
         self.bearings = bearings(people, self.width, self.plan.hfov_deg) or self.bearings  # the last seen
+        self.in_view.append((float(time_ms), len(ordered)))
+        while self.in_view and self.in_view[0][0] < float(time_ms) - VIEW_KEEP_MS:
+            self.in_view.popleft()
         out: list[SpeechEvent] = []
-        if self.plan.sight and image is not None and len(ordered) >= 2 and self.wants_frame():
+        if self.plan.sight and image is not None and ordered and self.wants_frame():
             assert self.mouth is not None and self.motion is not None
             start = time.perf_counter()
-            for side, pose in zip(("left", "right"), ordered[:2], strict=True):
+            sides = ("left", "right") if len(ordered) >= 2 else (ALONE,)
+            for side, pose in zip(sides, ordered, strict=True):
                 opening = self.mouth(image, pose, side)  # one Face Mesh tracker per side
                 self.motion.push(side, float(time_ms), np.nan if opening is None else float(opening))
             self.seconds["mouth"] += time.perf_counter() - start
             self.counts["mouth"] += 1
             if not self.plan.voice:
-                out += self._sight_alone(float(time_ms))
+                out += self._sight_alone(float(time_ms), sides)
         if self.plan.voice:
             out += self._maybe_decide(self.audio_ms)  # decisions follow the audio's clock
         return out
@@ -187,12 +201,38 @@ class SpeechTracker:
         stretch.named = True
         u = stretch.utterance
         u.known_ms = now_ms
+        if self._alone(u.start_ms, now_ms):
+            u.sight = self._by_lone_mouth(u.start_ms, now_ms)
+            u.speaker, u.confidence, u.source = u.sight[0], u.sight[1], "alone" if u.sight[0] else ""
+            return [SpeechEvent(u.speaker, u.start_ms, now_ms, u)] if u.speaker is not None else []
         if self.plan.sound:
             u.sound = self._by_sound(stretch.audio_from)
         if self.plan.sight:
             u.sight = self._by_sight(u.start_ms, now_ms)
         u.speaker, u.confidence, u.source = fuse(u.sound, u.sight)
         return [SpeechEvent(u.speaker, u.start_ms, now_ms, u)] if u.speaker is not None else []
+
+    def _alone(self, start_ms: float, end_ms: float) -> bool:
+        """Whether exactly one person was in view in every frame seen from `start_ms` to `end_ms` (with
+        none seen there yet: in the last frame seen)."""
+        counts = [n for t, n in self.in_view if start_ms <= t <= end_ms]
+        if not counts:
+            counts = [self.in_view[-1][1]] if self.in_view else []
+        return bool(counts) and all(n == 1 for n in counts)
+
+    def _by_lone_mouth(self, start_ms: float, end_ms: float) -> tuple[str | None, float]:
+        """The one person in view as the speaker, and how sure: their mouth's speaking score over the
+        stretch against the threshold (capped at 1), `ALONE_UNSEEN_CONFIDENCE` when it was not measured.
+        A mouth measured still (under the level at which the mouths alone end a turn) says that someone
+        out of view speaks: nobody is named."""
+        if self.motion is None:
+            return ALONE, ALONE_UNSEEN_CONFIDENCE
+        score, _ = self.motion.score(ALONE, start_ms, end_ms)
+        if not np.isfinite(score):
+            return ALONE, ALONE_UNSEEN_CONFIDENCE
+        if score < self.motion.off_threshold:
+            return None, 0.0
+        return ALONE, min(1.0, float(score) / self.motion.threshold)
 
     def _by_sound(self, from_ms: float) -> tuple[str | None, float]:
         chunks = [(t, a) for t, a in self.audio if t + 1000.0 * a.shape[1] / self.rate > from_ms]
@@ -226,10 +266,11 @@ class SpeechTracker:
         total = valid[best] + other
         return best, float((valid[best] - other) / total) if total > 0 else 0.0
 
-    def _sight_alone(self, time_ms: float) -> list[SpeechEvent]:
-        """No audio: the mouths say when and who (each side's running speaking state)."""
+    def _sight_alone(self, time_ms: float, sides: tuple[str, ...]) -> list[SpeechEvent]:
+        """No audio: the mouths say when and who (each side's running speaking state; `sides`: the two
+        people's, or the one person's in view)."""
         assert self.motion is not None
-        speaking = [side for side in ("left", "right") if self.motion.speaking(side, time_ms)]
+        speaking = [side for side in sides if self.motion.speaking(side, time_ms)]
         who = speaking[0] if len(speaking) == 1 else None
         if self.speaking_sight in speaking:
             who = self.speaking_sight  # the one speaking goes on while their mouth moves
@@ -251,7 +292,8 @@ class SpeechTracker:
             start = time_ms - self.motion.window_ms / 2.0
             start = max(start, self.found[-1].end_ms or 0.0) if self.found else start
             u = FoundUtterance(start_ms=start, speaker=who, onset_known_ms=time_ms, known_ms=time_ms)
-            u.sight = (who, self._by_sight(start, time_ms)[1])
+            by = self._by_lone_mouth if who == ALONE else self._by_sight
+            u.sight = (who, by(start, time_ms)[1])
             u.confidence, u.source = u.sight[1], "sight"
             self.open = _Stretch(u, start, named=True)
             out.append(SpeechEvent(who, start, time_ms, u))
