@@ -18,7 +18,7 @@ from addressee.files import atomic_write_bytes
 from addressee.paths import CONF_DIR
 from addressee.schemas import check
 from addressee.serving.cli import turns_from
-from addressee.serving.found_speech import find_in_recording, speech_summary, speech_tracker, write_found
+from addressee.serving.found_speech import find_in_recording, found_lines, speech_summary, speech_tracker, write_found
 from addressee.serving.recording import FrameSource, OpenPoseFolder
 from addressee.serving.replay import open_audio
 
@@ -92,6 +92,8 @@ def print_summary(summary: dict, out: Path) -> None:
         )
         for cue, a in scores["attribution"].items():
             print(f"  who speaks, {cue}: accuracy {a['accuracy']:.3f} over {a['named']} (coverage {a['coverage']:.3f})")
+    for line in found_lines(summary):
+        print(line)
     print(f"  wrote {out} and {out.with_suffix('.json')}")
 
 

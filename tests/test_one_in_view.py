@@ -14,8 +14,9 @@ from addressee.perception.audio.track import RATE
 from addressee.perception.audio.voice import VoiceActivity, VoiceConfig
 from addressee.perception.vision.frame import ALONE, MISSING_POSE, NOT_ALONE, SIDES, speaker_frame
 from addressee.perception.vision.mouth_motion import MouthMotion
+from addressee.perception.who_speaks.cues import ALONE_UNSEEN_CONFIDENCE
 from addressee.perception.who_speaks.plan import Plan
-from addressee.perception.who_speaks.tracker import ALONE_UNSEEN_CONFIDENCE, SpeechTracker
+from addressee.perception.who_speaks.tracker import SpeechTracker
 from addressee.serving import StreamingEstimator
 
 WIDTH, FRAME_MS, BLOCK = 128, 80.0, int(RATE * 0.08)  # an 80 ms block of sound beside each frame

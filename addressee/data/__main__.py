@@ -82,7 +82,7 @@ def raw_synthetic_command(args: argparse.Namespace) -> None:
     from addressee.data.synthetic import SyntheticConfig
     from addressee.data.synthetic.raw import write_raw_corpus
 
-    config = SyntheticConfig(seed=args.seed, scale=args.scale, n_slots=args.n_slots)
+    config = SyntheticConfig(seed=args.seed, scale=args.scale, n_slots=args.n_slots, abutting=args.abutting)
     print(f"wrote {write_raw_corpus(config, args.dest, codec=args.codec, sound=not args.no_sound)}")
 
 
@@ -115,6 +115,9 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument(
         "--no-sound", action="store_true", help="no sound track (naovideo.wav, the video's audio, recording.json)"
+    )
+    p.add_argument(
+        "--abutting", type=float, default=0.0, help="share of speaker changes without a pause (turns that abut)"
     )
     args = parser.parse_args(argv)
     commands = {

@@ -10,6 +10,10 @@ Definitions (times in ms; a segment is `(start_ms, end_ms)`):
   mean signed one, over the matched utterances; `matched` is their share.
 - **Attribution accuracy** per cue: over the matched utterances for which the cue named someone, the share
   where it named the annotated speaker; `coverage` is the share of matched utterances it named anyone for.
+- **Speaker time**: over the annotated speech time (1 ms grid), the share credited to the right person
+  (a found stretch covering that millisecond names the annotated speaker), to the wrong one, and to
+  nobody (no stretch, or one named for nobody). Unlike the accuracy above, a stretch that holds two
+  turns is credited in part: this is what splitting turns that abut improves.
 """
 
 from __future__ import annotations
@@ -99,3 +103,29 @@ def attribution(
         named=len(decided),
         correct=correct,
     )
+
+
+def speaker_time(
+    reference: Sequence[tuple[str, float, float]], found: Sequence[tuple[str | None, float, float]]
+) -> dict[str, float]:
+    """Speaker time (see the module's definitions): `reference` rows (speaker, start, end) and `found`
+    ones (the speaker named, None for nobody; start; end). Returns the shares `credited`, `misattributed`
+    and `unnamed` of the annotated speech (they sum to 1) and its length `speech_ms`."""
+    length = int(np.ceil(max([e for _, _, e in [*reference, *found]], default=0.0))) + 1
+    speakers = sorted({str(s) for s, _, _ in reference} | {str(s) for s, _, _ in found if s is not None})
+    truth = {name: _mask([(a, b) for s, a, b in reference if s == name], length) for name in speakers}
+    said = {name: _mask([(a, b) for s, a, b in found if s == name], length) for name in speakers}
+    speech = _mask([(a, b) for _, a, b in reference], length)
+    total = float(speech.sum())
+    right, anyone = np.zeros(length, bool), np.zeros(length, bool)
+    for n in speakers:  # overlapping annotated speakers: naming either one credits the millisecond
+        right |= truth[n] & said[n]
+        anyone |= said[n]
+    credited, unnamed = float(right.sum()), float((speech & ~anyone).sum())
+    nan = float("nan")
+    return {
+        "credited": credited / total if total else nan,
+        "misattributed": (total - credited - unnamed) / total if total else nan,
+        "unnamed": unnamed / total if total else nan,
+        "speech_ms": total,
+    }

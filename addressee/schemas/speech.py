@@ -82,6 +82,7 @@ class Speech(Schema):
     cues: Choice("auto", "sound", "sight", "both")
     audio: Maybe(Text("a WAV file, or mic:<device index>"))
     decide_ms: Number("a duration in ms ≥ 0", ge=0)
+    split_turns: Flag()
     voice: Voice
     direction: Direction
     mouth: Mouth

@@ -28,7 +28,7 @@ from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
 from addressee.schemas import check
 from addressee.serving.annotate import annotate
-from addressee.serving.found_speech import label_turns, speech_summary, speech_tracker, write_found
+from addressee.serving.found_speech import found_lines, label_turns, speech_summary, speech_tracker, write_found
 from addressee.serving.microphone import Microphone
 from addressee.serving.recording import Ahead, FrameSource, LockedPose, OpenPoseFolder, read_turns, score_estimates
 from addressee.serving.replay import Feed, FrameShown, SoundHeard, StreamEnd, Turn, TurnEdge, open_audio, timeline
@@ -278,6 +278,8 @@ def print_summary(summary: dict, out: Path) -> None:
                 f"{sc['annotated_utterances_streamed']} of {sc['annotated_utterances']} utterances streamed; "
                 f"who speaks: " + ", ".join(f"{cue} {a['accuracy']:.3f}" for cue, a in who.items())
             )
+        for line in found_lines(speech):
+            print(line)
     dropped = {k: v for k, v in summary["utterances"]["dropped"].items() if v}
     if dropped:
         print(f"  utterances not streamed: {', '.join(f'{k} {v}' for k, v in dropped.items())}")

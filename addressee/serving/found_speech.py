@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from addressee.evaluation.speech_scores import attribution, boundary_errors, detection_error, match
+from addressee.evaluation.speech_scores import attribution, boundary_errors, detection_error, match, speaker_time
 from addressee.files import atomic_write_bytes
 from addressee.perception.audio.track import RATE
 from addressee.perception.who_speaks.found import COLUMNS, FoundUtterance
@@ -95,9 +95,12 @@ def speech_summary(
         "camera_hfov_deg": plan.hfov_deg,
         "stretches": len(found),
         "named": len(named),
+        "handed_over": sum(u.handed_over for u in named),
+        # every stretch nobody could be named for, with its times (ms): not only how many
+        "unnamed": [[round(u.start_ms), round(float(u.end_ms))] for u in found if u.speaker is None],
         "by_source": {s: sum(u.source == s for u in named) for s in sorted({u.source for u in named})},
         "latency_ms": {
-            "voice_confirmed": _stats([u.onset_known_ms - u.start_ms for u in named]),
+            "voice_confirmed": _stats([u.onset_known_ms - u.start_ms for u in named if not u.handed_over]),
             "speaker_named": _stats([u.known_ms - u.start_ms for u in named if u.known_ms is not None]),
             "first_estimate": _stats([first[i] - starts[i] for i in first if i in starts]),
         },
@@ -121,11 +124,34 @@ def speech_summary(
                 for cue, sides in per_cue.items()
                 if cue == "both" or any(s is not None for s in sides)
             },
+            "speaker_time": {
+                k: round(v, 4)
+                for k, v in speaker_time(truth, [(u.speaker, u.start_ms, float(u.end_ms)) for u in found]).items()
+            },
             "annotated_utterances": len(labels),
         }
         if ended is not None:
             out["scores"]["annotated_utterances_streamed"] = len(set(label_turns(ended, labels).values()))
     return out
+
+
+def found_lines(speech: dict) -> list[str]:
+    """What a summary prints of `speech_summary`'s stretches: the turns taken over without a pause, the
+    stretches named for nobody with their times, and with labels the speaker time."""
+    lines = []
+    if speech["handed_over"]:
+        lines.append(f"  {speech['handed_over']} turn(s) taken over without a pause, split where the speaker changed")
+    unnamed = speech["unnamed"]
+    if unnamed:
+        shown = ", ".join(f"{a / 1000:.1f}–{b / 1000:.1f} s" for a, b in unnamed[:8])
+        lines.append(f"  named for nobody ({len(unnamed)}): {shown}" + (" …" if len(unnamed) > 8 else ""))
+    if speech["scores"]:
+        t = speech["scores"]["speaker_time"]
+        lines.append(
+            f"  speaker time: credited {t['credited']:.3f}, to the wrong person {t['misattributed']:.3f}, "
+            f"to nobody {t['unnamed']:.3f}"
+        )
+    return lines
 
 
 def find_in_recording(

@@ -6,6 +6,7 @@ cues: auto  # auto: direction where the audio has ≥ 2 channels and a microphon
             # (and alone without audio) | sound: direction only | sight: the mouth only | both: direction and mouth
 audio: null  # null: the video's own audio track | a WAV file recorded with it | (estimate, live) mic:<device index>
 decide_ms: 160  # after voice activity is confirmed, evidence gathered this much longer before naming the speaker
+split_turns: true  # a named stretch is split where another person takes over without a pause (docs/speakers.md)
 voice:  # voice activity (addressee/perception/audio/voice.py); Silero's own defaults
   backend: silero  # silero: Silero VAD's ONNX model (silero-vad package) on ONNX Runtime | webrtc: WebRTC VAD
   onset: 0.5  # speech starts when a frame's speech probability reaches this

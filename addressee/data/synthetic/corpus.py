@@ -35,6 +35,7 @@ from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
 from addressee.data.synthetic.sound import SlotKey, speaker_voice, utterance_speech
 from addressee.data.synthetic.speech_plan import Speech
+from addressee.errors import AddresseeError
 from addressee.files import atomic_write_bytes
 from addressee.grid import FRAME_MS, sample_ms
 from addressee.paths import cache_dir
@@ -56,9 +57,17 @@ class SyntheticConfig:
     scale: float = 1.0  # 1.0 ≈ the paper's corpus (≈1,800 sequences after flipping)
     n_slots: int = 10
     swap_keypoints: bool = True  # method §5 project default; False = the reference's flip
+    abutting: float = 0.0  # share of speaker changes with no pause between the two turns (docs/synthetic.md)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.abutting <= 1.0:
+            raise AddresseeError("abutting", f"is {self.abutting}; expected a share from 0 to 1")
 
     def key(self) -> str:
-        payload = json.dumps({**asdict(self), "version": GENERATOR_VERSION}, sort_keys=True)
+        fields = asdict(self)
+        if not self.abutting:  # left out at its default: the corpora made before it keep their keys
+            del fields["abutting"]
+        payload = json.dumps({**fields, "version": GENERATOR_VERSION}, sort_keys=True)
         return hashlib.sha1(payload.encode()).hexdigest()[:12]
 
 
@@ -109,10 +118,14 @@ def render_slot(config: SyntheticConfig, index: int, progress: tqdm | None = Non
     now_ms = 0
     out: dict[str, list] = {"faces": [], "poses": [], "rows": []}
     sequence_id = 0
+    abut = np.random.default_rng(np.random.SeedSequence([config.seed, index, STREAM_VERSION, 1]))  # its own stream
     for utterance_id, (side, addressee, n) in enumerate(plan):
         # pauses, the robot's turns; utterances start on the 80 ms grid that the raw-video corpus
         # samples, and each frame stands for the centre of its 80 ms window
-        now_ms += FRAME_MS * int(rng.integers(4, 32))
+        pause = FRAME_MS * int(rng.integers(4, 32))
+        if config.abutting and utterance_id and side != plan[utterance_id - 1][0] and abut.random() < config.abutting:
+            pause = 0  # the other person takes over without a pause
+        now_ms += pause
         times = [sample_ms(now_ms, i) for i in range(n)]
         speaker = scene.speakers[side]
         emit = None

@@ -31,8 +31,9 @@ class FoundUtterance:
     source: str = ""
     sound: tuple[str | None, float] = (None, 0.0)
     sight: tuple[str | None, float] = (None, 0.0)
-    onset_known_ms: float = 0.0  # when voice activity confirmed it
+    onset_known_ms: float = 0.0  # when voice activity confirmed it (a hand-over: when it was found)
     known_ms: float | None = None
+    handed_over: bool = False  # it began where another person's turn ended, without a pause
 
     def row(self) -> dict[str, object]:
         return {

@@ -11,7 +11,8 @@ stretch's own, padded start), from the evidence since that start: the direction 
 audio mapped onto the people's bearings in the image, and each person's mouth motion. With both cues
 the more confident wins when they disagree. Without audio the mouth alone says when and who. With one
 person in view throughout the stretch, that person speaks (`ALONE`) unless their mouth, measured
-still, says someone out of view does.
+still, says someone out of view does. A named stretch is split where another person takes over
+without a pause (`handover.py`).
 
 One `SpeechTracker` serves a file (`python -m addressee.speakers`) and a live stream (fed beside the
 streaming estimator, addressee/serving/replay.py): it is causal, so a recording found offline and
@@ -35,12 +36,11 @@ from addressee.perception.vision.keypoints import order_people
 from addressee.perception.vision.mouth_motion import MouthMotion
 from addressee.perception.vision.mouth_opening import MouthOpening
 from addressee.perception.who_speaks.bearings import bearings, side_of
+from addressee.perception.who_speaks.cues import fuse, lone_speaker
 from addressee.perception.who_speaks.found import FoundUtterance, SpeechEvent
+from addressee.perception.who_speaks.handover import SOUND_EVERY_MS, HandOver
 from addressee.perception.who_speaks.plan import Plan
 
-#: The confidence in the one person in view as the speaker when their mouth was not measured (no face
-#: found, or no sight cue): nothing says otherwise, nothing confirms it.
-ALONE_UNSEEN_CONFIDENCE = 0.5
 #: How long the count of people in view is kept (ms): longer than any stretch's wait for its decision.
 VIEW_KEEP_MS = 10_000.0
 
@@ -66,6 +66,7 @@ class SpeechTracker:
         parts = dict(parts or {})
         self.settings, self.plan, self.width, self.rate = settings, plan, int(width), int(rate)
         self.decide_ms = float(settings["decide_ms"])
+        self.split_turns = bool(settings["split_turns"])
         self.voice = parts.get("voice")
         if self.voice is None and plan.voice:
             self.voice = VoiceActivity(VoiceConfig(**settings["voice"]))
@@ -91,6 +92,9 @@ class SpeechTracker:
         self.counts = {"voice": 0, "direction": 0, "mouth": 0}
         self.speaking_sight: str | None = None  # mouth-only mode: who is speaking now
         self.in_view: deque[tuple[float, int]] = deque()  # (frame time, people in it: 0, 1 or 2 for two or more)
+        window = self.motion.window_ms if self.motion is not None else 800.0
+        self.handover = HandOver(self.decide_ms, window)
+        self.recent_sound: tuple[float, tuple[str | None, float]] = (-np.inf, (None, 0.0))  # (when, answer)
 
     def lookback_ms(self) -> float:
         """How far back a speaker named now may start: what the estimator must keep of its frames. With
@@ -157,6 +161,7 @@ class SpeechTracker:
                 out += self._sight_alone(float(time_ms), sides)
         if self.plan.voice:
             out += self._maybe_decide(self.audio_ms)  # decisions follow the audio's clock
+            out += self._maybe_hand_over(float(time_ms))
         return out
 
     def close(self, time_ms: float) -> list[SpeechEvent]:
@@ -175,6 +180,7 @@ class SpeechTracker:
     # ------------------------------------------------------------------------------------ decisions
     def _open(self, start_ms: float, known_ms: float) -> list[SpeechEvent]:
         out = self._close(start_ms, known_ms) if self.open is not None else []
+        self.handover.reset()
         self.open = _Stretch(FoundUtterance(start_ms=start_ms, onset_known_ms=known_ms), audio_from=start_ms)
         return out
 
@@ -196,9 +202,37 @@ class SpeechTracker:
             return []
         return self._decide(stretch, now_ms)
 
+    def _maybe_hand_over(self, now_ms: float) -> list[SpeechEvent]:
+        """Turns that abut: the open, named stretch split where the cues over the last window have named
+        another person for `decide_ms` (`handover.py`); the newcomer's stretch starts there, named."""
+        stretch = self.open
+        if not self.split_turns or stretch is None or not stretch.named or stretch.utterance.speaker in (None, ALONE):
+            return []
+        u = stretch.utterance
+        window = self.handover.window_ms
+        sight = self._by_sight(now_ms - window, now_ms) if self.plan.sight else (None, 0.0)
+        # the direction costs ~20 ms: found again only without sight, or when the mouths name someone else
+        asked = not self.plan.sight or sight[0] not in (None, u.speaker)
+        if self.plan.sound and asked and now_ms - self.recent_sound[0] >= SOUND_EVERY_MS:
+            self.recent_sound = (now_ms, self._by_sound(max(stretch.audio_from, now_ms - window)))
+        sound = self.recent_sound[1] if self.plan.sound and asked else (None, 0.0)
+        who, confidence, source = fuse(sound, sight)
+        assert u.speaker is not None  # named, not alone: checked above
+        changed = self.handover.update(u.speaker, (who, confidence), now_ms)
+        if changed is None or who is None:
+            return []
+        split = min(max(changed, u.start_ms), now_ms)
+        u.end_ms = split
+        self.found.append(u)
+        taken = FoundUtterance(start_ms=split, speaker=who, confidence=confidence, source=source, sound=sound,
+                               sight=sight, onset_known_ms=now_ms, known_ms=now_ms, handed_over=True)  # fmt: skip
+        self.open = _Stretch(taken, audio_from=split, named=True)
+        return [SpeechEvent(who, split, now_ms, taken)]  # the newcomer's start ends the turn before
+
     def _decide(self, stretch: _Stretch, now_ms: float) -> list[SpeechEvent]:
         """Name the stretch's speaker from the evidence since its start."""
         stretch.named = True
+        self.handover.reset()
         u = stretch.utterance
         u.known_ms = now_ms
         if self._alone(u.start_ms, now_ms):
@@ -221,18 +255,7 @@ class SpeechTracker:
         return bool(counts) and all(n == 1 for n in counts)
 
     def _by_lone_mouth(self, start_ms: float, end_ms: float) -> tuple[str | None, float]:
-        """The one person in view as the speaker, and how sure: their mouth's speaking score over the
-        stretch against the threshold (capped at 1), `ALONE_UNSEEN_CONFIDENCE` when it was not measured.
-        A mouth measured still (under the level at which the mouths alone end a turn) says that someone
-        out of view speaks: nobody is named."""
-        if self.motion is None:
-            return ALONE, ALONE_UNSEEN_CONFIDENCE
-        score, _ = self.motion.score(ALONE, start_ms, end_ms)
-        if not np.isfinite(score):
-            return ALONE, ALONE_UNSEEN_CONFIDENCE
-        if score < self.motion.off_threshold:
-            return None, 0.0
-        return ALONE, min(1.0, float(score) / self.motion.threshold)
+        return lone_speaker(self.motion, start_ms, end_ms)
 
     def _by_sound(self, from_ms: float) -> tuple[str | None, float]:
         chunks = [(t, a) for t, a in self.audio if t + 1000.0 * a.shape[1] / self.rate > from_ms]
@@ -308,18 +331,3 @@ class SpeechTracker:
     def timings_ms(self) -> dict[str, float]:
         """Mean ms per voice-activity push, per direction and per frame's mouths."""
         return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in self.seconds}
-
-
-def fuse(sound: tuple[str | None, float], sight: tuple[str | None, float]) -> tuple[str | None, float, str]:
-    """The speaker from the two cues: the one that named someone, or both agreeing (confidence combined
-    as independent), or the more confident when they disagree. Returns (speaker, confidence, source)."""
-    (s_side, s_conf), (m_side, m_conf) = sound, sight
-    if s_side is None and m_side is None:
-        return None, 0.0, ""
-    if m_side is None:
-        return s_side, s_conf, "sound"
-    if s_side is None:
-        return m_side, m_conf, "sight"
-    if s_side == m_side:
-        return s_side, 1.0 - (1.0 - s_conf) * (1.0 - m_conf), "sound+sight"
-    return (s_side, s_conf - m_conf, "sound") if s_conf >= m_conf else (m_side, m_conf - s_conf, "sight")
