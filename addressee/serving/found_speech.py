@@ -97,7 +97,7 @@ def speech_summary(
         "named": len(named),
         "handed_over": sum(u.handed_over for u in named),
         # every stretch nobody could be named for, with its times (ms): not only how many
-        "unnamed": [[round(u.start_ms), round(float(u.end_ms))] for u in found if u.speaker is None],
+        "unnamed": [[round(u.start_ms), round(u.end_ms or u.start_ms)] for u in found if u.speaker is None],
         "by_source": {s: sum(u.source == s for u in named) for s in sorted({u.source for u in named})},
         "latency_ms": {
             "voice_confirmed": _stats([u.onset_known_ms - u.start_ms for u in named if not u.handed_over]),
@@ -126,7 +126,9 @@ def speech_summary(
             },
             "speaker_time": {
                 k: round(v, 4)
-                for k, v in speaker_time(truth, [(u.speaker, u.start_ms, float(u.end_ms)) for u in found]).items()
+                for k, v in speaker_time(
+                    truth, [(u.speaker, u.start_ms, u.end_ms or u.start_ms) for u in found]
+                ).items()
             },
             "annotated_utterances": len(labels),
         }
