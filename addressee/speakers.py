@@ -48,6 +48,7 @@ def find_speakers(cfg: DictConfig) -> dict:
         **played,
         "threads": torch.get_num_threads(),
         **speech_summary(tracker, labels),
+        "faults": tracker.faults,  # the sound's: late, gaps, none at all (each also logged when found)
     }
     summary["unnamed_stretches"] = write_found(tracker.found, out, labels)
     atomic_write_bytes(out.with_suffix(".json"), (json.dumps(summary, indent=2, allow_nan=True) + "\n").encode())

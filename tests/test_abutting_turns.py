@@ -38,7 +38,7 @@ def tracker(change: float = CHANGE) -> SpeechTracker:
         "motion": MouthMotion(backend="pixels"),
     }
     t = SpeechTracker(s, plan, WIDTH, parts=parts)
-    t.clock = state  # the scripted mouths read the feed's time
+    t.script_time = state  # the scripted mouths read the feed's time
     return t
 
 
@@ -47,7 +47,7 @@ def feed(track: SpeechTracker, until_ms: float = 6000.0, estimator=None) -> list
     play = Feed(estimator, track) if estimator is not None else None
     for k in range(int(until_ms / FRAME_MS)):
         t = k * FRAME_MS
-        track.clock["t"] = t
+        track.script_time["t"] = t
         sound = np.full(BLOCK, 0.2 if VOICE[0] <= t < VOICE[1] else 0.0, np.float32)
         if play is None:
             track.push_frame(image, t, two_people())

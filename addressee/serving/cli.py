@@ -28,6 +28,7 @@ from addressee.errors import AddresseeError
 from addressee.files import atomic_dir
 from addressee.schemas import check
 from addressee.serving.annotate import annotate
+from addressee.serving.faults import describe, summarise
 from addressee.serving.found_speech import found_lines, label_turns, speech_summary, speech_tracker, write_found
 from addressee.serving.microphone import Microphone
 from addressee.serving.recording import Ahead, FrameSource, LockedPose, OpenPoseFolder, read_turns, score_estimates
@@ -154,6 +155,7 @@ def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended) -
     scored = labels if labels is not None else turns
     given = (turns, drops, turn_of, ended, scored)
     summary = _summary(cfg, estimator, video, given, estimates, frames, seconds, found=tracker is not None)
+    summary["faults"] = summarise(estimator.faults, tracker.faults if tracker is not None else [], estimates)
     if speech is not None:
         summary["speech"] = speech
     (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True) + "\n")
@@ -280,6 +282,8 @@ def print_summary(summary: dict, out: Path) -> None:
             )
         for line in found_lines(speech):
             print(line)
+    if summary["faults"]:
+        print(f"  faults (summary.json lists each, with its windows): {describe(summary['faults'])}")
     dropped = {k: v for k, v in summary["utterances"]["dropped"].items() if v}
     if dropped:
         print(f"  utterances not streamed: {', '.join(f'{k} {v}' for k, v in dropped.items())}")

@@ -42,6 +42,7 @@ from addressee.models.loading import load_network
 from addressee.models.protocol import Network
 from addressee.perception.vision.frame import MISSING_POSE, SIDES, speaker_frame
 from addressee.perception.who_speaks.found import SpeechEvent
+from addressee.serving.faults import Faults
 from addressee.serving.runtime import ExportedModel
 from addressee.serving.stages import PoseSource, Stages
 from addressee.serving.utterance import Estimate, Frame, OpenUtterance, UtteranceEnd, check_pose
@@ -100,6 +101,7 @@ class StreamingEstimator:
         self.speech_events: list[SpeechEvent] = []  # what a speech tracker decided, in order
         # frames kept after they were needed, so that a speaker named late still starts where speech did
         self.keep_ms = 0.0
+        self.faults = Faults()  # a stalled camera, a speaker out of view: logged, and listed in the summary
         self.stages = Stages(model, pose_source, mediapipe)
         self.windows = Windows(self.stages, self.classes, hop, self.stats)
         self.missing = self.windows.missing  # windows without an estimate, by reason
@@ -198,6 +200,7 @@ class StreamingEstimator:
         if not self.accepts(time_ms):
             self.stats["frames_out_of_order"] += 1  # a camera glitch must not stop the robot: counted, skipped
             return []
+        self.faults.camera(self.last_ms, time_ms)
         if self.last_ms is not None:
             self.interval_ms = time_ms - self.last_ms
         self.stats["frames"] += 1
@@ -223,6 +226,7 @@ class StreamingEstimator:
             )
         out += self._advance(math.inf)
         self.frames.clear()
+        self.faults.close(stream_end)
         return out
 
     # ------------------------------------------------------------------------------------ the work
@@ -318,6 +322,7 @@ class StreamingEstimator:
     def _take(self, utterance: OpenUtterance, frame: Frame | None) -> None:
         # no frame shown yet at this time (the utterance began before the stream): nobody was seen
         embedding, reason = self._encode(frame, utterance.side) if frame is not None else (None, MISSING_POSE)
+        self.faults.view(utterance.id, utterance.speaker, utterance.grid_ms(utterance.taken), embedding is None, reason)
         self.stats["bridged"] += utterance.take(embedding, reason, self.bridge)
         self.stats["samples"] += 1
 

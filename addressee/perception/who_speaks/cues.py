@@ -3,6 +3,8 @@ the one person in view judged by their mouth. Each answer is (speaker or None, c
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from addressee.perception.vision.frame import ALONE
@@ -41,3 +43,11 @@ def lone_speaker(motion: MouthMotion | None, start_ms: float, end_ms: float) -> 
     if score < motion.off_threshold:
         return None, 0.0
     return ALONE, min(1.0, float(score) / motion.threshold)
+
+
+def alone_in_view(in_view: Iterable[tuple[float, int]], start_ms: float, end_ms: float) -> bool:
+    """Whether exactly one person was in view in every frame (time ms, people in it) seen from `start_ms`
+    to `end_ms`; with none seen there yet, in the last frame seen."""
+    seen = list(in_view)
+    counts = [n for t, n in seen if start_ms <= t <= end_ms] or [n for _, n in seen[-1:]]
+    return bool(counts) and all(n == 1 for n in counts)

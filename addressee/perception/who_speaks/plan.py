@@ -40,6 +40,7 @@ class Plan:
     microphones: MicArray | None
     hfov_deg: float
     mouth_backend: str = "facemesh"
+    notes: tuple[str, ...] = ()  # what was left out, and why (a live microphone without the channels named)
 
     @property
     def source(self) -> str:
@@ -71,8 +72,15 @@ def plan_cues(settings: dict, channels: int, sidecar: dict, where: str) -> Plan:
                 f"is not set, and {where} has no recording.json naming them: give stereo, nao or positions",
             )
     array = mic_array(microphones, "speech.direction.microphones") if want_sound else None
+    notes: tuple[str, ...] = ()
+    if array is not None and array.channels != channels and cues == "auto" and where.startswith("mic:"):
+        # live, and the direction only where it can be had: the loop runs on, without it
+        notes = (
+            f"{where} gives {channels} channel(s), the geometry {array.name!r} has {array.channels}: no direction",
+        )
+        want_sound, array = False, None
     if array is not None:
         array.check_channels(channels, where)
     sight = cues in ("sight", "both", "auto")  # auto: the mouth beside the direction, or alone
     mouth = settings["mouth"].get("backend") or sidecar.get("mouth_backend") or "facemesh"
-    return Plan(channels > 0, want_sound, sight, array, float(hfov), str(mouth))
+    return Plan(channels > 0, want_sound, sight, array, float(hfov), str(mouth), notes)

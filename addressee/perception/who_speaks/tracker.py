@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from addressee.perception.audio.continuity import SoundClock
 from addressee.perception.audio.direction import DirectionFinder
 from addressee.perception.audio.track import RATE
 from addressee.perception.audio.voice import BLOCK_MS, VoiceActivity, VoiceConfig
@@ -36,7 +37,7 @@ from addressee.perception.vision.keypoints import order_people
 from addressee.perception.vision.mouth_motion import MouthMotion
 from addressee.perception.vision.mouth_opening import MouthOpening
 from addressee.perception.who_speaks.bearings import bearings, side_of
-from addressee.perception.who_speaks.cues import fuse, lone_speaker
+from addressee.perception.who_speaks.cues import alone_in_view, fuse, lone_speaker
 from addressee.perception.who_speaks.found import FoundUtterance, SpeechEvent
 from addressee.perception.who_speaks.handover import SOUND_EVERY_MS, HandOver
 from addressee.perception.who_speaks.plan import Plan
@@ -95,6 +96,10 @@ class SpeechTracker:
         window = self.motion.window_ms if self.motion is not None else 800.0
         self.handover = HandOver(self.decide_ms, window)
         self.recent_sound: tuple[float, tuple[str | None, float]] = (-np.inf, (None, 0.0))  # (when, answer)
+        self.clock = SoundClock(self.rate)  # where the sound is; its faults (`faults`)
+        for note in plan.notes:
+            self.clock.fault("microphones", 0.0, float("inf"), note)
+        self.started_ms: float | None = None  # the first frame's time
 
     def lookback_ms(self) -> float:
         """How far back a speaker named now may start: what the estimator must keep of its frames. With
@@ -117,18 +122,22 @@ class SpeechTracker:
             samples = samples[None]
         if self.voice is None:
             return []
+        heard_to = self.clock.end_ms
+        samples, time_ms, restart = self.clock.follow_on(samples, float(time_ms))  # late, overlapping, gaps
+        out: list[SpeechEvent] = []
+        if restart:  # a long gap: the speech before it ends where the sound stopped
+            assert heard_to is not None  # a restart follows sound heard
+            out += self._flush(heard_to)
+            self.audio.clear()
+        if not samples.shape[1]:
+            return out
         self.audio.append((float(time_ms), samples))
         self.audio_ms = float(time_ms) + 1000.0 * samples.shape[1] / self.rate
         start = time.perf_counter()
         events = self.voice.push(samples.mean(axis=0), float(time_ms))
         self.seconds["voice"] += time.perf_counter() - start
         self.counts["voice"] += 1
-        out: list[SpeechEvent] = []
-        for event in events:
-            if event.kind == "start":
-                out += self._open(event.time_ms, event.known_ms)
-            else:
-                out += self._close(event.time_ms, event.known_ms)
+        out += self._voiced(events)
         out += self._maybe_decide(self.audio_ms)
         self._forget_audio()
         return out
@@ -145,6 +154,9 @@ class SpeechTracker:
         ordered = order_people(people)
         self.bearings = bearings(people, self.width, self.plan.hfov_deg) or self.bearings  # the last seen
         self.in_view.append((float(time_ms), len(ordered)))
+        self.started_ms = float(time_ms) if self.started_ms is None else self.started_ms
+        if self.plan.voice:
+            self.clock.frame(float(time_ms), self.started_ms)  # no sound at all: one line, once
         while self.in_view and self.in_view[0][0] < float(time_ms) - VIEW_KEEP_MS:
             self.in_view.popleft()
         out: list[SpeechEvent] = []
@@ -164,20 +176,33 @@ class SpeechTracker:
             out += self._maybe_hand_over(float(time_ms))
         return out
 
+    @property
+    def faults(self) -> list[dict]:
+        """The sound's faults (late, gaps, none at all), each logged once when found (continuity.py)."""
+        return self.clock.faults
+
     def close(self, time_ms: float) -> list[SpeechEvent]:
         """The stream ended at `time_ms`: an open stretch ends there."""
-        out: list[SpeechEvent] = []
-        if self.voice is not None:
-            for event in self.voice.flush(float(time_ms)):
-                if event.kind == "start":
-                    out += self._open(event.time_ms, event.known_ms)
-                else:
-                    out += self._close(event.time_ms, event.known_ms)
+        self.clock.close(time_ms)
+        return self._flush(time_ms)
+
+    def _flush(self, time_ms: float) -> list[SpeechEvent]:
+        """The sound stopped at `time_ms` (the stream's end, or a long gap): voice activity's stream and
+        an open stretch end there."""
+        out = self._voiced(self.voice.flush(float(time_ms))) if self.voice is not None else []
         if self.open is not None:
             out += self._close(float(time_ms), float(time_ms))
         return out
 
     # ------------------------------------------------------------------------------------ decisions
+    def _voiced(self, events) -> list[SpeechEvent]:
+        """Voice activity's starts and ends: stretches opened and closed."""
+        out: list[SpeechEvent] = []
+        for event in events:
+            opens = event.kind == "start"
+            out += self._open(event.time_ms, event.known_ms) if opens else self._close(event.time_ms, event.known_ms)
+        return out
+
     def _open(self, start_ms: float, known_ms: float) -> list[SpeechEvent]:
         out = self._close(start_ms, known_ms) if self.open is not None else []
         self.handover.reset()
@@ -235,8 +260,8 @@ class SpeechTracker:
         self.handover.reset()
         u = stretch.utterance
         u.known_ms = now_ms
-        if self._alone(u.start_ms, now_ms):
-            u.sight = self._by_lone_mouth(u.start_ms, now_ms)
+        if alone_in_view(self.in_view, u.start_ms, now_ms):
+            u.sight = lone_speaker(self.motion, u.start_ms, now_ms)
             u.speaker, u.confidence, u.source = u.sight[0], u.sight[1], "alone" if u.sight[0] else ""
             return [SpeechEvent(u.speaker, u.start_ms, now_ms, u)] if u.speaker is not None else []
         if self.plan.sound:
@@ -245,17 +270,6 @@ class SpeechTracker:
             u.sight = self._by_sight(u.start_ms, now_ms)
         u.speaker, u.confidence, u.source = fuse(u.sound, u.sight)
         return [SpeechEvent(u.speaker, u.start_ms, now_ms, u)] if u.speaker is not None else []
-
-    def _alone(self, start_ms: float, end_ms: float) -> bool:
-        """Whether exactly one person was in view in every frame seen from `start_ms` to `end_ms` (with
-        none seen there yet: in the last frame seen)."""
-        counts = [n for t, n in self.in_view if start_ms <= t <= end_ms]
-        if not counts:
-            counts = [self.in_view[-1][1]] if self.in_view else []
-        return bool(counts) and all(n == 1 for n in counts)
-
-    def _by_lone_mouth(self, start_ms: float, end_ms: float) -> tuple[str | None, float]:
-        return lone_speaker(self.motion, start_ms, end_ms)
 
     def _by_sound(self, from_ms: float) -> tuple[str | None, float]:
         chunks = [(t, a) for t, a in self.audio if t + 1000.0 * a.shape[1] / self.rate > from_ms]
@@ -315,8 +329,8 @@ class SpeechTracker:
             start = time_ms - self.motion.window_ms / 2.0
             start = max(start, self.found[-1].end_ms or 0.0) if self.found else start
             u = FoundUtterance(start_ms=start, speaker=who, onset_known_ms=time_ms, known_ms=time_ms)
-            by = self._by_lone_mouth if who == ALONE else self._by_sight
-            u.sight = (who, by(start, time_ms)[1])
+            by = lone_speaker(self.motion, start, time_ms) if who == ALONE else self._by_sight(start, time_ms)
+            u.sight = (who, by[1])
             u.confidence, u.source = u.sight[1], "sight"
             self.open = _Stretch(u, start, named=True)
             out.append(SpeechEvent(who, start, time_ms, u))
