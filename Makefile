@@ -65,6 +65,7 @@ bench: $(STAMP)  ## data, training, preprocessing, serving, speech, export, expl
 	$(BIN)/python benchmarks/bench_preprocess.py
 	$(BIN)/python benchmarks/bench_serving.py $(if $(VIDEO),--video $(VIDEO))
 	$(BIN)/python benchmarks/bench_speakers.py $(if $(SPEECH_VIDEO),--video $(SPEECH_VIDEO))
+	$(BIN)/python benchmarks/bench_real_speech.py
 	$(BIN)/python benchmarks/bench_export.py $(if $(RUN),--run $(RUN))
 	$(BIN)/python benchmarks/bench_explain.py $(if $(RUN),--run $(RUN))
 	$(BIN)/python benchmarks/bench_models.py $(if $(XAE_CODE),--reference $(XAE_CODE))

@@ -1,0 +1,114 @@
+"""Voice activity on real speech against a reference annotation (docs/speakers.md#real-speech).
+
+    python benchmarks/bench_real_speech.py [--media DIR]      (make bench)
+
+The recording is pyannote-audio's `tutorials/assets/sample.wav` (30 s of a real two-person conversation,
+mono 16 kHz) with its reference annotation `sample.rttm` (MIT, © CNRS; not shipped with this project).
+Put both in `--media` (default outputs/media/pyannote-sample/); the script checks their SHA-256 and, when
+they are missing or differ, says where to get them in one line and exits 0 without a figure.
+
+Printed per voice detector (Silero, WebRTC): the detection error rate and its parts (pyannote.metrics'
+definition, no collar), the reference's speech regions (the union of the speakers' turns) matched by a
+found stretch, and the median onset and offset errors; then the streaming detector's latency (how long
+after a stretch began it was confirmed). The target is a detection error of at most 5 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from pathlib import Path
+
+from addressee.evaluation.speech_scores import boundary_errors, detection_error
+from addressee.paths import PROJECT_DIR
+from addressee.perception.audio.track import RATE, read_audio
+from addressee.perception.audio.voice import VoiceActivity, VoiceConfig, detect_speech
+
+SOURCE = "https://github.com/pyannote/pyannote-audio/raw/b749285c5cdd4636b2edc7f766f1352c8dde9369/tutorials/assets/"
+FILES = {  # name → SHA-256
+    "sample.wav": "c319b4abca767b124e41432d364fd7df006cb26bb79d09326c487d606a134e6e",
+    "sample.rttm": "d78fe62c69d8e6dcbb42c26adfce83faccb374c5a1e6d987fe37f85f1c173c87",
+}
+TARGET = 0.05
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_rttm(path: Path) -> list[tuple[str, float, float]]:
+    """(speaker, start ms, end ms) per SPEAKER line of an RTTM file."""
+    turns = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        fields = line.split()
+        if not fields or fields[0] != "SPEAKER":
+            continue
+        try:
+            start, duration = float(fields[3]), float(fields[4])
+        except (IndexError, ValueError):
+            sys.exit(f"{path}: line {number} is not an RTTM SPEAKER line")
+        turns.append((fields[7], 1000.0 * start, 1000.0 * (start + duration)))
+    return turns
+
+
+def regions(turns: list[tuple[str, float, float]]) -> list[tuple[float, float]]:
+    """The union of the turns: speech regions, whoever speaks."""
+    merged: list[list[float]] = []
+    for _, start, end in sorted(turns, key=lambda t: t[1]):
+        if merged and start <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], end)
+        else:
+            merged.append([start, end])
+    return [(a, b) for a, b in merged]
+
+
+def streamed_latency(samples, config: VoiceConfig) -> list[float]:
+    """Each stretch's confirmation delay (ms) when the audio is streamed in 96 ms blocks."""
+    voice, block, delays = VoiceActivity(config), 1536, []
+    for begin in range(0, samples.size, block):
+        for event in voice.push(samples[begin : begin + block], 1000.0 * begin / RATE):
+            if event.kind == "start":
+                delays.append(event.known_ms - event.time_ms)
+    return delays
+
+
+def main(argv: list[str]) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--media", type=Path, default=PROJECT_DIR / "outputs" / "media" / "pyannote-sample")
+    args = parser.parse_args(argv)
+    wav, rttm = args.media / "sample.wav", args.media / "sample.rttm"
+    for path in (wav, rttm):
+        if not path.is_file() or sha256(path) != FILES[path.name]:
+            print(f"bench_real_speech.py skipped: {path} is missing or not the expected file (get {SOURCE}{path.name})")
+            return
+    reference_turns = read_rttm(rttm)
+    reference = regions(reference_turns)
+    samples = read_audio(wav).mono()
+    speakers = len({s for s, _, _ in reference_turns})
+    print(
+        f"{wav.name}: {samples.size / RATE:.1f} s, {len(reference_turns)} turns of {speakers} speakers, "
+        f"{len(reference)} speech regions"
+    )
+    columns = (("DER", 6), ("false alarm", 12), ("missed", 7), ("matched", 8), ("onset ms", 9), ("offset ms", 10))
+    print(f"{'detector':<8} " + " ".join(f"{name:>{width}}" for name, width in columns) + f" {'s':>5}")
+    rates = {}
+    for backend in ("silero", "webrtc"):
+        start = time.perf_counter()
+        found = detect_speech(samples, RATE, VoiceConfig(backend=backend))
+        seconds = time.perf_counter() - start
+        d, b = detection_error(reference, found), boundary_errors(reference, found)
+        rates[backend] = d["detection_error_rate"]
+        print(
+            f"{backend:<8} {d['detection_error_rate']:>6.3f} {d['false_alarm_rate']:>12.3f} {d['miss_rate']:>7.3f} "
+            f"{b['matched']:>8.2f} {b['onset_median_abs_ms']:>9.0f} {b['offset_median_abs_ms']:>10.0f} {seconds:>5.2f}"
+        )
+    delays = sorted(round(d) for d in streamed_latency(samples, VoiceConfig()))
+    print(f"streamed (silero, 96 ms blocks): stretches confirmed {delays} ms after they began")
+    silero = rates["silero"]
+    print(f"silero's detection error {silero:.3f}: {'within' if silero <= TARGET else 'OVER'} the {TARGET:.0%} target")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
