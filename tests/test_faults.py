@@ -109,3 +109,15 @@ def test_a_live_microphone_without_the_channels_named_runs_without_a_direction()
     assert [f["kind"] for f in tracker.faults] == ["microphones"]
     with pytest.raises(AddresseeError, match="clip.avi: has 2 audio channel"):  # a recording: refused, as before
         plan_cues(s, 2, {}, "clip.avi")
+
+
+def test_someone_joining_a_lone_speaker_is_a_fault_of_its_own(run):
+    estimator = StreamingEstimator.from_run(run)
+    out = estimator.speech("alone", 0.0)
+    for k in range(40):
+        t = 80.0 * k
+        out += estimator.push(IMAGE, t, two_people() if 960 <= t < 1600 else two_people()[:1])
+    out += estimator.close()
+    faults = summarise(estimator.faults, [], out)
+    assert [(f["kind"], f["from_ms"], f["to_ms"]) for f in faults] == [("not alone", 1000.0, 1640.0)]
+    assert {e.reason for e in out} == {"", "not alone"}

@@ -12,7 +12,7 @@ import math
 from dataclasses import asdict, dataclass, field
 
 from addressee.grid import FRAME_MS
-from addressee.perception.vision.frame import MISSING_FACE
+from addressee.perception.vision.frame import MISSING_FACE, NOT_ALONE
 
 log = logging.getLogger("addressee.serving")
 
@@ -60,8 +60,9 @@ class Faults:
 
     def view(self, utterance: int, speaker: str, time_ms: float, lost: bool, reason: str) -> None:
         """A grid sample of `utterance`: its speaker (or the other person, whom who-is-who needs) gone from
-        view after being seen opens an "out of view" fault; back in view, it ends there. A face not found
-        in a pose that is there is not a person leaving."""
+        view after being seen opens an "out of view" fault, and someone joining a lone speaker a "not
+        alone" one; once the speaker's frames are whole again, it ends there. A face not found in a pose
+        that is there is neither."""
         fault = self._out.get(utterance)
         if not lost:
             self._seen.add(utterance)
@@ -69,10 +70,12 @@ class Faults:
                 fault.to_ms = float(time_ms)
                 del self._out[utterance]
         elif reason != MISSING_FACE and fault is None and utterance in self._seen:
-            what = (
-                f"utterance {utterance} ({speaker}): {reason}, someone left the view; no estimate until they are back"
+            joined = reason == NOT_ALONE  # a lone speaker joined by someone: whose face it is is not known
+            kind, change = (
+                ("not alone", "someone came into view") if joined else ("out of view", "someone left the view")
             )
-            self._out[utterance] = self.add("out of view", time_ms, math.inf, what)
+            what = f"utterance {utterance} ({speaker}): {reason}, {change}; no estimate until that ends"
+            self._out[utterance] = self.add(kind, time_ms, math.inf, what)
 
     def close(self, end_ms: float) -> None:
         """The stream ended: what was still going on ends there."""

@@ -55,7 +55,7 @@ GRID_SLACK_MS = 1.0
 
 @dataclass(frozen=True)
 class Turn:
-    """One utterance to replay: `speaker` ("left" | "right") from `start_ms` to `end_ms`, and its
+    """One utterance to replay: `speaker` ("left" | "right" | "alone") from `start_ms` to `end_ms`, and its
     addressee when known (for scoring)."""
 
     speaker: str

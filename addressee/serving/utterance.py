@@ -29,7 +29,7 @@ class Estimate:
     and `reason` says why (`missing face`, `missing pose`)."""
 
     time_ms: float  # stream time of the push that completed the window
-    speaker: str  # "left" | "right"
+    speaker: str  # "left" | "right" | "alone"
     utterance: int  # the stream's utterance counter, from 0
     position: int  # index of the window in its utterance, from 0
     window_start_ms: float
