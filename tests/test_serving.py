@@ -150,6 +150,10 @@ def test_estimates_csv_mp4_and_summary(recording, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == n and summary["real_time_factor"] > 0
     assert summary["stream"]["windows"] == len(table)
+    work, encode = summary["per_frame_ms"], summary["stage_ms"]["encode"]
+    assert work["n"] == n and 0 < work["p50"] <= work["p95"] <= work["max"]
+    assert encode["n"] > 0 and encode["p50"] <= encode["p95"] <= encode["max"]
+    assert summary["faults"] == []  # a recording played whole: no fault
     offline = offline_table(run, recording.parents[1] / "store")
     offline = offline[offline["label"].isin(("ROBOT", "LEFT", "RIGHT"))]
     expected = score(offline, ("ROBOT", "LEFT", "RIGHT"))

@@ -33,6 +33,7 @@ from addressee.serving.found_speech import found_lines, label_turns, speech_summ
 from addressee.serving.microphone import Microphone
 from addressee.serving.recording import Ahead, FrameSource, LockedPose, OpenPoseFolder, read_turns, score_estimates
 from addressee.serving.replay import Feed, FrameShown, SoundHeard, StreamEnd, Turn, TurnEdge, open_audio, timeline
+from addressee.serving.stages import spread_ms
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
 
@@ -172,6 +173,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
     current: int | None = None  # the turn now speaking
     estimates: list[Estimate] = []
     latest: Estimate | None = None  # drawn on the frames: the last estimate that came with sound or a frame
+    work, since = [], 0.0  # each frame's work (ms): its own and the sound's since the frame before
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
     source = estimator.stages.pose_source if cfg.pose.source == "mediapipe" else None
@@ -189,12 +191,17 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
                     estimates += estimator.speech(None, event.time_ms)
                     current = None
             elif isinstance(event, SoundHeard):  # the sound heard before the next frame, as a microphone gives it
+                began = time.perf_counter()
                 new = feed.sound(event.samples, event.time_ms)
+                since += time.perf_counter() - began
                 estimates += new
                 latest = new[-1] if new else latest
             elif isinstance(event, FrameShown):
+                began = time.perf_counter()
                 people = poses(event.index) if poses is not None else event.people
                 new = feed.frame(event.image, event.time_ms, people)
+                work.append(1000.0 * (since + time.perf_counter() - began))
+                since = 0.0
                 estimates += new
                 latest = new[-1] if new else latest
                 if writer is not None:
@@ -210,6 +217,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
                 estimates += feed.end(event.time_ms)
     if isinstance(frames, Ahead):  # poses found ahead count as the estimator's own
         estimator.stages.done("pose", frames.pose_seconds, frames.posed)
+    estimator.stages.frame_work_ms = work
     return estimates, turn_of, played, time.perf_counter() - start
 
 
@@ -234,6 +242,10 @@ def _summary(
         "real_time_factor": round(video_seconds / seconds, 3) if seconds else None,
         "threads": torch.get_num_threads(),
         "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
+        # the whole work of a frame on the loop's thread (poses found there, crop, encoding, decisions, and
+        # the sound heard since the frame before: voice, direction, mouths), and each stage's calls
+        "per_frame_ms": spread_ms(estimator.stages.frame_work_ms),
+        "stage_ms": estimator.stages.percentiles_ms(),
         "who_speaks": "found" if found else "given",
         "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops}
         if not found
@@ -259,8 +271,11 @@ def print_summary(summary: dict, out: Path) -> None:
         f"{summary['frames']} frames ({summary['video_seconds']:.1f} s of video) in {summary['seconds']:.1f} s: "
         f"{summary['real_time_factor']}× real time, {summary['threads']} thread(s)"
     )
-    t = summary["timings_ms"]
+    t, w = summary["timings_ms"], summary["per_frame_ms"]
     print(f"  per frame: pose {t['pose']:.1f} ms, encoding {t['encode']:.1f} ms; per decision {t['decide']:.2f} ms")
+    if w is not None:
+        p50, p95, top = w["p50"], w["p95"], w["max"]
+        print(f"  a frame's whole work: median {p50:.1f} ms, 95th percentile {p95:.1f} ms, max {top:.1f} ms")
     missing = ", ".join(f"{k} {v}" for k, v in summary["windows_without_estimate"].items()) or "none"
     print(
         f"  {stream['utterances']} utterances, {stream['windows']} windows, {stream['estimates']} estimates "

@@ -38,6 +38,8 @@ class Stages:
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
         self.seconds = dict.fromkeys(STAGES, 0.0)
         self.counts = dict.fromkeys(STAGES, 0)
+        self.calls: dict[str, list[float]] = {k: [] for k in STAGES}  # each call's ms, for the percentiles
+        self.frame_work_ms: list[float] = []  # each frame's whole work, as a player of the stream measured it
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -80,7 +82,23 @@ class Stages:
         """Count work on `stage`: this object's, or done elsewhere for the stream (poses found ahead)."""
         self.seconds[stage] += seconds
         self.counts[stage] += calls
+        if calls == 1:  # (work counted in bulk, done elsewhere, has no per-call times)
+            self.calls[stage].append(1000.0 * seconds)
 
     def timings_ms(self) -> dict[str, float]:
         """Mean milliseconds per pose estimation, per frame encoding and per decision (temporal part)."""
         return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in STAGES}
+
+    def percentiles_ms(self) -> dict[str, dict[str, float] | None]:
+        """Per stage, the median, 95th percentile and maximum of its calls' milliseconds (None: no call
+        timed here)."""
+        return {k: spread_ms(v) for k, v in self.calls.items()}
+
+
+def spread_ms(values: list[float]) -> dict[str, float] | None:
+    """The median, 95th percentile and maximum of some durations (ms), and how many; None for none."""
+    if not values:
+        return None
+    v = np.asarray(values, dtype=np.float64)
+    p50, p95 = np.percentile(v, [50, 95])
+    return {"p50": round(float(p50), 2), "p95": round(float(p95), 2), "max": round(float(v.max()), 2), "n": len(v)}
