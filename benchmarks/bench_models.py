@@ -15,7 +15,9 @@ autocast. `--reference` is the PYTHONPATH that imports `XAE` and `timm` (timm ne
 module standing in for it is enough). Nothing of theirs is part of this project: point it at your copy.
 
 From the XAE step time it extrapolates one fold (8 epochs over the fold's training sequences) and the
-follow-up paper's protocol (10 folds × 5 seeds).
+follow-up paper's protocol (10 folds × 5 seeds): one run at a time on every thread, and in the layout
+`sweep=xae_protocol` runs (`--jobs`, default its `hydra.launcher.n_jobs`: that many runs at once, each
+on cpu_count // jobs threads, timed as that many processes stepping at once).
 """
 
 from __future__ import annotations
@@ -106,6 +108,27 @@ def our_step(overrides: list[str], steps: int) -> tuple[float, int, int]:
     return statistics.median(timer.times[3:]), int(cfg.data.batch_size), len(dm.train_dataloader())
 
 
+def protocol_jobs() -> int:
+    """The runs `sweep=xae_protocol` trains at once (its `hydra.launcher.n_jobs`)."""
+    from omegaconf import OmegaConf
+
+    from addressee.paths import CONF_DIR
+
+    return int(OmegaConf.load(CONF_DIR / "sweep" / "xae_protocol.yaml").hydra.launcher.n_jobs)
+
+
+def concurrent_step(jobs: int, steps: int, overrides: list[str]) -> float:
+    """The median XAE step (seconds) of `jobs` processes training at once, each on cpu_count // jobs
+    threads, as the protocol's sweep runs them (joblib's workers)."""
+    threads = str(max(1, (os.cpu_count() or 1) // jobs))
+    command = [sys.executable, __file__, "--xae-step", "--steps", str(steps), "--threads", threads, *overrides]
+    running = [subprocess.Popen(command, stdout=subprocess.PIPE, text=True) for _ in range(jobs)]
+    outputs = [process.communicate()[0] for process in running]
+    if any(process.returncode for process in running):
+        raise SystemExit("a concurrent XAE step measurement failed")
+    return statistics.median(float(json.loads(out.strip().splitlines()[-1])["step_s"]) for out in outputs)
+
+
 def reference_step(path: str, steps: int, precision: str, model: str = "xae") -> float:
     env = {**os.environ, "PYTHONPATH": path}
     threads = str(torch.get_num_threads())
@@ -129,11 +152,18 @@ def main(argv: list[str]) -> None:
     parser.add_argument("--rounds", type=int, default=3, help="with --reference: ours and theirs in turn, N times")
     parser.add_argument("--only", default=None, help="time only the rows whose label contains this (e.g. XAE)")
     parser.add_argument("--threads", type=int, default=None, help="CPU threads for both sides (default: torch's)")
+    parser.add_argument(
+        "--jobs", type=int, default=None, help="runs at once in the protocol's layout (default: the sweep's)"
+    )
+    parser.add_argument("--xae-step", action="store_true", help=argparse.SUPPRESS)  # concurrent_step's workers
     args, overrides = parser.parse_known_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     warnings.filterwarnings("ignore")
+    if args.xae_step:  # one worker of concurrent_step: the XAE step alone, as JSON
+        print(json.dumps({"step_s": our_step([*overrides, "model=xae"], args.steps)[0]}))
+        return
     print(f"{torch.get_num_threads()} CPU threads, torch {torch.__version__}; sequences/s = batch / median step")
     rows = {}
     xae_step, xae_epoch = None, 0
@@ -174,6 +204,15 @@ def main(argv: list[str]) -> None:
     fold_s = xae_step * xae_epoch * epochs
     print(f"  one XAE fold (estimated): {xae_epoch} steps × {epochs} epochs × {1000 * xae_step:.0f} ms = "
           f"{fold_s / 60:.1f} min; the 10 × 5 protocol: {50 * fold_s / 3600:.1f} h (testing not included)")  # fmt: skip
+    jobs = args.jobs or protocol_jobs()
+    if jobs > 1:
+        step = concurrent_step(jobs, args.steps, overrides)
+        layout_s = step * xae_epoch * epochs / jobs
+        threads = max(1, (os.cpu_count() or 1) // jobs)
+        print(f"  in the sweep's layout, {jobs} runs at once on {threads} thread(s) each: a step {1000 * step:.0f} ms, "
+              f"a fold every {layout_s / 60:.1f} min; one seed's 10 folds {10 * layout_s / 60:.0f} min, "
+              f"the protocol {50 * layout_s / 3600:.1f} h ({fold_s / layout_s:.2f}× one run at a time; "
+              "testing not included)")  # fmt: skip
 
 
 if __name__ == "__main__":
