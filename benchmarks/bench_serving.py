@@ -8,7 +8,9 @@
 2. MediaPipe pose estimation per 640×480 frame (when `make mediapipe` was run).
 3. The real-time factor of the whole command (decoding, poses, estimator, annotated MP4): on a synthetic
    recording with its OpenPose JSON, and with MediaPipe on `--video` resized to 640×480 (any video of
-   people; without one, the synthetic recording, where MediaPipe finds few people).
+   people; without one, the synthetic recording, where MediaPipe finds few people). With each, the median,
+   95th percentile and maximum of a frame's whole work on the loop's thread and of each stage's calls
+   (estimate's `per_frame_ms` and `stage_ms`).
 """
 
 from __future__ import annotations
@@ -109,6 +111,10 @@ def real_time(run: Path, slot: Path, video: Path | None, tmp: Path, seconds: flo
                 f"({summary['frames']} frames at {summary['fps']:.1f} fps; pose {t['pose']:.1f} ms, "
                 f"encoding {t['encode']:.1f} ms a frame, decision {t['decide']:.2f} ms)"
             )
+            spreads = {"a frame's whole work": summary["per_frame_ms"], **summary["stage_ms"]}
+            print("    ms p50 / p95 / max: " + "; ".join(
+                f"{stage} {s['p50']:.1f} / {s['p95']:.1f} / {s['max']:.1f}" for stage, s in spreads.items() if s
+            ))  # fmt: skip
 
 
 def main() -> None:
