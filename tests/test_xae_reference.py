@@ -152,6 +152,7 @@ def assert_refused(done: subprocess.CompletedProcess[str], file: Path, out: Path
     assert not out.exists()
 
 
+@pytest.mark.slow  # launches python -m addressee.models
 def test_a_folder_without_the_post_fusion_file_is_refused(tmp_path: Path) -> None:
     """A checkpoint folder that lacks post_fusion_net_model.pth is refused, naming that file."""
     folder = exported_xae(tmp_path / "theirs")
@@ -160,6 +161,7 @@ def test_a_folder_without_the_post_fusion_file_is_refused(tmp_path: Path) -> Non
     assert_refused(import_xae(folder, tmp_path / "run", "xae"), missing, tmp_path / "run")
 
 
+@pytest.mark.slow  # launches python -m addressee.models
 def test_a_wrongly_shaped_tensor_is_refused(tmp_path: Path) -> None:
     """A tensor whose shape does not fit the model is refused, naming its file."""
     folder = exported_xae(tmp_path / "theirs")
