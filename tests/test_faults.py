@@ -121,3 +121,14 @@ def test_someone_joining_a_lone_speaker_is_a_fault_of_its_own(run):
     faults = summarise(estimator.faults, [], out)
     assert [(f["kind"], f["from_ms"], f["to_ms"]) for f in faults] == [("not alone", 1000.0, 1640.0)]
     assert {e.reason for e in out} == {"", "not alone"}
+
+
+def test_a_person_flickering_in_and_out_is_logged_once_an_utterance_and_kept_every_time(run, caplog):
+    def people(t):
+        return two_people()[:1] if int(t // 400) % 2 else two_people()  # gone every other 400 ms
+
+    with caplog.at_level(logging.WARNING, logger="addressee.serving"):
+        estimator, estimates = stream(run, [80.0 * k for k in range(40)], people)
+    faults = summarise(estimator.faults, [], estimates)
+    assert len(faults) >= 3 and {f["kind"] for f in faults} == {"out of view"}
+    assert len(caplog.records) == 1

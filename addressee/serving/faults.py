@@ -43,11 +43,14 @@ class Faults:
         self.found: list[Fault] = []
         self._seen: set[int] = set()  # utterances whose speaker was in view at least once
         self._out: dict[int, Fault] = {}  # utterance → its speaker's open "out of view"
+        self._logged: set[tuple[int, str]] = set()  # (utterance, kind) already logged once
 
-    def add(self, kind: str, from_ms: float, to_ms: float, what: str) -> Fault:
+    def add(self, kind: str, from_ms: float, to_ms: float, what: str, logged: bool = True) -> Fault:
+        """A fault, kept; logged in one line unless `logged` is False (a repeat the log already named)."""
         fault = Fault(kind, float(from_ms), float(to_ms), what)
         self.found.append(fault)
-        log.warning("%s at %.0f ms: %s", kind, from_ms, what)
+        if logged:
+            log.warning("%s at %.0f ms: %s", kind, from_ms, what)
         return fault
 
     def camera(self, last_ms: float | None, time_ms: float) -> None:
@@ -75,7 +78,11 @@ class Faults:
                 ("not alone", "someone came into view") if joined else ("out of view", "someone left the view")
             )
             what = f"utterance {utterance} ({speaker}): {reason}, {change}; no estimate until that ends"
-            self._out[utterance] = self.add(kind, time_ms, math.inf, what)
+            # a person flickering in and out of detection: the utterance's first of each kind is logged,
+            # the rest are kept for the summary
+            first = (utterance, kind) not in self._logged
+            self._logged.add((utterance, kind))
+            self._out[utterance] = self.add(kind, time_ms, math.inf, what, logged=first)
 
     def close(self, end_ms: float) -> None:
         """The stream ended: what was still going on ends there."""
