@@ -33,7 +33,6 @@ from addressee.serving.found_speech import found_lines, label_turns, speech_summ
 from addressee.serving.microphone import Microphone
 from addressee.serving.recording import Ahead, FrameSource, LockedPose, OpenPoseFolder, read_turns, score_estimates
 from addressee.serving.replay import Feed, FrameShown, SoundHeard, StreamEnd, Turn, TurnEdge, open_audio, timeline
-from addressee.serving.stages import spread_ms
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
 
@@ -173,7 +172,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
     current: int | None = None  # the turn now speaking
     estimates: list[Estimate] = []
     latest: Estimate | None = None  # drawn on the frames: the last estimate that came with sound or a frame
-    work, since = [], 0.0  # each frame's work (ms): its own and the sound's since the frame before
+    since = 0.0  # the sound's work since the frame before: part of the next frame's
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
     source = estimator.stages.pose_source if cfg.pose.source == "mediapipe" else None
@@ -200,7 +199,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
                 began = time.perf_counter()
                 people = poses(event.index) if poses is not None else event.people
                 new = feed.frame(event.image, event.time_ms, people)
-                work.append(1000.0 * (since + time.perf_counter() - began))
+                estimator.stages.frame_done(since + time.perf_counter() - began)
                 since = 0.0
                 estimates += new
                 latest = new[-1] if new else latest
@@ -217,7 +216,6 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
                 estimates += feed.end(event.time_ms)
     if isinstance(frames, Ahead):  # poses found ahead count as the estimator's own
         estimator.stages.done("pose", frames.pose_seconds, frames.posed)
-    estimator.stages.frame_work_ms = work
     return estimates, turn_of, played, time.perf_counter() - start
 
 
@@ -244,7 +242,7 @@ def _summary(
         "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
         # the whole work of a frame on the loop's thread (poses found there, crop, encoding, decisions, and
         # the sound heard since the frame before: voice, direction, mouths), and each stage's calls
-        "per_frame_ms": spread_ms(estimator.stages.frame_work_ms),
+        "per_frame_ms": estimator.stages.frame_ms(),
         "stage_ms": estimator.stages.percentiles_ms(),
         "who_speaks": "found" if found else "given",
         "utterances": {"given": len(turns) + sum(drops.values()), "streamed": len(turns), "dropped": drops}

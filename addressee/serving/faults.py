@@ -24,7 +24,7 @@ STALL_MS = 3 * FRAME_MS
 @dataclass
 class Fault:
     """One fault: its `kind`, when (`from_ms` to `to_ms`, stream time), what happened, and the windows
-    (utterance, position) it touched, filled in by `Faults.touched`."""
+    (utterance, position) it touched, filled in by `summarise`."""
 
     kind: str
     from_ms: float
@@ -90,20 +90,19 @@ class Faults:
             fault.to_ms = min(fault.to_ms, float(end_ms))
         self._out.clear()
 
-    def touched(self, windows: list[tuple[int, int, float, float]]) -> list[dict]:
-        """Each fault with the windows (utterance, position, start ms, end ms) that overlap its time, as
-        summary rows. A fault with no end yet (`to_ms` inf) reaches to the stream's end."""
-        for fault in self.found:
-            fault.windows = [(u, p) for u, p, a, b in windows if a < fault.to_ms and b > fault.from_ms]
-        return [fault.row() for fault in self.found]
-
 
 def summarise(stream: Faults, sound: list[dict], estimates) -> list[dict]:
     """Every fault of a stream (the estimator's `faults`, the speech tracker's `faults` of the sound), in
-    time order, each with the windows of `estimates` it touched: summary.json's `faults`."""
-    every = Faults()
-    every.found = sorted([*stream.found, *(Fault(**f) for f in sound)], key=lambda f: f.from_ms)
-    return every.touched([(e.utterance, e.position, e.window_start_ms, e.window_end_ms) for e in estimates])
+    time order, each with the windows of `estimates` (utterance, position) whose span overlaps its time:
+    summary.json's `faults`."""
+    every = sorted([*stream.found, *(Fault(**f) for f in sound)], key=lambda f: f.from_ms)
+    for fault in every:
+        fault.windows = [
+            (e.utterance, e.position)
+            for e in estimates
+            if e.window_start_ms < fault.to_ms and e.window_end_ms > fault.from_ms
+        ]
+    return [fault.row() for fault in every]
 
 
 def describe(faults: list[dict]) -> str:

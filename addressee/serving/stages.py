@@ -5,7 +5,8 @@ a frame (the network's per-frame part) and deciding a window (its temporal part)
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterable
 
 import numpy as np
 import torch
@@ -21,6 +22,9 @@ from addressee.serving.utterance import check_pose
 #: A pose source: a BGR frame → every person's COCO-18 pose in pixels [18, 3] (e.g. MediaPipePose).
 PoseSource = Callable[[np.ndarray], list[np.ndarray]]
 STAGES = ("pose", "encode", "decide")
+#: The calls whose times the percentiles are taken over: the latest this many (about two hours of a stream
+#: at 12.5 frames/s), so that a stream that runs for days keeps bounded memory.
+TIMED_CALLS = 100_000
 
 
 class Stages:
@@ -38,8 +42,8 @@ class Stages:
         self.pose_source, self.mediapipe = pose_source, mediapipe or {}
         self.seconds = dict.fromkeys(STAGES, 0.0)
         self.counts = dict.fromkeys(STAGES, 0)
-        self.calls: dict[str, list[float]] = {k: [] for k in STAGES}  # each call's ms, for the percentiles
-        self.frame_work_ms: list[float] = []  # each frame's whole work, as a player of the stream measured it
+        # each call's ms, and each frame's whole work (`frame_done`), for the percentiles
+        self.calls: dict[str, deque[float]] = {k: deque(maxlen=TIMED_CALLS) for k in (*STAGES, "frame")}
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -89,16 +93,24 @@ class Stages:
         """Mean milliseconds per pose estimation, per frame encoding and per decision (temporal part)."""
         return {k: 1000.0 * self.seconds[k] / self.counts[k] if self.counts[k] else float("nan") for k in STAGES}
 
+    def frame_done(self, seconds: float) -> None:
+        """A frame's whole work on the loop's thread, as the player of the stream measured it."""
+        self.calls["frame"].append(1000.0 * seconds)
+
     def percentiles_ms(self) -> dict[str, dict[str, float] | None]:
         """Per stage, the median, 95th percentile and maximum of its calls' milliseconds (None: no call
         timed here)."""
-        return {k: spread_ms(v) for k, v in self.calls.items()}
+        return {k: spread_ms(self.calls[k]) for k in STAGES}
+
+    def frame_ms(self) -> dict[str, float] | None:
+        """The same for a frame's whole work (`frame_done`)."""
+        return spread_ms(self.calls["frame"])
 
 
-def spread_ms(values: list[float]) -> dict[str, float] | None:
+def spread_ms(values: Iterable[float]) -> dict[str, float] | None:
     """The median, 95th percentile and maximum of some durations (ms), and how many; None for none."""
-    if not values:
+    v = np.asarray(list(values), dtype=np.float64)
+    if not v.size:
         return None
-    v = np.asarray(values, dtype=np.float64)
     p50, p95 = np.percentile(v, [50, 95])
     return {"p50": round(float(p50), 2), "p95": round(float(p95), 2), "max": round(float(v.max()), 2), "n": len(v)}
