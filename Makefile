@@ -51,8 +51,8 @@ ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command
 	MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false $(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
 
 lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy) + no module over 350 lines, no module name twice
-	$(BIN)/ruff check addressee tests benchmarks docs train.py
-	$(BIN)/ruff format --check addressee tests benchmarks docs train.py
+	$(BIN)/ruff check addressee hydra_plugins tests benchmarks docs train.py
+	$(BIN)/ruff format --check addressee hydra_plugins tests benchmarks docs train.py
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	@find addressee -name '*.py' -exec wc -l {} + | sort -k2 | awk '$$2 != "total" && $$1 > 350 {print "over 350 lines: " $$2 " (" $$1 ")"; over = 1} END {exit over}'

@@ -20,6 +20,7 @@ from addressee.models.module import VAL_LOSS
 from addressee.training.checks import check_outputs_dir
 from addressee.training.multirun import in_multirun
 from addressee.training.run import output_dir, train
+from addressee.training.trial import is_pruned
 
 
 def train_folds(cfg: DictConfig) -> float:
@@ -44,7 +45,9 @@ def main(cfg: DictConfig) -> float:
         return run()  # what a sweeper (Optuna) minimises
     try:  # in a sweep, one failed run must not stop the others: it is marked FAILED and counted at the end
         return run()
-    except Exception:
+    except Exception as err:
+        if is_pruned(err):
+            raise  # the Optuna sweeper tells its study the trial was pruned
         traceback.print_exc()
         print(f"run failed: job {HydraConfig.get().job.num} ({HydraConfig.get().job.override_dirname})")
         return math.nan

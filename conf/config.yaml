@@ -40,6 +40,11 @@ sweep:  # set by the files in sweeps/ (python train.py -m sweep=exp1); see addre
   name: null  # a named sweep gets one MLflow parent run; its runs become children of it
   skip_finished: true  # a rerun skips configs that already FINISHED under the parent (resume)
   folds: null  # a list: one job trains these folds in turn and returns their mean val/loss (Optuna)
+  # set by the Optuna sweeper (hydra/sweeper=optuna) for a job that is one trial of its study: the job
+  # reports val/loss per epoch to it and may be pruned (docs/sweeps.md)
+  study: null
+  storage: null
+  trial: null
 
 hydra:
   callbacks:

@@ -160,6 +160,9 @@ class Sweep(Schema):
     name: Maybe(Text("a sweep name"))
     skip_finished: Flag()
     folds: Maybe(ListOf(Slot, "a list of slot indices ≥ 0", empty=False))
+    study: Maybe(Text("an Optuna study name"))
+    storage: Maybe(Text("an Optuna storage URL"))
+    trial: Maybe(Whole(0, "a trial number ≥ 0"))
 
 
 class Train(Schema):

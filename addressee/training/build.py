@@ -23,6 +23,8 @@ from addressee.models.assembly import build_network
 from addressee.models.module import AddresseeModule, OptimizerGroup
 from addressee.tracking import resolve_uri
 from addressee.training.memory import KeptMemory
+from addressee.training.quiet import quiet_third_party
+from addressee.training.trial import PruningCallback, is_trial
 
 
 def build_datamodule(cfg: DictConfig, quiet: bool = False) -> AddresseeDataModule:
@@ -87,6 +89,8 @@ def build_callbacks(cfg: DictConfig, out: Path) -> tuple[list[L.Callback], TestE
             callbacks.append(instantiate(node, **({"dirpath": out / "checkpoints"} if checkpoint else {})))
     if cfg.checkpoint.full_state:  # to resume: model, optimisers, schedulers, callbacks, every epoch
         callbacks.append(ModelCheckpoint(out / "checkpoints", "last-full", save_top_k=0, save_last=True))
+    if is_trial(cfg):  # one trial of an Optuna study: reports val/loss each epoch, may be pruned
+        callbacks.append(PruningCallback(cfg))
     evaluation = TestEvaluation(out)
     callbacks.append(evaluation)
     return callbacks, evaluation
@@ -113,6 +117,7 @@ def build_logger(cfg: DictConfig, tags: dict[str, str]):
 def build_trainer(cfg: DictConfig, callbacks: list[L.Callback], logger, out: Path) -> L.Trainer:
     """conf/trainer → the Trainer. Only the checkpoints asked for: Lightning's default one would store
     88 M parameters plus optimiser state (≈ 700 MB) every run."""
+    quiet_third_party()  # Lightning's advertisements and its own deprecation warning (quiet.py)
     checkpointing = any(isinstance(c, ModelCheckpoint) for c in callbacks)
     arguments = cast(dict[str, Any], OmegaConf.to_container(cfg.trainer, resolve=True))
     arguments.pop("channels_last", None)  # the face CNN's memory format (build_module), not a Trainer argument

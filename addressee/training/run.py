@@ -37,6 +37,7 @@ from addressee.training.multirun import in_multirun
 from addressee.training.results import describe, log_results, print_results, run_params
 from addressee.training.signals import record_failure, stopped_by_signals
 from addressee.training.sweeps import sweep_membership
+from addressee.training.trial import trial_tags
 
 
 def output_dir(cfg: DictConfig) -> Path:
@@ -82,7 +83,8 @@ def _logged(cfg: DictConfig) -> dict[str, float]:
         }
         if uri:
             tracking.prepare_store(uri, cfg.logger.experiment_name, cfg.logger.artifact_location)
-        logger = build_logger(cfg, {**tags, "git_commit": commit, **sweep_tags, tracking.NOTE_TAG: describe(cfg)})
+        tags.update({"git_commit": commit, **sweep_tags, **trial_tags(cfg), tracking.NOTE_TAG: describe(cfg)})
+        logger = build_logger(cfg, tags)
         run_id = logger.run_id if logger else None  # creates the run now: a failure below is recorded against it
     with stopped_by_signals() as stopped:
         try:

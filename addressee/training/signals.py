@@ -15,6 +15,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from addressee import tracking
+from addressee.training.trial import STATE_TAG, is_pruned
 
 
 class Interrupted(BaseException):
@@ -90,6 +91,11 @@ def record_failure(logger, run_id: str | None, caught: BaseException, stopped: l
     # a server that went away must not hide the error: these calls fail quietly once off-line
     attempt = getattr(logger, "attempt", lambda what, call: call())
     marked = False
+    if logger and is_pruned(err):  # the study's pruner stopped it: ended on purpose, not failed
+        attempt("the pruning", lambda: logger.experiment.set_tag(run_id, STATE_TAG, "PRUNED"))
+        attempt("the run's status", lambda: logger.experiment.set_terminated(run_id, status="KILLED"))
+        print(f"{err}: MLflow run {run_id} marked KILLED, tagged {STATE_TAG}=PRUNED", file=sys.stderr)
+        return
     if logger:
         status = "KILLED" if isinstance(err, (Interrupted, KeyboardInterrupt)) else "FAILED"
         attempt("the error", lambda: logger.experiment.set_tag(run_id, "error", f"{type(err).__name__}: {err}"[:4000]))

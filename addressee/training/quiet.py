@@ -1,0 +1,33 @@
+"""Third-party output a user of this project cannot act on, filtered where every trainer is built.
+
+- Lightning's "💡 Tip" lines advertise its cloud logger (litlogger) and model registry (litmodels) on every
+  Trainer: this project logs to MLflow, on purpose.
+- torch 2.13 deprecates `LeafSpec`, which Lightning 2.6 still uses inside its own pytree helper: a warning
+  about Lightning's code, raised on every fit, that no setting of ours changes.
+
+Warnings that are the user's concern (a logging interval longer than an epoch, a dataloader with few
+workers, a failed MLflow call) are untouched. tests/test_quiet.py holds a short training's output to that."""
+
+from __future__ import annotations
+
+import logging
+import warnings
+
+#: Start of the advertisement lines Lightning logs through its rank-zero logger.
+ADVERTISEMENT = "💡 Tip:"
+#: Lightning's use of torch's deprecated pytree leaf class (lightning/pytorch/utilities/_pytree.py).
+LIGHTNING_PYTREE = r"`isinstance\(treespec, LeafSpec\)` is deprecated"
+
+
+class _NoAdvertisement(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(ADVERTISEMENT)
+
+
+def quiet_third_party() -> None:
+    """Drop the two kinds of noise above (idempotent)."""
+    for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
+        rank_zero = logging.getLogger(name)  # whichever Lightning imported last logs its rank-zero lines
+        if not any(isinstance(f, _NoAdvertisement) for f in rank_zero.filters):
+            rank_zero.addFilter(_NoAdvertisement())
+    warnings.filterwarnings("ignore", message=LIGHTNING_PYTREE)
