@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 MP_STAMP := $(VENV)/.mediapipe
 
-.PHONY: help install mediapipe test test-fast train ui lint bench summary figure baseline clean
+.PHONY: help install mediapipe test test-fast train ui dashboard lint bench summary figure baseline clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q torch==2.13.0 'uv>=0.5,<1'
 	$(BIN)/uv pip install -q --compile-bytecode --python $(BIN)/python -e '.[dev]'
+	$(BIN)/uv pip uninstall -q --python $(BIN)/python hydra-optuna-sweeper  # an older venv's (Optuna < 3); none: a no-op
 	touch $(STAMP)
 
 install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev tools)
@@ -49,6 +50,18 @@ train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, f
 
 ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command uses: python -m addressee.tracking uri)
 	MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false $(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
+
+# The Optuna sweep's study (sweep=optuna keeps it in outputs/sweeps/optuna/optuna.db); STORAGE=<an Optuna
+# storage URL> for another (a journal:///<file> is handed over as its file, as optuna-dashboard takes it).
+dashboard: $(STAMP)  ## optuna-dashboard on the Optuna sweep's study (STORAGE=<url> for another), http://127.0.0.1:8080
+	@out="$$($(BIN)/python -c 'from addressee.paths import outputs_dir; print(outputs_dir())')"; \
+	storage="$(STORAGE)"; storage="$${storage:-sqlite:///$$out/sweeps/optuna/optuna.db}"; \
+	case "$$storage" in \
+	  sqlite:///*) test -f "$${storage#sqlite:///}" || { echo "error: $${storage#sqlite:///}: no Optuna study there yet (python train.py -m sweep=optuna)" >&2; exit 2; } ;; \
+	  journal:///*) storage="$${storage#journal://}" ;; \
+	esac; \
+	echo "optuna-dashboard on $$storage: open http://127.0.0.1:8080 (Ctrl-C stops it)"; \
+	exec $(BIN)/optuna-dashboard --host 127.0.0.1 --port 8080 "$$storage"
 
 lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy) + no module over 350 lines, no module name twice
 	$(BIN)/ruff check addressee hydra_plugins tests benchmarks docs train.py

@@ -25,8 +25,6 @@ hydra:
     n_jobs: 1
     sampler:
       seed: 0
-    pruner:
-      n_startup_trials: 5  # median pruning from the sixth trial on, after each trial's first epoch
     params:
       optim.face.lr: tag(log, interval(1e-4, 1e-2))
       optim.other.lr: tag(log, interval(1e-4, 1e-2))

@@ -22,7 +22,7 @@ from addressee import tracking
 from addressee.errors import AddresseeError, exit_on_error
 from addressee.files import atomic_dir
 from addressee.paths import outputs_dir
-from addressee.report import compare, figures, paper, tables
+from addressee.report import compare, figures, optuna_study, paper, tables
 from addressee.report.collect import SweepRuns, load_sweep
 from addressee.schemas import check
 from addressee.schemas.report import options
@@ -97,8 +97,9 @@ def comparison_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     return compare.markdown(comparison, figure.name, is_synthetic(sweep))
 
 
-def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
-    """One sweep's tables (Markdown + CSV) and figures, written into `out`; returns the Markdown lines."""
+def sweep_section(sweep: SweepRuns, out: Path, prefix: str, client: MlflowClient | None = None) -> list[str]:
+    """One sweep's tables (Markdown + CSV) and figures, written into `out`; returns the Markdown lines.
+    With the MLflow client, an Optuna sweep's study is added (`optuna_study.py`)."""
     fusions = {m: f for m, f in zip(sweep.runs["model"], sweep.runs["fusion"], strict=True)}
     synthetic = is_synthetic(sweep)
     several = sweep.several_seeds()
@@ -118,6 +119,8 @@ def sweep_section(sweep: SweepRuns, out: Path, prefix: str) -> list[str]:
     if several:
         lines += [SEEDS_NOTE, ""]
     lines += settings_table(sweep)
+    if client is not None:
+        lines += optuna_study.study_section(client, sweep.parent_id, out, prefix)
     if tables.has_head(sweep, "three_class"):
         text, data = tables.table2(sweep)
         data.to_csv(out / f"{prefix}table2.csv", index=False)
@@ -213,7 +216,7 @@ def write_report(client: MlflowClient, args: argparse.Namespace, out: Path) -> t
         ]
         for sweep in loaded:
             prefix = f"{sweep.name}_" if len(loaded) > 1 else ""
-            lines += sweep_section(sweep, tmp, prefix)
+            lines += sweep_section(sweep, tmp, prefix, client)
         (tmp / "report.md").write_text("\n".join(lines))
     return out / "report.md", loaded
 

@@ -24,7 +24,9 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
+
+import numpy as np
 
 from addressee.errors import AddresseeError
 
@@ -33,6 +35,16 @@ STALE_S = 60.0  # a RUNNING trial unstamped this long (or whose process on this 
 OWNER_ATTR = "addressee.owner"  # "host:pid" of the sweep process that runs the trial
 HEARTBEAT_ATTR = "addressee.heartbeat"  # the last stamp, seconds since the epoch
 RDB_SCHEMES = ("sqlite", "postgresql", "mysql", "oracle", "mssql")
+
+
+def where(config: Any) -> tuple[str, str]:
+    """A sweep's study: its storage URL (`hydra.sweeper.storage`; by default an SQLite file in the folder
+    that holds every invocation of the sweep, outputs/sweeps/<name>/optuna.db) and its name
+    (`hydra.sweeper.study_name`; by default the sweep's name)."""
+    sweeper, sweep_dir = config.hydra.sweeper, Path(config.hydra.sweep.dir)
+    folder = sweep_dir.parent if config.sweep.name else sweep_dir  # a named sweep's folder: one per invocation
+    url = sweeper.get("storage") or f"sqlite:///{folder.resolve() / 'optuna.db'}"
+    return str(url), str(sweeper.get("study_name") or config.sweep.name or "addressee")
 
 
 def storage_file(url: str) -> Path | None:
@@ -120,22 +132,24 @@ def distribution(value: Any, where: str) -> Any:
 
     log = "log" in getattr(value, "tags", set())
     if isinstance(value, ChoiceSweep):
-        return CategoricalDistribution(list(value.list))
+        return CategoricalDistribution(cast(list, value.list))
     if isinstance(value, RangeSweep):
-        values = list(__import__("numpy").arange(value.start, value.stop, value.step))
+        start, stop, step = cast(tuple[Any, Any, Any], (value.start, value.stop, value.step))
+        values = list(np.arange(start, stop, step))
         if not values:
-            raise AddresseeError(where, f"is an empty range ({value.start} to {value.stop})")
-        if all(isinstance(v, int) for v in (value.start, value.stop, value.step)):
-            return IntDistribution(int(value.start), int(values[-1]), step=int(value.step))
-        return FloatDistribution(float(value.start), float(values[-1]), step=float(value.step))
+            raise AddresseeError(where, f"is an empty range ({start} to {stop})")
+        if all(isinstance(v, int) for v in (start, stop, step)):
+            return IntDistribution(start, int(values[-1]), step=step)
+        return FloatDistribution(float(start), float(values[-1]), step=float(step))
     if isinstance(value, IntervalSweep):
-        if not value.start < value.end:
-            raise AddresseeError(where, f"is an empty interval ({value.start} to {value.end})")
-        if log and value.start <= 0:
-            raise AddresseeError(where, f"is on a log scale but starts at {value.start}, not above 0")
-        if isinstance(value.start, int) and isinstance(value.end, int):
-            return IntDistribution(value.start, value.end, log=log)
-        return FloatDistribution(float(value.start), float(value.end), log=log)
+        low, high = cast(tuple[Any, Any], (value.start, value.end))
+        if not low < high:
+            raise AddresseeError(where, f"is an empty interval ({low} to {high})")
+        if log and low <= 0:
+            raise AddresseeError(where, f"is on a log scale but starts at {low}, not above 0")
+        if isinstance(low, int) and isinstance(high, int):
+            return IntDistribution(low, high, log=log)
+        return FloatDistribution(float(low), float(high), log=log)
     if isinstance(value, (list, dict)) or hasattr(value, "tags"):
         raise AddresseeError(where, f"is {value!r}: a search space entry is choice, range, interval or a value")
     return CategoricalDistribution([value])  # a plain value: every trial gets it

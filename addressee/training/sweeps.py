@@ -25,6 +25,7 @@ from addressee import tracking
 from addressee.evaluation.keys import LEVELS, level_key
 from addressee.training import sweep_runs
 from addressee.training.build import is_mlflow
+from addressee.training.trial import STORAGE_TAG, STUDY_TAG
 
 #: Config keys that say where a run is written or logged, not what it computes (dotted: a nested key).
 NOT_HASHED = ("output_dir", "logger", "sweep", "checkpoint.log_model", "evaluation")
@@ -116,6 +117,12 @@ class SweepCallback(Callback):
         task = list(config.hydra.overrides.task)
         expected = expand_sweep(params, task) if basic else None  # Optuna chooses its own trials
         run_id = sweep_runs.get_or_create_parent(client, exp_id, config.sweep.name, expected)
+        if "OptunaSweeper" in str(sweeper.get("_target_", "")):  # the parent names its study (trial.py's tags)
+            from addressee.training.study import where
+
+            storage, study = where(config)
+            client.set_tag(run_id, STUDY_TAG, study)
+            client.set_tag(run_id, STORAGE_TAG, storage)
         print(f"sweep {config.sweep.name}: MLflow parent run {run_id} (experiment {config.logger.experiment_name})")
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:

@@ -13,7 +13,7 @@ spelling OmegaConf's structured configs read.
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, cast
 
 from hydra.core.config_store import ConfigStore
 from hydra.plugins.sweeper import Sweeper
@@ -85,7 +85,9 @@ class Threshold:
 @dataclass
 class OptunaSweeperConf:
     _target_: str = "hydra_plugins.addressee_optuna_sweeper.optuna_sweeper.OptunaSweeper"
-    defaults: list[Any] = field(default_factory=lambda: [{"sampler": "tpe"}, {"pruner": "median"}])
+    _recursive_: bool = False  # the sampler and pruner reach the sweeper as configs: it builds them per trial
+    # _self_ first: the sampler and pruner chosen below (and by the command line) are merged over its nulls
+    defaults: list[Any] = field(default_factory=lambda: ["_self_", {"sampler": "tpe"}, {"pruner": "median"}])
     sampler: Any = None
     pruner: Any = None  # none: never prune
     direction: str = "minimize"  # of what the job returns (train.py: the mean validation loss of its folds)
@@ -148,7 +150,8 @@ class OptunaSweeper(Sweeper):
         for key, low in (("n_trials", 1), ("n_jobs", 1)):
             if not isinstance(getattr(self, key), int) or getattr(self, key) < low:
                 raise AddresseeError(f"hydra.sweeper.{key}", f"is {getattr(self, key)!r}; expected a whole number ≥ 1")
-        self.space, self.fixed = study.search_space(self.params, list(config.hydra.overrides.task))
+        params = cast(dict[str, str] | None, self.params)
+        self.space, self.fixed = study.search_space(params, list(config.hydra.overrides.task))
         if not self.space:
             raise AddresseeError("hydra.sweeper.params", "is empty: nothing to search (docs/sweeps.md)")
         self.sampler_for = self._builder("sampler")
@@ -158,10 +161,8 @@ class OptunaSweeper(Sweeper):
             first = [study.override_text(k, _first(d)) for k, d in self.space.items()]
             self.validate_batch_is_legal([self.fixed + first])
         except HydraException as err:
-            raise AddresseeError("hydra.sweeper.params", str(err).strip().splitlines()[0]) from None
-        folder = Path(config.hydra.sweep.dir).parent if config.sweep.name else Path(config.hydra.sweep.dir)
-        self.url = self.options["storage"] or f"sqlite:///{folder.resolve() / 'optuna.db'}"
-        self.name = self.options["study_name"] or config.sweep.name or "addressee"
+            raise AddresseeError("the search space", str(err).strip().splitlines()[0]) from None
+        self.url, self.name = study.where(config)
         self.storage = study.open_storage(self.url)
 
     def _builder(self, what: str) -> Any:
@@ -195,7 +196,7 @@ class OptunaSweeper(Sweeper):
         pruner = self.pruner or optuna.pruners.NopPruner()
         with s.asking(self.url):
             the_study = optuna.create_study(
-                storage=self.storage, study_name=self.name, direction=self.direction, pruner=pruner,
+                storage=self.storage, study_name=self.name, direction=cast(Any, self.direction), pruner=pruner,
                 load_if_exists=True,
             )  # fmt: skip
         stale = s.fail_stale(the_study)
@@ -215,6 +216,7 @@ class OptunaSweeper(Sweeper):
             asked += len(trials)
             batch = [self._overrides(t) for t in trials]
             with s.Heartbeat(the_study, [t._trial_id for t in trials]):
+                assert self.launcher is not None  # setup made it
                 returns = self.launcher.launch(batch, initial_job_idx=job)
             job += len(trials)
             for trial, ret in zip(trials, returns, strict=True):
