@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 MP_STAMP := $(VENV)/.mediapipe
 
-.PHONY: help install mediapipe test test-fast train ui dashboard lint bench summary figure baseline clean
+.PHONY: help install mediapipe browser test test-fast train ui dashboard lint bench summary figure baseline clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -38,7 +38,15 @@ $(MP_STAMP): $(STAMP)
 
 mediapipe: $(MP_STAMP)  ## optional: MediaPipe Pose for pose.source=mediapipe (offline; keeps opencv-python-headless)
 
-test: lint $(MP_STAMP)  ## the layer contract and style (make lint), then every test, MediaPipe's too (what CI runs)
+# The browser of the MLflow UI test (tests/test_mlflow_ui.py): Debian's Chromium, driven by Playwright (a dev
+# dependency). Playwright's own browser download is not reachable from these machines; apt's package is.
+CHROMIUM ?= /usr/bin/chromium
+browser:  ## the real browser the MLflow UI test drives: Debian's chromium (apt-get), unless it is there
+	@test -x $(CHROMIUM) || { echo "installing Debian's chromium for the MLflow UI test"; \
+	  $$( [ "$$(id -u)" = 0 ] || echo sudo ) env DEBIAN_FRONTEND=noninteractive sh -c 'apt-get update -q && apt-get install -y -q chromium'; }
+	@echo "browser for the MLflow UI test: $(CHROMIUM)"
+
+test: lint $(MP_STAMP) browser  ## the layer contract and style (make lint), then every test, MediaPipe's and the browser's too (what CI runs)
 	$(BIN)/python -m pytest
 
 # MediaPipe's stamp: a fast test checks the COCO-18 mapping against MediaPipe's own landmark enum.
@@ -49,6 +57,7 @@ train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, f
 	$(BIN)/python train.py experiment=quickstart fold=0
 
 ui: $(STAMP)  ## open the MLflow UI on the project's runs (the URI every command uses: python -m addressee.tracking uri)
+	@echo "MLflow UI, the runs table with the scores: $$($(BIN)/python -m addressee.tracking link)"
 	MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false $(BIN)/mlflow ui --backend-store-uri "$$($(BIN)/python -m addressee.tracking uri)" --port 5000
 
 # The Optuna sweep's study (sweep=optuna keeps it in outputs/sweeps/optuna/optuna.db); STORAGE=<an Optuna

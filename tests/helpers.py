@@ -5,6 +5,7 @@ streaming tests. Fixtures live in conftest.py."""
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -86,3 +87,41 @@ def two_people(x=(30, 90), nose: tuple[bool, bool] = (True, True)) -> list[np.nd
         pose[1] = (centre, 32, 0.9)
         people.append(pose)
     return people
+
+
+def closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class MlflowServer:
+    """A real `mlflow server` on a local port, SQLite backend, that a test can stop and start again."""
+
+    def __init__(self, root, backend: str | None = None):
+        self.root, self.port = root, closed_port()
+        self.backend = backend or f"sqlite:///{root}/server.db"
+        self.uri = f"http://127.0.0.1:{self.port}"
+        self.process = None
+
+    def start(self) -> None:
+        import urllib.request
+
+        command = [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", self.backend,
+                   "--artifacts-destination", str(self.root / "artifacts"), "--host", "127.0.0.1",
+                   "--port", str(self.port), "--workers", "1"]  # fmt: skip
+        env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}  # no job-runner processes (none needed)
+        self.process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+
+        def healthy() -> bool:
+            try:
+                urllib.request.urlopen(f"{self.uri}/health", timeout=2).read()
+                return True
+            except OSError:
+                return False
+
+        wait_for(healthy, 120, f"mlflow server {self.uri}/health", process=self.process)
+
+    def stop(self) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=60)

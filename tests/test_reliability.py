@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
-import sys
 
 import pytest
-from helpers import FAST_POSE, run_train, train_command, wait_for
+from helpers import FAST_POSE, MlflowServer, closed_port, run_train, train_command, wait_for
 from launcher import run_python
 
 from addressee.config import compose
@@ -116,12 +114,6 @@ def test_a_full_disk_while_saving_weights_leaves_no_truncated_file(tiny_data_ove
     assert not [p for p in (tmp_path / "r").iterdir() if p.name.startswith(".weights")]
 
 
-def closed_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_an_unreachable_tracking_server_stops_the_run_at_once(tiny_data_overrides, tmp_path):
     """One line naming the URI within seconds, before any data is built (was: 255 s of retries)."""
@@ -204,37 +196,6 @@ def test_two_runs_starting_at_once_on_a_new_sqlite_store(tiny_data_overrides, tm
     found = client.search_runs([experiment.experiment_id])
     assert sorted(r.data.params["fold"] for r in found) == ["0", "1"]
     assert all(r.info.status == "FINISHED" and "fusion" in r.data.tags[tracking.NOTE_TAG] for r in found)
-
-
-class MlflowServer:
-    """A real `mlflow server` on a local port, SQLite backend, that a test can stop and start again."""
-
-    def __init__(self, root):
-        self.root, self.port = root, closed_port()
-        self.uri = f"http://127.0.0.1:{self.port}"
-        self.process = None
-
-    def start(self) -> None:
-        import urllib.request
-
-        command = [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{self.root}/server.db",
-                   "--artifacts-destination", str(self.root / "artifacts"), "--host", "127.0.0.1",
-                   "--port", str(self.port), "--workers", "1"]  # fmt: skip
-        env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}  # no job-runner processes (none needed)
-        self.process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-
-        def healthy() -> bool:
-            try:
-                urllib.request.urlopen(f"{self.uri}/health", timeout=2).read()
-                return True
-            except OSError:
-                return False
-
-        wait_for(healthy, 120, f"mlflow server {self.uri}/health", process=self.process)
-
-    def stop(self) -> None:
-        self.process.terminate()
-        self.process.wait(timeout=60)
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ models logged, registered and downloaded (`addressee.models.registry`), the run 
 MLflow run and `sync` (`addressee.training.journal`, `addressee.training.sync`). The command
 
     python -m addressee.tracking uri      # the URI every command here uses (`make ui` opens it)
+    python -m addressee.tracking link     # the UI's runs table with the scores as columns (view.py)
     python -m addressee.tracking register --run RUN_ID --name NAME        # its model → models:/NAME/<v>
     python -m addressee.tracking register --sweep SWEEP --name NAME       # the sweep's best run's model
     python -m addressee.tracking sync RUN_FOLDER      # log a run the tracking server missed (idempotent)
@@ -27,6 +28,7 @@ from mlflow import MlflowClient
 
 from addressee.errors import AddresseeError, first_line
 from addressee.paths import PROJECT_DIR, outputs_dir
+from addressee.tracking import view
 
 ROLE_TAG = "addressee.role"  # "sweep" on a parent, "run" on a child
 SWEEP_TAG = "addressee.sweep"  # the sweep's name, on both
@@ -111,6 +113,8 @@ def prepare_store(uri: str, experiment: str, artifact_location: str | None = Non
             client.set_experiment_tag(exp_id, KIND_TAG, MODEL_TRAINING)
         if found is None:
             client.set_experiment_tag(exp_id, NOTE_TAG, "Addressee Estimation runs: one per fusion, head and fold.")
+        if found is None or not view.is_current(found.tags.get(view.VIEW_TAG)):  # the UI's first page (view.py)
+            client.set_experiment_tag(exp_id, view.VIEW_TAG, view.view_tag_value())
         return exp_id
     finally:
         if lock is not None:

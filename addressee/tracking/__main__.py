@@ -1,5 +1,6 @@
-"""`python -m addressee.tracking uri | register | sync`: the tracking URI in effect, a trained model
-registered, and a run folder the tracking server missed logged afterwards.
+"""`python -m addressee.tracking uri | link | register | sync`: the tracking URI in effect, the MLflow UI's
+address of the runs table with the scores, a trained model registered, and a run folder the tracking
+server missed logged afterwards.
 
 The command of the bottom layer's package runs commands of the layers above it (the registry beside the
 MLflow model, sweep runs and sync in training); nothing imports this module, so the layer contract
@@ -11,7 +12,7 @@ import argparse
 
 from addressee.errors import exit_on_error
 from addressee.models.registry import register
-from addressee.tracking import resolve_uri
+from addressee.tracking import check_server, client_for, resolve_uri, view
 from addressee.training.sweep_runs import DEFAULT_METRIC, register_best
 from addressee.training.sync import sync
 
@@ -26,6 +27,8 @@ def main(argv: list[str] | None = None) -> None:
     )
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("uri", help="print $MLFLOW_TRACKING_URI, or the project's default")
+    link = commands.add_parser("link", help="print the MLflow UI address of the runs table with the scores")
+    link.add_argument("--experiment", default="addressee", help="the experiment (default addressee)")
     reg = commands.add_parser("register", help="register a run's logged model as a new version of a model")
     which = reg.add_mutually_exclusive_group(required=True)
     which.add_argument("--run", metavar="RUN_ID", help="the training run whose model to register")
@@ -41,6 +44,12 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.command == "uri":
         print(resolve_uri())
+        return
+    if args.command == "link":  # the experiment (and its view tag) made on first use, as a training run would
+        uri = resolve_uri()
+        check_server(uri)
+        _, exp_id = client_for(uri, args.experiment)
+        print(view.ui_link(exp_id, uri))
         return
     if args.command == "sync":
         done = sync(args.folder, args.tracking_uri)

@@ -60,7 +60,8 @@ def log_results(logger, artifacts: list[Path], seconds: float) -> None:
     logger.finalize("success")
 
 
-def print_results(cfg: DictConfig, scores: dict[str, float], classes: tuple[str, ...], out: Path, logged: bool) -> None:
+def print_results(cfg: DictConfig, scores: dict[str, float], classes: tuple[str, ...], out: Path, link: str) -> None:
+    """The run's scores as a table; `link`: the MLflow UI's address of its runs table ("" when not logged)."""
     print()
     print(
         f"results — {describe_model(cfg)}, fold {cfg.fold}, data {cfg.data.name} "
@@ -76,5 +77,5 @@ def print_results(cfg: DictConfig, scores: dict[str, float], classes: tuple[str,
     buckets = [f"{b} {scores[bucket_key(b)]:.3f}" for b in BUCKET_NAMES if bucket_key(b) in scores]
     print(f"  incremental weighted F1: {', '.join(buckets)}")
     print(f"  artifacts: {out}")
-    if logged:
-        print("  open the MLflow UI:  make ui   (then http://127.0.0.1:5000)")
+    if link:
+        print(f"  open the MLflow UI:  make ui   (then {link})")

@@ -19,7 +19,7 @@ from addressee.errors import AddresseeError, writing
 from addressee.files import atomic_file
 from addressee.models.assembly import describe_model, model_name
 from addressee.models.module import VAL_LOSS
-from addressee.tracking import check_server, git_commit, opening_store, resolve_uri
+from addressee.tracking import check_server, git_commit, opening_store, resolve_uri, view
 from addressee.training.build import (
     build_callbacks,
     build_datamodule,
@@ -138,7 +138,8 @@ def _train(cfg: DictConfig, logger, commit: str, primary: bool = True) -> dict[s
     if logger:
         log_results(logger, artifacts, scores["seconds"])
     if primary:
-        print_results(cfg, scores, module.net.classes, out, bool(logger))
+        link = view.ui_link(logger.experiment_id, logger.experiment.tracking_uri) if logger else ""
+        print_results(cfg, scores, module.net.classes, out, link)
     if logger and logger.summary(out):
         print(logger.summary(out), file=sys.stderr)
     if model:
