@@ -140,6 +140,14 @@ def test_a_rerun_with_more_trials_runs_only_the_missing_ones(sweeper):
         assert run.data.metrics["val/loss"] == pytest.approx(trial.value, rel=1e-6)
         assert float(run.data.params["optim.other.lr"]) == pytest.approx(trial.params["optim.other.lr"])
     assert parent.data.tags[STUDY_TAG] == "grow"
+    # the report adds the study: its trials, best trial and history
+    report = sweeper.report("--sweep", "grow", "--out", str(sweeper.root / "report-grow"), "--no-log")
+    assert report.returncode == 0, report.stderr[-3000:]
+    markdown = (sweeper.root / "report-grow" / "report.md").read_text()
+    best = min(done, key=lambda t: t.value)
+    assert "### Optuna study `grow`" in markdown and "3 trials: 3 complete" in markdown
+    assert f"Best: trial {best.number}, objective {best.value:.5g} (minimized)." in markdown
+    assert (sweeper.root / "report-grow" / "optuna_history.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow

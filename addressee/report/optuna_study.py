@@ -12,6 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mlflow import MlflowClient  # noqa: E402
 
 from addressee.errors import AddresseeError  # noqa: E402
@@ -72,6 +73,7 @@ def history_figure(study: Any, path: Path) -> Path:
     if failed:
         ax.plot(failed, [ax.get_ylim()[0]] * len(failed), "|", color="k", markersize=12, label="failed")
     ax.set_xlabel("trial")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("objective (mean val/loss)" if study.direction.name == "MINIMIZE" else "objective")
     ax.set_title(f"Optuna study {study.study_name}")
     ax.legend(fontsize=8)
@@ -90,7 +92,7 @@ def study_section(client: MlflowClient, parent_id: str, out: Path, prefix: str) 
     if study is None:
         return []
     trials = study.get_trials(deepcopy=False)
-    counts = ", ".join(f"{sum(t.state == s for t in trials)} {s.name.lower()}" for s in TrialState)
+    counts = ", ".join(f"{n} {s.name.lower()}" for s in TrialState if (n := sum(t.state == s for t in trials)))
     lines = [f"### Optuna study `{study.study_name}`", "", f"{len(trials)} trials: {counts}.", ""]
     study.trials_dataframe().to_csv(out / f"{prefix}optuna_trials.csv", index=False)
     if any(t.state == TrialState.COMPLETE for t in trials):
