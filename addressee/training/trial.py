@@ -51,7 +51,9 @@ class PruningCallback(L.Callback):
     def __init__(self, cfg: DictConfig):
         import optuna
 
-        study = optuna.load_study(study_name=str(cfg.sweep.study), storage=str(cfg.sweep.storage))
+        from addressee.training.study import open_storage  # SQLite waits on its lock as the sweeper's does
+
+        study = optuna.load_study(study_name=str(cfg.sweep.study), storage=open_storage(str(cfg.sweep.storage)))
         study.pruner = sweeper_pruner()
         trial_id = study._storage.get_trial_id_from_study_id_trial_number(study._study_id, int(cfg.sweep.trial))
         self.trial = optuna.trial.Trial(study, trial_id)
