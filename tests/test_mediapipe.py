@@ -375,3 +375,39 @@ def test_real_mediapipe_finds_two_photographed_people_and_keeps_the_contract(raw
         video.close()
     finally:
         estimator.close()
+
+
+def test_the_landmarker_finds_both_photographed_people_in_one_pass_and_keeps_time_order(tmp_path, monkeypatch):
+    """The Tasks API's PoseLandmarker on the wheel's own networks (bundled into the cache on first use):
+    two portraits in the lower corners of a wide frame, in one pass, each once, also when tracked; the
+    same time again is the same answer, an earlier time starts anew. (Two portraits side by side, as in
+    the test above, are found as one: the detector's person boxes, extrapolated from a face, overlap.)"""
+    from matplotlib import cbook
+
+    monkeypatch.setenv("ADDRESSEE_CACHE", str(tmp_path / "cache"))
+    portrait = cv2.imread(str(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)))
+    small = cv2.resize(portrait, (170, 200))
+    frame = np.full((480, 960, 3), 128, dtype=np.uint8)
+    frame[280:, :170], frame[280:, -170:] = small, small
+    estimator = MediaPipePose(max_people=4, finder="landmarker")
+    try:
+        bundles = list((tmp_path / "cache" / "mediapipe").glob("pose_landmarker_full-*.task"))
+        assert len(bundles) == 1 and bundles[0].with_suffix(".sha256").is_file()
+        for time_ms in (0.0, 80.0, 160.0):  # found, then tracked: never a person twice
+            people = estimator(frame, time_ms)
+            assert_contract(people, 960, 480)
+            noses = sorted(float(p[0, 0]) for p in people if p[0, 2] > 0)
+            assert len(people) == 2 and len(noses) == 2 and noses[0] < 170 < 790 < noses[1], (time_ms, noses)
+        assert estimator.passes == 3
+        again = estimator.landmarker.last
+        estimator(frame, 160.0)
+        assert estimator.landmarker.last is again  # the same time: the same answer, no new pass of the graph
+        assert len(estimator(frame, 0.0)) == 2  # back in time: a fresh graph, both found again
+        assert estimator(np.full((480, 960, 3), 128, dtype=np.uint8), 80.0) == []
+    finally:
+        estimator.close()
+
+
+def test_an_unknown_finder_is_one_line():
+    with pytest.raises(AddresseeError, match="pose.mediapipe.finder: is 'both'; expected passes or landmarker"):
+        MediaPipePose(finder="both", detector=lambda image: None)

@@ -208,6 +208,7 @@ def test_a_trial_that_crashes_is_marked_failed_and_the_sweep_goes_on(sweeper):
         (["+hydra.sweeper.params.seed='choice(1,'"], "hydra.sweeper.params.seed: does not parse"),
         (["optim.face.lrr=choice(1,2)"], "the search space: Could not override 'optim.face.lrr'"),
         (["hydra.sweeper.storage=nosuch://x"], "hydra.sweeper.storage: is 'nosuch://x'"),
+        (["hydra.sweeper.direction=maximise"], "hydra.sweeper.direction: is 'maximise'; expected minimize or"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_nothing_written(sweeper, overrides, message):

@@ -86,8 +86,8 @@ class SlotFrames:
 
     def speaker(self, k: int, side: int) -> SpeakerFrame:
         if self.estimator is not None:
-            image = self.image(k)
-            return speaker_frame(image, self.estimator(image), side)
+            image = self.image(k)  # the frame's time: what the landmarker finder tracks people by
+            return speaker_frame(image, self.estimator(image, 1000.0 * k / self.video.fps), side)
         if k not in self.poses_at:
             return SpeakerFrame(None, None, MISSING_POSE)
         people = read_openpose_json(self.poses_at[k], self.video.width, self.video.height, self.normalised)

@@ -15,6 +15,7 @@ class MediaPipe(Schema):
     min_visibility: Probability()
     mask_margin: Number("a fraction of the box ≥ 0", ge=0)
     face_rule: Choice("eyes", "none")
+    finder: Choice("passes", "landmarker")
 
 
 #: speaker → where they stand in the robot's view (preprocessing also takes the side's index, 0 or 1).

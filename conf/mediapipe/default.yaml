@@ -10,3 +10,7 @@ mask_margin: 0.15  # masked box = the visible landmarks' extent + this fraction 
 # camera (the person's left eye on the image's right); MediaPipe puts a "visible" face on the back of a
 # head, a missing face this way | none: every face keypoint as MediaPipe reports it
 face_rule: eyes
+# passes: the legacy solution, one person a pass, each found person masked before the next (max_people
+# passes at most) | landmarker: MediaPipe Tasks' PoseLandmarker on the same networks, up to max_people in
+# one pass, tracked from frame to frame (the detector runs only when someone is lost)
+finder: passes

@@ -60,6 +60,9 @@ BLAZE_NOSE, BLAZE_LEFT_EYE, BLAZE_RIGHT_EYE = 0, 2, 5
 COCO18_FACE = [NOSE, R_EYE, L_EYE, R_EAR, L_EAR]
 #: `face_rule`: "eyes" reports the face keypoints only where `face_seen`; "none" reports what MediaPipe says.
 FACE_RULES = ("eyes", "none")
+#: `finder`: "passes" (one person a pass of the legacy solution, found people masked) or "landmarker" (the
+#: Tasks API's PoseLandmarker: every person in one pass, tracked from frame to frame; landmarker.py).
+FINDERS = ("passes", "landmarker")
 #: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
 MODEL_FILES = {0: "pose_landmark_lite.tflite", 1: "pose_landmark_full.tflite", 2: "pose_landmark_heavy.tflite"}
 
@@ -197,12 +200,23 @@ class MediaPipePose:
         min_visibility: float = 0.5,
         mask_margin: float = 0.15,
         face_rule: str = "eyes",
+        finder: str = "passes",
         detector: Detector | None = None,
     ):
         if max_people < 1:
             raise AddresseeError("pose.mediapipe.max_people", f"is {max_people!r}; expected 1 or more")
+        if finder not in FINDERS:
+            raise AddresseeError("pose.mediapipe.finder", f"is {finder!r}; expected passes or landmarker")
         _check_face_rule(face_rule)  # before MediaPipe loads its graph
-        self.detector = detector if detector is not None else BlazePose(model_complexity, min_detection_confidence)
+        self.landmarker = None
+        if finder == "landmarker" and detector is None:  # several people a pass, tracked (landmarker.py)
+            from addressee.paths import cache_dir
+            from addressee.perception.vision.landmarker import MultiPoseLandmarker
+
+            self.landmarker = MultiPoseLandmarker(cache_dir() / "mediapipe", max_people, min_detection_confidence)
+        elif detector is None:
+            detector = BlazePose(model_complexity, min_detection_confidence)
+        self.detector: Detector | None = detector
         self.max_people = max_people
         self.min_visibility = min_visibility
         self.mask_margin = mask_margin
@@ -210,15 +224,20 @@ class MediaPipePose:
         self.frames = self.passes = 0
         self.seconds = 0.0
 
-    def __call__(self, image_bgr: np.ndarray) -> list[np.ndarray]:
+    def __call__(self, image_bgr: np.ndarray, time_ms: float | None = None) -> list[np.ndarray]:
+        """`time_ms`: the frame's time in its video, for the landmarker's tracking (None: 80 ms after the
+        previous frame); the passes finder looks at each frame alone."""
         start = time.perf_counter()
         height, width = image_bgr.shape[:2]
         image = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)  # a copy: masking never touches the caller's frame
+        if self.landmarker is not None:
+            return self._landmarked(image, time_ms, start)
         fill = image.reshape(-1, 3).mean(axis=0)
         poses: list[np.ndarray] = []
         boxes: list[tuple[int, int, int, int]] = []
         while len(poses) < self.max_people:
             self.passes += 1
+            assert self.detector is not None  # the passes finder's
             landmarks = self.detector(image)
             if landmarks is None:
                 break
@@ -234,8 +253,27 @@ class MediaPipePose:
         self.seconds += time.perf_counter() - start
         return poses
 
+    def _landmarked(self, image: np.ndarray, time_ms: float | None, start: float) -> list[np.ndarray]:
+        assert self.landmarker is not None
+        height, width = image.shape[:2]
+        self.passes += 1
+        poses: list[np.ndarray] = []
+        boxes: list[tuple[int, int, int, int]] = []
+        for landmarks in self.landmarker(image, time_ms):
+            xy, _, detected = landmark_pixels(landmarks, width, height, self.min_visibility)
+            # in its video mode PoseLandmarker can report a tracked person and a fresh detection of them
+            if not detected.any() or _inside_any(xy[detected].mean(axis=0), boxes) or len(poses) == self.max_people:
+                continue
+            poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
+            boxes.append(mask_box(xy[detected], width, height, 0.0))
+        self.frames += 1
+        self.seconds += time.perf_counter() - start
+        return poses
+
     def close(self) -> None:
         """Free MediaPipe's graph (a test's fake detector has nothing to free)."""
+        if self.landmarker is not None:
+            self.landmarker.close()
         close = getattr(self.detector, "close", None)
         if close is not None:
             close()
