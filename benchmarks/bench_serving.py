@@ -37,6 +37,7 @@ from addressee.paths import cache_dir
 from addressee.serving.cli import estimate
 
 FUSIONS = ("intermediate", "late", "face", "pose")
+FINDERS = ("passes", "landmarker")
 
 
 def latency(repeats: int) -> None:
@@ -92,7 +93,9 @@ def real_time(run: Path, slot: Path, video: Path | None, tmp: Path, seconds: flo
     mediapipe_video = resized(video, tmp / "people.mp4", seconds) if video else slot / "naovideo.avi"
     what = f"{video.name} resized to 640×480" if video else "the synthetic recording (few people found)"
     if importlib.util.find_spec("mediapipe") is not None:
-        jobs.append((f"mediapipe, {what}", mediapipe_video, ["pose.source=mediapipe", "speaker=left"]))
+        for finder in FINDERS:  # one person a pass with masking, or several a pass, tracked (docs/serving.md)
+            extra = ["pose.source=mediapipe", "speaker=left", f"pose.mediapipe.finder={finder}"]
+            jobs.append((f"mediapipe ({finder}), {what}", mediapipe_video, extra))
     else:
         print("  mediapipe: skipped (not installed: make mediapipe)")
     for name, path, extra in jobs:
@@ -106,10 +109,12 @@ def real_time(run: Path, slot: Path, video: Path | None, tmp: Path, seconds: flo
             with contextlib.redirect_stdout(io.StringIO()):  # its own report: the line below is enough
                 summary = estimate(cfg)
             t = summary["timings_ms"]
+            stream = summary["stream"]
             print(
                 f"  {name}, {threads} thread(s): {summary['real_time_factor']:.2f}× real time "
                 f"({summary['frames']} frames at {summary['fps']:.1f} fps; pose {t['pose']:.1f} ms, "
-                f"encoding {t['encode']:.1f} ms a frame, decision {t['decide']:.2f} ms)"
+                f"encoding {t['encode']:.1f} ms a frame, decision {t['decide']:.2f} ms); "
+                f"{stream['estimates']} estimates in {stream['windows']} windows"
             )
             spreads = {"a frame's whole work": summary["per_frame_ms"], **summary["stage_ms"]}
             print("    ms p50 / p95 / max: " + "; ".join(

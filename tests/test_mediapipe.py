@@ -296,7 +296,8 @@ class JsonEstimator:
     def key(image: np.ndarray) -> str:
         return hashlib.sha1(image.tobytes()).hexdigest()
 
-    def __call__(self, image_bgr: np.ndarray) -> list[np.ndarray]:
+    def __call__(self, image_bgr: np.ndarray, time_ms: float | None = None) -> list[np.ndarray]:
+        assert time_ms is not None  # preprocessing gives every frame's time (the landmarker tracks by it)
         self.frames += 1
         self.passes += 2
         self.seconds += 0.01
@@ -319,7 +320,7 @@ def test_mediapipe_source_gives_the_openpose_store_for_the_same_poses(raw_slot, 
     overrides = [f"corpus.root={root}", f"output={tmp_path / 'mp'}", "pose.source=mediapipe", *args]
     summary = pipeline.preprocess(compose([*overrides, "pose.mediapipe.max_people=3"], "preprocess"), quiet=True)
     assert made == [{"max_people": 3, "model_complexity": 1, "min_detection_confidence": 0.5, "min_visibility": 0.5,
-                     "mask_margin": 0.15, "face_rule": "eyes"}] and fake.closed  # fmt: skip
+                     "mask_margin": 0.15, "face_rule": "eyes", "finder": "landmarker"}] and fake.closed  # fmt: skip
     a, b = SequenceStore(tmp_path / "op").slots[0], SequenceStore(tmp_path / "mp").slots[0]
     np.testing.assert_array_equal(a.faces, b.faces)
     np.testing.assert_array_equal(a.poses, b.poses)
