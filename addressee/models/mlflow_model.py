@@ -55,6 +55,11 @@ def probabilities(net: Network, faces: np.ndarray, poses: np.ndarray) -> pd.Data
 class AddresseeModel(PythonModel):
     """The pyfunc model: rebuilds the network from its artifacts `config` and `weights`."""
 
+    # MLflow's PythonModel looks for type hints on `predict` (its data validation) as the class is made and,
+    # finding none, prints advice on every training run, under its own "once" filter that no filter of ours
+    # overrides. The logged model carries its signature instead (`signature`): the look is skipped.
+    _skip_type_hint_validation = True
+
     def load_context(self, context) -> None:
         self.net = network_from_artifacts(context.artifacts["config"], context.artifacts["weights"])
 

@@ -4,6 +4,10 @@
   Trainer: this project logs to MLflow, on purpose.
 - torch 2.13 deprecates `LeafSpec`, which Lightning 2.6 still uses inside its own pytree helper: a warning
   about Lightning's code, raised on every fit, that no setting of ours changes.
+- MLflow's advice to the author of a model class, pass a file, not an object, as `python_model`, logged
+  when the project's own model class is logged (models/mlflow_model.py, which also skips MLflow's look
+  for type hints on its `predict`: its signature is given), and the progress bars of the instant
+  downloads that logging does (`MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR`, unless the user set it).
 
 Warnings that are the user's concern (a logging interval longer than an epoch, a dataloader with few
 workers, a failed MLflow call) are untouched. tests/test_quiet.py holds a short training's output to that."""
@@ -11,6 +15,7 @@ workers, a failed MLflow call) are untouched. tests/test_quiet.py holds a short 
 from __future__ import annotations
 
 import logging
+import os
 import warnings
 
 #: Start of the advertisement lines Lightning logs through its rank-zero logger.
@@ -19,9 +24,13 @@ ADVERTISEMENT = "💡 Tip:"
 LIGHTNING_PYTREE = r"`isinstance\(treespec, LeafSpec\)` is deprecated"
 
 
+#: The start of MLflow's log line about pickling the model object (logger `mlflow.pyfunc`).
+MODEL_OBJECT = "Passing a Python object as `python_model`"
+
+
 class _NoAdvertisement(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
-        return not str(record.msg).startswith(ADVERTISEMENT)
+        return not str(record.msg).startswith((ADVERTISEMENT, MODEL_OBJECT))
 
 
 def quiet_third_party() -> None:
@@ -31,3 +40,7 @@ def quiet_third_party() -> None:
         if not any(isinstance(f, _NoAdvertisement) for f in rank_zero.filters):
             rank_zero.addFilter(_NoAdvertisement())
     warnings.filterwarnings("ignore", message=LIGHTNING_PYTREE)
+    pyfunc = logging.getLogger("mlflow.pyfunc")
+    if not any(isinstance(f, _NoAdvertisement) for f in pyfunc.filters):
+        pyfunc.addFilter(_NoAdvertisement())
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
