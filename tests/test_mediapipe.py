@@ -394,11 +394,15 @@ def test_the_landmarker_finds_both_photographed_people_in_one_pass_and_keeps_tim
     try:
         bundles = list((tmp_path / "cache" / "mediapipe").glob("pose_landmarker_full-*.task"))
         assert len(bundles) == 1 and bundles[0].with_suffix(".sha256").is_file()
-        for time_ms in (0.0, 80.0, 160.0):  # found, then tracked: never a person twice
+        ids = {}
+        for time_ms in (0.0, 80.0, 160.0):  # found, then tracked: never a person twice, each keeps their id
             people = estimator(frame, time_ms)
             assert_contract(people, 960, 480)
             noses = sorted(float(p[0, 0]) for p in people if p[0, 2] > 0)
             assert len(people) == 2 and len(noses) == 2 and noses[0] < 170 < 790 < noses[1], (time_ms, noses)
+            for pose, person in zip(people, estimator.ids, strict=True):
+                assert ids.setdefault("left" if pose[0, 0] < 480 else "right", person) == person
+        assert sorted(ids.values()) == [0, 1]
         assert estimator.passes == 3
         again = estimator.landmarker.last
         estimator(frame, 160.0)

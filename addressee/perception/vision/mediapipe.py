@@ -27,6 +27,7 @@ import numpy as np
 
 from addressee.errors import AddresseeError
 from addressee.perception.vision.keypoints import L_EAR, L_EYE, NOSE, R_EAR, R_EYE
+from addressee.perception.vision.person_ids import PersonIds
 
 #: For each COCO-18 keypoint, the two BlazePose landmarks whose midpoint it is (the same one twice for
 #: all but the neck, which OpenPose has and BlazePose lacks). Left and right are the person's own, in
@@ -189,8 +190,9 @@ class MediaPipePose:
     [18, 3], undetected keypoints (0, 0, 0): what `read_openpose_json` returns for an OpenPose frame.
 
     `face_rule` ("eyes" or "none"): see `landmarks_to_coco18`; it changes only the face keypoints
-    reported, never who is found. `detector` replaces MediaPipe (tests); `frames`, `passes` and `seconds`
-    count the work done, for the preprocessing report."""
+    reported, never who is found. After each call `ids` holds each returned person's id, the same for
+    the same person from frame to frame (`person_ids.PersonIds`). `detector` replaces MediaPipe (tests);
+    `frames`, `passes` and `seconds` count the work done, for the preprocessing report."""
 
     def __init__(
         self,
@@ -217,6 +219,8 @@ class MediaPipePose:
         elif detector is None:
             detector = BlazePose(model_complexity, min_detection_confidence)
         self.detector: Detector | None = detector
+        self.person_ids = PersonIds()  # `ids`: each returned person's id, stable across frames (person_ids.py)
+        self.ids: list[int] = []
         self.max_people = max_people
         self.min_visibility = min_visibility
         self.mask_margin = mask_margin
@@ -250,6 +254,7 @@ class MediaPipePose:
             x0, y0, x1, y1 = boxes[-1]
             image[y0:y1, x0:x1] = fill
         self.frames += 1
+        self.ids = self.person_ids.assign(poses)
         self.seconds += time.perf_counter() - start
         return poses
 
@@ -267,6 +272,7 @@ class MediaPipePose:
             poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
             boxes.append(mask_box(xy[detected], width, height, 0.0))
         self.frames += 1
+        self.ids = self.person_ids.assign(poses)
         self.seconds += time.perf_counter() - start
         return poses
 
