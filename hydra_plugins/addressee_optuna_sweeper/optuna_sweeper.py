@@ -236,11 +236,13 @@ class OptunaSweeper(Sweeper):
         from addressee.training.study import outcome
 
         state, value = outcome(ret._return_value)
+        # skip_if_finished: another sweep may have failed the trial meanwhile, had its heartbeat stalled
         if state == "complete":
-            the_study.tell(trial, value)
+            the_study.tell(trial, value, skip_if_finished=True)
             print(f"trial {trial.number}: {value:.5g}  {trial.params}")
         else:
-            the_study.tell(trial, state=TrialState.PRUNED if state == "pruned" else TrialState.FAIL)
+            end = TrialState.PRUNED if state == "pruned" else TrialState.FAIL
+            the_study.tell(trial, state=end, skip_if_finished=True)
             print(f"trial {trial.number}: {state}  {trial.params}")
 
     def _finish(self, the_study: Any, asked: int) -> Any:
