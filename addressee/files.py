@@ -44,6 +44,20 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 @contextmanager
+def locked(lock_path: Path | None) -> Iterator[None]:
+    """The block runs holding an exclusive lock on the file `lock_path` (made when missing), one process at
+    a time on that file; None: no lock (the block runs as it is)."""
+    if lock_path is None:
+        yield
+        return
+    import fcntl
+
+    with open(lock_path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield  # the lock goes with the file's closing
+
+
+@contextmanager
 def atomic_dir(final: str | Path) -> Iterator[Path]:
     """Yield a new, empty temporary folder to fill; it replaces `final` (and whatever was there) when
     the block ends without error, and is removed otherwise."""

@@ -27,6 +27,7 @@ from pathlib import Path
 from mlflow import MlflowClient
 
 from addressee.errors import AddresseeError, first_line
+from addressee.files import locked
 from addressee.paths import PROJECT_DIR, outputs_dir
 from addressee.tracking import view
 
@@ -99,13 +100,8 @@ def prepare_store(uri: str, experiment: str, artifact_location: str | None = Non
     For a SQLite store the first client is made under a file lock beside the database: two runs that
     start at once on a new store would otherwise both create its tables (one fails: "table ... already
     exists", or a migration that "expected to match one row") or both create the experiment."""
-    lock = None
-    if uri.startswith("sqlite:///"):
-        import fcntl
-
-        lock = open(Path(uri.removeprefix("sqlite:///")).with_suffix(".lock"), "a")  # noqa: SIM115
-        fcntl.flock(lock, fcntl.LOCK_EX)
-    try:
+    database = Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
+    with locked(database.with_suffix(".lock") if database else None):
         client = MlflowClient(uri)  # a new SQLite store is created here, with its tables
         found = client.get_experiment_by_name(experiment)
         exp_id = found.experiment_id if found else client.create_experiment(experiment, artifact_location)
@@ -116,9 +112,6 @@ def prepare_store(uri: str, experiment: str, artifact_location: str | None = Non
         if found is None or not view.is_current(found.tags.get(view.VIEW_TAG)):  # the UI's first page (view.py)
             client.set_experiment_tag(exp_id, view.VIEW_TAG, view.view_tag_value())
         return exp_id
-    finally:
-        if lock is not None:
-            lock.close()  # releases the lock
 
 
 def git_commit() -> str:

@@ -22,10 +22,11 @@ import warnings
 ADVERTISEMENT = "💡 Tip:"
 #: Lightning's use of torch's deprecated pytree leaf class (lightning/pytorch/utilities/_pytree.py).
 LIGHTNING_PYTREE = r"`isinstance\(treespec, LeafSpec\)` is deprecated"
-
-
 #: The start of MLflow's log line about pickling the model object (logger `mlflow.pyfunc`).
 MODEL_OBJECT = "Passing a Python object as `python_model`"
+#: The loggers those lines come through: Lightning's rank-zero one (whichever of its two packages was
+#: imported last logs them) and MLflow's pyfunc one.
+NOISY_LOGGERS = ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero", "mlflow.pyfunc")
 
 
 class _NoAdvertisement(logging.Filter):
@@ -34,13 +35,10 @@ class _NoAdvertisement(logging.Filter):
 
 
 def quiet_third_party() -> None:
-    """Drop the two kinds of noise above (idempotent)."""
-    for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
-        rank_zero = logging.getLogger(name)  # whichever Lightning imported last logs its rank-zero lines
-        if not any(isinstance(f, _NoAdvertisement) for f in rank_zero.filters):
-            rank_zero.addFilter(_NoAdvertisement())
+    """Drop the noise above (idempotent)."""
+    for name in NOISY_LOGGERS:
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _NoAdvertisement) for f in logger.filters):
+            logger.addFilter(_NoAdvertisement())
     warnings.filterwarnings("ignore", message=LIGHTNING_PYTREE)
-    pyfunc = logging.getLogger("mlflow.pyfunc")
-    if not any(isinstance(f, _NoAdvertisement) for f in pyfunc.filters):
-        pyfunc.addFilter(_NoAdvertisement())
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")

@@ -1,5 +1,6 @@
-"""An Optuna study behind `sweep=optuna`: its storage, its search space and the loop that asks for trials,
-launches them through Hydra's launcher and tells Optuna how each ended (docs/sweeps.md, "Optuna").
+"""An Optuna study behind `sweep=optuna`: its storage, its search space, and the pieces of the sweeper's
+loop (hydra_plugins/addressee_optuna_sweeper) that ask for trials and tell Optuna how each ended
+(docs/sweeps.md, "Optuna").
 
 The study lives in a storage (an SQLite file under the sweep's folder unless `hydra.sweeper.storage`
 names another: any Optuna RDB URL, or a journal file), so that
@@ -21,14 +22,15 @@ import os
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 
 from addressee.errors import AddresseeError
+from addressee.files import locked
 
 HEARTBEAT_S = 10.0  # how often a running trial's process stamps it
 STALE_S = 60.0  # a RUNNING trial unstamped this long (or whose process on this host is gone) is marked failed
@@ -37,7 +39,7 @@ HEARTBEAT_ATTR = "addressee.heartbeat"  # the last stamp, seconds since the epoc
 RDB_SCHEMES = ("sqlite", "postgresql", "mysql", "oracle", "mssql")
 
 
-def where(config: Any) -> tuple[str, str]:
+def location(config: Any) -> tuple[str, str]:
     """A sweep's study: its storage URL (`hydra.sweeper.storage`; by default an SQLite file in the folder
     that holds every invocation of the sweep, outputs/sweeps/<name>/optuna.db) and its name
     (`hydra.sweeper.study_name`; by default the sweep's name)."""
@@ -61,28 +63,28 @@ def open_storage(url: str) -> Any:
     journal file (`journal:///<file>`), created when missing. One sentence if it cannot be opened."""
     import optuna
 
-    where = "hydra.sweeper.storage"
+    key = "hydra.sweeper.storage"
     scheme = url.partition(":")[0].split("+")[0]
     if scheme == "journal":
         path = storage_file(url)
         if path is None or path == Path("/"):
-            raise AddresseeError(where, f"is {url!r}; a journal storage is journal:///<absolute path of its file>")
-        _writable_folder(path, where)
+            raise AddresseeError(key, f"is {url!r}; a journal storage is journal:///<absolute path of its file>")
+        _writable_folder(path, key)
         from optuna.storages.journal import JournalFileBackend
 
         return optuna.storages.JournalStorage(JournalFileBackend(str(path)))
     if scheme not in RDB_SCHEMES or "://" not in url:
         raise AddresseeError(
-            where, f"is {url!r}, not a storage URL Optuna opens (sqlite:///<file>, postgresql://…, journal:///<file>)"
+            key, f"is {url!r}, not a storage URL Optuna opens (sqlite:///<file>, postgresql://…, journal:///<file>)"
         )
     path = storage_file(url)
     if path is not None:
-        _writable_folder(path, where)
+        _writable_folder(path, key)
     try:
         return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 60}} if path else None)
     except Exception as err:  # SQLAlchemy's errors: a missing driver, a refused connection, a corrupt file
         message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise AddresseeError(where, f"{url!r} cannot be opened: {message[:300]}") from None
+        raise AddresseeError(key, f"{url!r} cannot be opened: {message[:300]}") from None
 
 
 def _writable_folder(path: Path, where: str) -> None:
@@ -162,18 +164,10 @@ def override_text(key: str, value: Any) -> str:
     return f"{key}={value!r}" if isinstance(value, float) else f"{key}={value}"
 
 
-@contextmanager
-def asking(url: str) -> Iterator[None]:
+def asking(url: str) -> AbstractContextManager[None]:
     """Ask for trials one process at a time when the storage is a local file (see the module's docstring)."""
     path = storage_file(url)
-    if path is None:
-        yield
-        return
-    import fcntl
-
-    with open(path.with_name(path.name + ".lock"), "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        yield  # the lock goes with the file's closing
+    return locked(path.with_name(path.name + ".lock") if path else None)
 
 
 def owner() -> str:

@@ -118,9 +118,9 @@ class SweepCallback(Callback):
         expected = expand_sweep(params, task) if basic else None  # Optuna chooses its own trials
         run_id = sweep_runs.get_or_create_parent(client, exp_id, config.sweep.name, expected)
         if "OptunaSweeper" in str(sweeper.get("_target_", "")):  # the parent names its study (trial.py's tags)
-            from addressee.training.study import where
+            from addressee.training.study import location
 
-            storage, study = where(config)
+            storage, study = location(config)
             client.set_tag(run_id, STUDY_TAG, study)
             client.set_tag(run_id, STORAGE_TAG, storage)
         print(f"sweep {config.sweep.name}: MLflow parent run {run_id} (experiment {config.logger.experiment_name})")

@@ -162,7 +162,7 @@ class OptunaSweeper(Sweeper):
             self.validate_batch_is_legal([self.fixed + first])
         except HydraException as err:
             raise AddresseeError("the search space", str(err).strip().splitlines()[0]) from None
-        self.url, self.name = study.where(config)
+        self.url, self.name = study.location(config)
         self.storage = study.open_storage(self.url)
 
     def _builder(self, what: str) -> Any:

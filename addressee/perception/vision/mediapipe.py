@@ -232,10 +232,16 @@ class MediaPipePose:
         """`time_ms`: the frame's time in its video, for the landmarker's tracking (None: 80 ms after the
         previous frame); the passes finder looks at each frame alone."""
         start = time.perf_counter()
-        height, width = image_bgr.shape[:2]
         image = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB)  # a copy: masking never touches the caller's frame
-        if self.landmarker is not None:
-            return self._landmarked(image, time_ms, start)
+        poses = self._landmarked(image, time_ms) if self.landmarker is not None else self._passes(image)
+        self.frames += 1
+        self.ids = self.person_ids.assign(poses)
+        self.seconds += time.perf_counter() - start
+        return poses
+
+    def _passes(self, image: np.ndarray) -> list[np.ndarray]:
+        """One person a pass, each found person masked before the next."""
+        height, width = image.shape[:2]
         fill = image.reshape(-1, 3).mean(axis=0)
         poses: list[np.ndarray] = []
         boxes: list[tuple[int, int, int, int]] = []
@@ -253,12 +259,10 @@ class MediaPipePose:
             boxes.append(mask_box(xy[detected], width, height, self.mask_margin))
             x0, y0, x1, y1 = boxes[-1]
             image[y0:y1, x0:x1] = fill
-        self.frames += 1
-        self.ids = self.person_ids.assign(poses)
-        self.seconds += time.perf_counter() - start
         return poses
 
-    def _landmarked(self, image: np.ndarray, time_ms: float | None, start: float) -> list[np.ndarray]:
+    def _landmarked(self, image: np.ndarray, time_ms: float | None) -> list[np.ndarray]:
+        """Every person in one pass of the landmarker, a tracked person reported twice kept once."""
         assert self.landmarker is not None
         height, width = image.shape[:2]
         self.passes += 1
@@ -271,9 +275,6 @@ class MediaPipePose:
                 continue
             poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
             boxes.append(mask_box(xy[detected], width, height, 0.0))
-        self.frames += 1
-        self.ids = self.person_ids.assign(poses)
-        self.seconds += time.perf_counter() - start
         return poses
 
     def close(self) -> None:
