@@ -72,11 +72,12 @@ dashboard: $(STAMP)  ## optuna-dashboard on the Optuna sweep's study (STORAGE=<u
 	echo "optuna-dashboard on $$storage: open http://127.0.0.1:8080 (Ctrl-C stops it)"; \
 	exec $(BIN)/optuna-dashboard --host 127.0.0.1 --port 8080 "$$storage"
 
+# mypy with one worker process per core: 20 s instead of 28 s on 2 cores without a cache (a clean clone).
 lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter) + the type checker (mypy) + no module over 350 lines, no module name twice
 	$(BIN)/ruff check addressee hydra_plugins tests benchmarks docs train.py
 	$(BIN)/ruff format --check addressee hydra_plugins tests benchmarks docs train.py
 	$(BIN)/lint-imports
-	$(BIN)/mypy
+	$(BIN)/mypy --num-workers auto
 	@find addressee -name '*.py' -exec wc -l {} + | sort -k2 | awk '$$2 != "total" && $$1 > 350 {print "over 350 lines: " $$2 " (" $$1 ")"; over = 1} END {exit over}'
 	@twice=$$(find addressee -name '*.py' ! -name '__init__.py' ! -name '__main__.py' -printf '%f\n' | sort | uniq -d); \
 	if [ -n "$$twice" ]; then echo "module file names used twice in the package: $$twice"; exit 1; fi

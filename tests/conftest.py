@@ -35,3 +35,25 @@ def tiny_store(tmp_path_factory) -> Path:
 def tiny_data_overrides(tiny_store) -> list[str]:
     """Hydra overrides that point the data group at the tiny store."""
     return ["data=store", f"data.path={tiny_store}", "data.val_per_class=3"]
+
+
+#: The files whose tests take longest all together (their times from `--durations=0`, docs/testing.md):
+#: they go to the workers first, and the many short files fill in after them, so that no worker is left
+#: running a long file alone at the end (longest first; pytest-xdist's own order, by the number of tests
+#: in a file, sent the 3-test explanation checks near the end). Only the order depends on this list.
+LONGEST_FIRST = (
+    "test_explain_sanity.py",
+    "test_sweep_launchers.py",
+    "test_reliability.py",
+    "test_preprocess.py",
+    "test_optuna.py",
+    "test_serving.py",
+    "test_export.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(
+        key=lambda item: rank.get(item.path.name, len(rank))
+    )  # stable: within a file, and the rest, as collected

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 
 import pytest
@@ -153,7 +154,6 @@ def test_errors_survive_pickling():
 def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_overrides, tmp_path, signum, code):
     """SIGTERM (what SLURM and `kill` send) or Ctrl-C mid-training: exit 128 + signal, the MLflow run KILLED
     (was: SIGTERM exited 0 with no results; Ctrl-C was recorded FAILED `SystemExit: 1`)."""
-    import signal
 
     from mlflow import MlflowClient
 
@@ -209,14 +209,20 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
     server.start()
     env = {**os.environ, "MLFLOW_TRACKING_URI": server.uri, "ADDRESSEE_OUTPUTS": str(tmp_path)}
     run = tmp_path / "run"
-    overrides = ["fusion=late", "input.image_size=48", "trainer.max_epochs=12", "callbacks/stopping=none",
+    epochs = 3
+    overrides = ["fusion=late", "input.image_size=48", f"trainer.max_epochs={epochs}", "callbacks/stopping=none",
                  "trainer.enable_progress_bar=false", "checkpoint.save=false", f"output_dir={run}"]  # fmt: skip
     command = train_command(*tiny_data_overrides, *overrides)
     try:
         process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         journal = run / "metrics.jsonl"
         wait_for(journal.exists, 120, f"{journal} (a logging call made)", process=process)
-        server.stop()
+        # the run is paused while the server stops, so that the server is gone mid-run however short the run
+        process.send_signal(signal.SIGSTOP)
+        try:
+            server.stop()
+        finally:
+            process.send_signal(signal.SIGCONT)
         stdout, stderr = process.communicate(timeout=300)
     finally:
         if server.process.poll() is None:
@@ -236,7 +242,7 @@ def test_the_tracking_server_going_away_mid_run(tiny_data_overrides, tmp_path):
         logged = client.get_run(json.loads((run / "run.json").read_text())["run_id"])
         assert logged.info.status == "FINISHED"
         assert logged.data.params["fusion"] == "late"
-        assert len(client.get_metric_history(logged.info.run_id, "train/loss")) == 12  # one per epoch
+        assert len(client.get_metric_history(logged.info.run_id, "train/loss")) == epochs  # one per epoch
         assert 0 <= logged.data.metrics["test/sequence/f1_weighted"] <= 1
         assert {a.path for a in client.list_artifacts(logged.info.run_id)} >= {"predictions.csv", "confusion.png"}
     finally:
