@@ -54,6 +54,5 @@ LONGEST_FIRST = (
 
 def pytest_collection_modifyitems(config, items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(
-        key=lambda item: rank.get(item.path.name, len(rank))
-    )  # stable: within a file, and the rest, as collected
+    # a stable sort: the tests of a file, and the files not listed, stay in the order they were collected
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
