@@ -50,6 +50,7 @@ def find_speakers(cfg: DictConfig) -> dict:
         **speech_summary(tracker, labels),
         "faults": tracker.faults,  # the sound's: late, gaps, none at all (each also logged when found)
     }
+    out.parent.mkdir(parents=True, exist_ok=True)  # out= may name a folder not made yet
     summary["unnamed_stretches"] = write_found(tracker.found, out, labels)
     atomic_write_bytes(out.with_suffix(".json"), (json.dumps(summary, indent=2, allow_nan=True) + "\n").encode())
     print_summary(summary, out)

@@ -88,6 +88,29 @@ def test_a_still_mouth_says_someone_out_of_view_speaks():
     assert len(found) == 1 and found[0].speaker is None  # the stretch is found, named for nobody
 
 
+class PausingMouth(ScriptedMouth):
+    """A talker whose mouth holds still for the stretch's first `still_ms` (a pause between syllables, or
+    speech that starts on a held vowel), then moves."""
+
+    def __init__(self, still_ms: float):
+        super().__init__(moving={ALONE})
+        self.still_ms = still_ms
+
+    def __call__(self, image, pose, side):
+        if self.t < SPEECH[0] + self.still_ms:
+            return 0.05 + 0.0005 * np.sin(self.t / 60.0)
+        return super().__call__(image, pose, side)
+
+
+def test_a_mouth_still_for_less_than_a_window_does_not_yet_say_someone_else_speaks():
+    """Still for the first 600 ms of the stretch (past the decision's usual moment), moving after: the
+    still verdict waits for a window of the mouth, so the one in view is named (was: nobody, from the
+    first four frames). A mouth still over the whole window still names nobody (the test above)."""
+    found = track(one_person, PausingMouth(still_ms=600.0)).found
+    assert len(found) == 1 and (found[0].speaker, found[0].source) == (ALONE, "alone")
+    assert found[0].known_ms > SPEECH[0] + 600  # named once the mouth moved, not before
+
+
 def test_a_mouth_not_found_leaves_the_one_in_view_as_the_speaker():
     u = track(one_person, ScriptedMouth(unseen={ALONE})).found[0]
     assert (u.speaker, u.confidence, u.source) == (ALONE, ALONE_UNSEEN_CONFIDENCE, "alone")

@@ -20,9 +20,17 @@ from addressee.perception.vision.mouth_opening import BACKENDS
 #: The speaking score (`speaking_score`) above which the mouth alone says "speaking", per backend.
 #: pixels: measured on rendered synthetic frames (the mouth following the speech envelope), over 800 ms
 #: windows a talker's score is ≥ 0.0128 in 95 % of them and a silent person's ≤ 0.0064 in 95 %.
-#: facemesh: from the geometry of speech (a talking mouth's lip gap moves over ≈ 0–8 % of the face's
-#: height, a closed mouth's landmarks jitter by a few tenths of a percent), not measured on real video.
+#: facemesh: set from the geometry of speech (a talking mouth's lip gap moves over ≈ 0–8 % of the face's
+#: height, a closed mouth's landmarks jitter by a few tenths of a percent); on five real talking heads
+#: (benchmarks/calibrate_mouth.py, docs/speakers.md#the-mouth-cue-on-real-faces) the operating point with the
+#: largest Youden J came out at 0.0101, so it stays.
 SPEAKING_THRESHOLD = {"facemesh": 0.010, "pixels": 0.010}
+#: The score under which one person's mouth, the only one in view while voice is active, is *still*: someone
+#: out of view speaks (`who_speaks.cues.lone_speaker`). facemesh: the 1st percentile of the scores of real
+#: talking heads' speaking windows (the same five clips: 0.0046; a real speaker's window is under it 1 % of
+#: the time); pixels: 0.6 × its threshold, where 95 % of the synthetic corpus's silent windows lie. Scaled
+#: with `threshold` when that is set.
+STILL_SCORE = {"facemesh": 0.0045, "pixels": 0.006}
 #: Fewer valid openings than this in a stretch: no score (NaN).
 MIN_FRAMES = 3
 
@@ -68,6 +76,7 @@ class MouthMotion:
             )
         self.window_ms = float(window_ms)
         self.off_threshold = off_ratio * self.threshold
+        self.still_threshold = STILL_SCORE[backend] * self.threshold / SPEAKING_THRESHOLD[backend]
         self.keep_ms = float(keep_ms)
         self._history: dict[str, deque[tuple[float, float]]] = {}
         self._on: dict[str, bool] = {}

@@ -33,16 +33,28 @@ def fuse(sound: tuple[str | None, float], sight: tuple[str | None, float]) -> tu
 def lone_speaker(motion: MouthMotion | None, start_ms: float, end_ms: float) -> tuple[str | None, float]:
     """The one person in view as the speaker, and how sure: their mouth's speaking score over the stretch
     (`motion`'s side `ALONE`) against the threshold (capped at 1), `ALONE_UNSEEN_CONFIDENCE` when it was
-    not measured. A mouth measured still (under the level at which the mouths alone end a turn) says that
-    someone out of view speaks: nobody is named."""
+    not measured. A mouth measured still (under `motion.still_threshold`, `mouth_motion.STILL_SCORE`) says
+    that someone out of view speaks: nobody is named (the tracker waits a window before it believes that:
+    `too_soon_to_call_still`)."""
     if motion is None:
         return ALONE, ALONE_UNSEEN_CONFIDENCE
     score, _ = motion.score(ALONE, start_ms, end_ms)
     if not np.isfinite(score):
         return ALONE, ALONE_UNSEEN_CONFIDENCE
-    if score < motion.off_threshold:
+    if score < motion.still_threshold:
         return None, 0.0
     return ALONE, min(1.0, float(score) / motion.threshold)
+
+
+def too_soon_to_call_still(motion: MouthMotion | None, start_ms: float, end_ms: float) -> bool:
+    """Whether the one person in view looks still (`lone_speaker` names nobody) on less than a window of
+    watching: a few frames of a talker's mouth between two syllables look still too (on real talking
+    heads, 4 frames of a speaker scored 0.005), so the decision waits for `motion.window_ms`."""
+    return (
+        motion is not None
+        and end_ms - start_ms < motion.window_ms
+        and lone_speaker(motion, start_ms, end_ms)[0] is None
+    )
 
 
 def alone_in_view(in_view: Iterable[tuple[float, int]], start_ms: float, end_ms: float) -> bool:

@@ -37,7 +37,7 @@ from addressee.perception.vision.keypoints import order_people
 from addressee.perception.vision.mouth_motion import MouthMotion
 from addressee.perception.vision.mouth_opening import MouthOpening
 from addressee.perception.who_speaks.bearings import bearings, side_of
-from addressee.perception.who_speaks.cues import alone_in_view, fuse, lone_speaker
+from addressee.perception.who_speaks.cues import alone_in_view, fuse, lone_speaker, too_soon_to_call_still
 from addressee.perception.who_speaks.found import FoundUtterance, SpeechEvent
 from addressee.perception.who_speaks.handover import SOUND_EVERY_MS, HandOver
 from addressee.perception.who_speaks.plan import Plan
@@ -225,6 +225,9 @@ class SpeechTracker:
         stretch = self.open
         if stretch is None or stretch.named or now_ms < stretch.utterance.onset_known_ms + self.decide_ms:
             return []
+        u = stretch.utterance
+        if alone_in_view(self.in_view, u.start_ms, now_ms) and too_soon_to_call_still(self.motion, u.start_ms, now_ms):
+            return []  # asked again at the next block; a stretch that ends first is decided at its end
         return self._decide(stretch, now_ms)
 
     def _maybe_hand_over(self, now_ms: float) -> list[SpeechEvent]:
