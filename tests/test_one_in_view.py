@@ -130,6 +130,7 @@ def test_a_second_person_in_the_stretch_is_not_alone():
 def test_without_sound_the_one_mouth_says_when_and_who():
     found = track(one_person, ScriptedMouth(moving={ALONE}), voice=False).found
     assert [u.speaker for u in found] == [ALONE] and found[0].source == "sight"
+    assert found[0].start_ms == 0.0  # talking from the first frame: dated there, not half a window before it
     assert track(one_person, ScriptedMouth(), voice=False).found == []
 
 

@@ -329,7 +329,7 @@ class SpeechTracker:
             self.open = None
         if who is not None:
             # dated half a window back, as mouth.segments does: the score's window is centred there
-            start = time_ms - self.motion.window_ms / 2.0
+            start = max(time_ms - self.motion.window_ms / 2.0, self.started_ms or 0.0)  # not before the first frame
             start = max(start, self.found[-1].end_ms or 0.0) if self.found else start
             u = FoundUtterance(start_ms=start, speaker=who, onset_known_ms=time_ms, known_ms=time_ms)
             by = lone_speaker(self.motion, start, time_ms) if who == ALONE else self._by_sight(start, time_ms)
