@@ -19,7 +19,7 @@ SALIENCY_RHO, KEYPOINT_RHO = 0.8, 0.8  # docs/explain.md#model-randomisation: se
 
 @pytest.fixture(scope="module")
 def planted_runs(tiny_store, tmp_path_factory):
-    """Intermediate fusion trained briefly (30 epochs, 48-pixel faces) on two planted-cue corpora: only the
+    """Intermediate fusion trained briefly (20 epochs, 48-pixel faces) on two planted-cue corpora: only the
     pose informative, and only the face."""
     from addressee.config import compose
     from addressee.evaluation.sanity import PLANTED_TRAINING, planted_cue_store

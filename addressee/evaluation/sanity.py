@@ -29,7 +29,7 @@ from addressee.data.store import FACE_SHAPE, FRAMES_PER_SEQUENCE, POSE_SHAPE, Se
 #: the last epoch of the face-informative run scored a weighted F1 of 0.56 against 0.75 for the best
 #: epoch, and 40 epochs ended at 0.19: this short training does not settle.
 PLANTED_TRAINING = (
-    "data.val_per_class=3", "logger=none", "input.image_size=48", "trainer.max_epochs=30", "callbacks/checkpoint=best",
+    "data.val_per_class=3", "logger=none", "input.image_size=48", "trainer.max_epochs=20", "callbacks/checkpoint=best",
 )  # fmt: skip
 #: Model randomisation re-initialises the network with these seeds; ρ is averaged over them.
 RESEEDS = (1, 2, 3)
