@@ -28,8 +28,8 @@ SPEAKING_THRESHOLD = {"facemesh": 0.010, "pixels": 0.010}
 #: The score under which one person's mouth, the only one in view while voice is active, is *still*: someone
 #: out of view speaks (`who_speaks.cues.lone_speaker`). facemesh: the 1st percentile of the scores of real
 #: talking heads' speaking windows (the same five clips: 0.0046; a real speaker's window is under it 1 % of
-#: the time); pixels: 0.6 × its threshold, where 95 % of the synthetic corpus's silent windows lie. Scaled
-#: with `threshold` when that is set.
+#: the time); pixels: 0.6 × its threshold, as before (95 % of the synthetic corpus's silent windows score
+#: ≤ 0.0064). Scaled with `threshold` when that is set.
 STILL_SCORE = {"facemesh": 0.0045, "pixels": 0.006}
 #: Fewer valid openings than this in a stretch: no score (NaN).
 MIN_FRAMES = 3
