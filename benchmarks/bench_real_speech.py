@@ -16,10 +16,11 @@ after a stretch began it was confirmed). The target is a detection error of at m
 from __future__ import annotations
 
 import argparse
-import hashlib
 import sys
 import time
 from pathlib import Path
+
+from media import first_missing
 
 from addressee.evaluation.speech_scores import boundary_errors, detection_error
 from addressee.paths import PROJECT_DIR
@@ -32,10 +33,6 @@ FILES = {  # name → SHA-256
     "sample.rttm": "d78fe62c69d8e6dcbb42c26adfce83faccb374c5a1e6d987fe37f85f1c173c87",
 }
 TARGET = 0.05
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def read_rttm(path: Path) -> list[tuple[str, float, float]]:
@@ -78,11 +75,12 @@ def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--media", type=Path, default=PROJECT_DIR / "outputs" / "media" / "pyannote-sample")
     args = parser.parse_args(argv)
+    missing = first_missing(args.media, FILES)
+    if missing is not None:
+        print(f"bench_real_speech.py skipped: {missing} is missing or not the expected file "
+              f"(get {SOURCE}{missing.name})")  # fmt: skip
+        return
     wav, rttm = args.media / "sample.wav", args.media / "sample.rttm"
-    for path in (wav, rttm):
-        if not path.is_file() or sha256(path) != FILES[path.name]:
-            print(f"bench_real_speech.py skipped: {path} is missing or not the expected file (get {SOURCE}{path.name})")
-            return
     reference_turns = read_rttm(rttm)
     reference = regions(reference_turns)
     samples = read_audio(wav).mono()

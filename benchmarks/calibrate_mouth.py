@@ -28,12 +28,12 @@ voice share and label) and roc.png.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from media import first_missing
 
 from addressee.errors import AddresseeError
 from addressee.evaluation.mouth_calibration import (
@@ -63,10 +63,6 @@ FILES = {  # name → SHA-256
 }
 FRAME_MS, WINDOW_MS = 80.0, 800.0  # the live loop's frame step, the cue's window
 STILL_PERCENTILE = 1  # the still-mouth level: a real speaker's window under it this % of the time
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def openings(path: Path) -> tuple[np.ndarray, np.ndarray, int]:
@@ -143,13 +139,12 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     clips = args.clips
     if not clips:
+        missing = first_missing(args.media, FILES)
+        if missing is not None:
+            print(f"calibrate_mouth.py skipped: {missing} is missing or not the expected file "
+                  f"(get {SOURCE}{missing.name})")  # fmt: skip
+            return 0
         clips = [args.media / name for name in FILES]
-        for path in clips:
-            if not path.is_file() or sha256(path) != FILES[path.name]:
-                print(
-                    f"calibrate_mouth.py skipped: {path} is missing or not the expected file (get {SOURCE}{path.name})"
-                )
-                return 0
     start, rows, results = time.perf_counter(), [], {}
     print(f"{'clip':<10} {'speaking':>8} {'silent':>6} {'left out':>8} {'no score':>9} {'AUC':>6}  mouths found, voice")
     for path in clips:

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import rankdata
 
 from addressee.perception.vision.mouth_motion import speaking_score
 
@@ -52,21 +53,9 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
     positive, negative = scores[labels == 1], scores[labels == 0]
     if not len(positive) or not len(negative):
         return float("nan")
-    ranks = _average_ranks(np.concatenate([positive, negative]))
+    ranks = rankdata(np.concatenate([positive, negative]))  # ranks from 1, ties sharing their mean
     u = ranks[: len(positive)].sum() - len(positive) * (len(positive) + 1) / 2
     return float(u / (len(positive) * len(negative)))
-
-
-def _average_ranks(values: np.ndarray) -> np.ndarray:
-    order = np.argsort(values, kind="mergesort")
-    ranks = np.empty(len(values))
-    sorted_values = values[order]
-    start = 0
-    for end in range(1, len(values) + 1):
-        if end == len(values) or sorted_values[end] != sorted_values[start]:
-            ranks[order[start:end]] = (start + end + 1) / 2  # ranks start at 1; ties share their mean
-            start = end
-    return ranks
 
 
 @dataclass(frozen=True)
