@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 MP_STAMP := $(VENV)/.mediapipe
 
-.PHONY: help install mediapipe browser test test-fast train ui dashboard lint bench summary figure baseline clean
+.PHONY: help install mediapipe browser speech-sample test test-fast train ui dashboard lint bench summary figure baseline clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -46,11 +46,19 @@ browser:  ## the real browser the MLflow UI test drives: Debian's chromium (apt-
 	  $$( [ "$$(id -u)" = 0 ] || echo sudo ) env DEBIAN_FRONTEND=noninteractive sh -c 'apt-get update -q && apt-get install -y -q chromium'; }
 	@echo "browser for the MLflow UI test: $(CHROMIUM)"
 
-test: lint $(MP_STAMP) browser  ## the layer contract and style (make lint), then every test, MediaPipe's and the browser's too (what CI runs)
+# The real-speech tests' recording (tests/test_real_speech.py): pyannote-audio's sample, from its wheel on PyPI,
+# checked by SHA-256 (addressee/evaluation/real_speech.py). Fetched once; a no-op when the files are right.
+SPEECH_SAMPLE := outputs/media/pyannote-sample/sample.rttm
+$(SPEECH_SAMPLE): $(STAMP)
+	$(BIN)/python -m addressee.evaluation.real_speech
+
+speech-sample: $(SPEECH_SAMPLE)  ## the real-speech tests' recording: pyannote-audio's 30 s sample and its RTTM, from PyPI
+
+test: lint $(MP_STAMP) browser $(SPEECH_SAMPLE)  ## the layer contract and style (make lint), then every test, MediaPipe's, the browser's and the real recording's too (what CI runs)
 	$(BIN)/python -m pytest
 
 # MediaPipe's stamp: a fast test checks the COCO-18 mapping against MediaPipe's own landmark enum.
-test-fast: $(MP_STAMP)  ## the tests not marked slow (no process launched, none over ~3 s): a few minutes on 2 cores
+test-fast: $(MP_STAMP) $(SPEECH_SAMPLE)  ## the tests not marked slow (no process launched, none over ~3 s): a few minutes on 2 cores
 	$(BIN)/python -m pytest -m "not slow"
 
 train: $(STAMP)  ## main job: the quickstart (paper's model, synthetic corpus, fold 0, < 10 min on 2 CPUs)
@@ -82,7 +90,7 @@ lint: $(STAMP)  ## ruff check + format check + the layer contract (import-linter
 	@twice=$$(find addressee -name '*.py' ! -name '__init__.py' ! -name '__main__.py' -printf '%f\n' | sort | uniq -d); \
 	if [ -n "$$twice" ]; then echo "module file names used twice in the package: $$twice"; exit 1; fi
 
-bench: $(STAMP)  ## data, training, preprocessing, serving, speech, export, explanation and model figures (RUN=, VIDEO=, SPEECH_VIDEO=, XAE_CODE= optional)
+bench: $(STAMP) $(SPEECH_SAMPLE)  ## data, training, preprocessing, serving, speech, export, explanation and model figures (RUN=, VIDEO=, SPEECH_VIDEO=, XAE_CODE= optional)
 	$(BIN)/python benchmarks/bench_data.py
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_preprocess.py

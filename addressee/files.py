@@ -4,6 +4,7 @@ full disk never leaves a half-written result that looks finished (and the disk's
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 from collections.abc import Iterator
@@ -83,3 +84,13 @@ def replace_dir(tmp: Path, final: Path) -> None:
         shutil.rmtree(old)
     else:
         os.replace(tmp, final)
+
+
+def first_missing(folder: Path, files: dict[str, str]) -> Path | None:
+    """The first of `files` (name → SHA-256) that is absent from `folder` or differs there, else None:
+    how fetched public media are checked before a benchmark or test reads them."""
+    for name, digest in files.items():
+        path = folder / name
+        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            return path
+    return None

@@ -2,10 +2,11 @@
 
     python benchmarks/bench_real_speech.py [--media DIR]      (make bench)
 
-The recording is pyannote-audio's `tutorials/assets/sample.wav` (30 s of a real two-person conversation,
-mono 16 kHz) with its reference annotation `sample.rttm` (MIT, © CNRS; not shipped with this project).
-Put both in `--media` (default outputs/media/pyannote-sample/); the script checks their SHA-256 and, when
-they are missing or differ, says where to get them in one line and exits 0 without a figure.
+The recording is pyannote-audio's sample (30 s of a real two-person conversation, mono 16 kHz) with its
+reference annotation `sample.rttm` (MIT, © CNRS; not shipped with this project). `--fetch` gets both from
+pyannote.audio's wheel on PyPI into `--media` (default outputs/media/pyannote-sample/, as `make
+speech-sample` does); the script checks their SHA-256 and, when they are missing or differ, says how to
+get them in one line and exits 0 without a figure.
 
 Printed per voice detector (Silero, WebRTC): the detection error rate and its parts (pyannote.metrics'
 definition, no collar), the reference's speech regions (the union of the speakers' turns) matched by a
@@ -20,45 +21,13 @@ import sys
 import time
 from pathlib import Path
 
-from media import first_missing
-
+from addressee.evaluation.real_speech import FILES, MEDIA_DIR, fetch_sample, read_rttm, speech_regions
 from addressee.evaluation.speech_scores import boundary_errors, detection_error
-from addressee.paths import PROJECT_DIR
+from addressee.files import first_missing
 from addressee.perception.audio.track import RATE, read_audio
 from addressee.perception.audio.voice import VoiceActivity, VoiceConfig, detect_speech
 
-SOURCE = "https://github.com/pyannote/pyannote-audio/raw/b749285c5cdd4636b2edc7f766f1352c8dde9369/tutorials/assets/"
-FILES = {  # name → SHA-256
-    "sample.wav": "c319b4abca767b124e41432d364fd7df006cb26bb79d09326c487d606a134e6e",
-    "sample.rttm": "d78fe62c69d8e6dcbb42c26adfce83faccb374c5a1e6d987fe37f85f1c173c87",
-}
 TARGET = 0.05
-
-
-def read_rttm(path: Path) -> list[tuple[str, float, float]]:
-    """(speaker, start ms, end ms) per SPEAKER line of an RTTM file."""
-    turns = []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
-        fields = line.split()
-        if not fields or fields[0] != "SPEAKER":
-            continue
-        try:
-            start, duration = float(fields[3]), float(fields[4])
-        except (IndexError, ValueError):
-            sys.exit(f"{path}: line {number} is not an RTTM SPEAKER line")
-        turns.append((fields[7], 1000.0 * start, 1000.0 * (start + duration)))
-    return turns
-
-
-def regions(turns: list[tuple[str, float, float]]) -> list[tuple[float, float]]:
-    """The union of the turns: speech regions, whoever speaks."""
-    merged: list[list[float]] = []
-    for _, start, end in sorted(turns, key=lambda t: t[1]):
-        if merged and start <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], end)
-        else:
-            merged.append([start, end])
-    return [(a, b) for a, b in merged]
 
 
 def streamed_latency(samples, config: VoiceConfig) -> list[float]:
@@ -73,16 +42,22 @@ def streamed_latency(samples, config: VoiceConfig) -> list[float]:
 
 def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--media", type=Path, default=PROJECT_DIR / "outputs" / "media" / "pyannote-sample")
+    parser.add_argument("--media", type=Path, default=MEDIA_DIR)
+    parser.add_argument("--fetch", action="store_true", help="get the two files from PyPI first (pip download)")
     args = parser.parse_args(argv)
+    if args.fetch:
+        try:
+            fetch_sample(args.media)
+        except RuntimeError as error:
+            sys.exit(f"error: {error}")
     missing = first_missing(args.media, FILES)
     if missing is not None:
         print(f"bench_real_speech.py skipped: {missing} is missing or not the expected file "
-              f"(get {SOURCE}{missing.name})")  # fmt: skip
+              f"(make speech-sample, or --fetch, gets it)")  # fmt: skip
         return
     wav, rttm = args.media / "sample.wav", args.media / "sample.rttm"
     reference_turns = read_rttm(rttm)
-    reference = regions(reference_turns)
+    reference = speech_regions(reference_turns)
     samples = read_audio(wav).mono()
     speakers = len({s for s, _, _ in reference_turns})
     print(

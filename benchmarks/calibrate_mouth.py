@@ -33,7 +33,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from media import first_missing
 
 from addressee.errors import AddresseeError
 from addressee.evaluation.mouth_calibration import (
@@ -44,7 +43,7 @@ from addressee.evaluation.mouth_calibration import (
     speech_share,
     window_scores,
 )
-from addressee.files import atomic_write_bytes
+from addressee.files import atomic_write_bytes, first_missing
 from addressee.paths import PROJECT_DIR
 from addressee.perception.audio.track import RATE, read_audio
 from addressee.perception.audio.voice import VoiceConfig, detect_speech
