@@ -337,13 +337,20 @@ def test_frames_decoded_and_posed_ahead_in_a_worker_thread():
         posed.append(int(image[0, 0, 0]))
         return two_people()
 
-    wanted = {"now": True}
     out = []
-    for _image, _t, k, people in Ahead(frames, pose, lambda: wanted["now"], depth=1):
+    for _image, _t, k, people in Ahead(frames, pose, depth=1):  # by default, one frame per 80 ms grid step
         out.append((k, people is not None))
-        wanted["now"] = k < 6
     assert [k for k, _ in out] == list(range(12))
-    assert posed == [k for k, has in out if has] and posed[:3] == [0, 2, 4] and max(posed) <= 8
+    assert posed == [k for k, has in out if has] == [0, 2, 4, 6, 8, 10]
+    posed.clear()
+    asked = []
+
+    def needed(time_ms):  # what the feed will use: asked in order, from the worker's thread
+        asked.append(time_ms)
+        return time_ms in (40.0, 120.0, 160.0)
+
+    assert [k for *_, k, people in Ahead(frames, pose, needed, depth=1) if people is not None] == [1, 3, 4]
+    assert posed == [1, 3, 4] and asked == [40.0 * k for k in range(12)]
 
     def broken(image):
         raise AddresseeError("pose", "the pose source failed")

@@ -176,7 +176,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
     source = estimator.stages.pose_source if cfg.pose.source == "mediapipe" else None
-    frames: Iterable[tuple] = Ahead(video, source, feed.wants_people) if cfg.pipeline else video.unposed()
+    frames: Iterable[tuple] = Ahead(video, source, feed.needs_people) if cfg.pipeline else video.unposed()
     played = 0
     with tqdm(total=video.expected_frames, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
         for event in timeline(frames, video.frame_ms, audio, turns):

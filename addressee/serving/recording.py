@@ -7,7 +7,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import cast
 
@@ -190,26 +190,29 @@ class LockedPose:
 
 
 class Ahead:
-    """The stages overlapped: a worker thread decodes the next frames and, while `wanted()` says the
-    stream needs people (an utterance open, or speech maybe starting), runs the pose source on them, at
-    most one frame per 80 ms grid step (`replay.GridThrottle`), while the main thread encodes and decides.
-    Yields what `FrameSource` does, plus the people (None: not posed ahead; the estimator poses it if it
-    samples it), as `replay.timeline` takes them. `depth` frames wait at most. An error in the worker is
-    raised in the main thread."""
+    """The stages overlapped: a worker thread decodes the next frames and runs the pose source on those
+    that `needed(time_ms)` says the stream will use (`replay.Feed.needs_people`; by default one per 80 ms
+    grid step), while the main thread encodes and decides. Yields what `FrameSource` does, plus the people
+    (None: not posed ahead; the estimator poses it if it samples it), as `replay.timeline` takes them.
+    `depth` frames wait at most. An error in the worker is raised in the main thread."""
 
-    def __init__(self, frames: FrameSource, pose_source=None, wanted=lambda: True, depth: int = 3):
-        self.frames, self.pose_source, self.wanted = frames, pose_source, wanted
+    def __init__(
+        self, frames: FrameSource, pose_source=None, needed: Callable[[float], bool] | None = None, depth: int = 3
+    ):
+        if needed is None:
+            throttle = GridThrottle()
+            needed = lambda time_ms: throttle.take(time_ms, lambda: True)  # noqa: E731
+        self.frames, self.pose_source, self.needed = frames, pose_source, needed
         self.queue: queue.Queue = queue.Queue(maxsize=depth)
         self.stop = threading.Event()
         self.pose_seconds, self.posed = 0.0, 0
         self.thread = threading.Thread(target=self._work, name="decode-and-pose", daemon=True)
 
     def _work(self) -> None:
-        posing = GridThrottle()
         try:
             for image, t, k in self.frames:
                 people = None
-                if self.pose_source is not None and posing.take(t, self.wanted):
+                if self.pose_source is not None and self.needed(t):
                     began = time.perf_counter()
                     people = [check_pose(p) for p in self.pose_source(image)]
                     self.pose_seconds += time.perf_counter() - began

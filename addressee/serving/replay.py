@@ -30,6 +30,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -186,13 +187,20 @@ def _time(event: Event) -> float:
 
 class GridThrottle:
     """At most one frame per 80 ms grid step: `take(time_ms, wanted)` is True for a frame a grid step (less
-    `GRID_SLACK_MS`) after the last one taken, when `wanted()` also says so; the frame then counts as taken."""
+    `GRID_SLACK_MS`) after the last one taken, when `wanted()` also says so; the frame then counts as taken.
+    A frame an utterance samples (`sampled`) may be taken half a step after the last: so the frames looked
+    at fall into the utterance's grid phase, and one pose serves both (at 25 fps the two phases differ)."""
 
     def __init__(self) -> None:
         self.last_ms = -math.inf
 
-    def take(self, time_ms: float, wanted: Callable[[], bool]) -> bool:
-        if time_ms - self.last_ms < FRAME_MS - GRID_SLACK_MS or not wanted():
+    @staticmethod
+    def due(time_ms: float, last_ms: float, sampled: bool = False) -> bool:
+        step = FRAME_MS / 2 if sampled else FRAME_MS
+        return time_ms - last_ms >= step - GRID_SLACK_MS
+
+    def take(self, time_ms: float, wanted: Callable[[], bool], sampled: bool = False) -> bool:
+        if not self.due(time_ms, self.last_ms, sampled) or not wanted():
             return False
         self.last_ms = time_ms
         return True
@@ -217,16 +225,32 @@ class Feed:
     def __init__(self, estimator: StreamingEstimator | None = None, tracker: SpeechTracker | None = None):
         self.estimator, self.tracker = estimator, tracker
         self.looks = GridThrottle()  # the frames the tracker looks at
+        self.asked: deque[float] = deque(maxlen=16)  # the frames a worker posing ahead asked about
         self.posed, self.pose_seconds = 0, 0.0
         if estimator is not None and tracker is not None:
             estimator.keep_frames(tracker.lookback_ms())
 
-    def wants_people(self) -> bool:
-        """Whether a frame arriving now may need its people: the estimator has an utterance to sample, or
-        the tracker looks at frames now (for a worker that poses frames ahead: `recording.Ahead`)."""
+    def needs_people(self, time_ms: float) -> bool:
+        """Whether the frame at `time_ms`, not pushed yet, will need its people: an open utterance will
+        sample it, or the tracker will look at it (it wants frames, and the look-throttle run over the
+        frames asked about since the last one it looked at takes this one). A worker that poses frames
+        ahead (`recording.Ahead`) asks this from its thread, a few frames early, so that it poses the
+        very frames this feed will use, not ones out of phase with them; a wrong guess costs one pose."""
+        self.asked.append(time_ms)
+        if self._sampled(time_ms):
+            return True
         tracker = self.tracker
-        wanted = self.estimator is not None and self.estimator.wants_people()
-        return wanted or (tracker is not None and tracker.wants_frame())
+        if tracker is None or not tracker.wants_frame():
+            return False
+        last = self.looks.last_ms
+        for t in [t for t in self.asked if t > last]:  # the frames decoded ahead, this one last
+            last = t if GridThrottle.due(t, last, self._sampled(t)) else last
+        return last == time_ms
+
+    def _sampled(self, time_ms: float) -> bool:
+        """Whether an open utterance will sample the frame at `time_ms` (shown until the next is due)."""
+        estimator = self.estimator
+        return estimator is not None and estimator.samples_between(time_ms, time_ms + estimator.interval_ms)
 
     def sound(self, samples: np.ndarray, time_ms: float) -> list[Estimate]:
         """A block of sound [channels, n] at 16 kHz (or [n] mono), its first sample at `time_ms`: to the
@@ -243,7 +267,7 @@ class Feed:
         estimator, tracker = self.estimator, self.tracker
         decided: list[SpeechEvent] = []
         in_order = estimator is None or estimator.accepts(time_ms)
-        if tracker is not None and in_order and self.looks.take(time_ms, tracker.wants_frame):
+        if tracker is not None and in_order and self.looks.take(time_ms, tracker.wants_frame, self._sampled(time_ms)):
             people = self._posed(image, people)
             decided = tracker.push_frame(image, time_ms, people)
         if estimator is None:

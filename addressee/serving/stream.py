@@ -167,10 +167,15 @@ class StreamingEstimator:
         named that late still starts where the speech did (a speech tracker's `lookback_ms`)."""
         self.keep_ms = max(self.keep_ms, float(lookback_ms))
 
-    def wants_people(self) -> bool:
-        """Whether a frame pushed now may need its people: an utterance is open or still sampling (for a
-        worker that poses frames ahead: `recording.Ahead`)."""
-        return bool(self.utterances)
+    def samples_between(self, start_ms: float, end_ms: float) -> bool:
+        """Whether an open utterance's next grid samples fall in [start_ms, end_ms): a frame shown then
+        will be sampled (for a worker that poses frames ahead, asked from its thread: `Feed.needs_people`)."""
+        for utterance in list(self.utterances):
+            limit = utterance.certain()
+            k = max(utterance.taken, math.ceil((start_ms - utterance.grid_ms(0)) / FRAME_MS))
+            if (limit is None or k < limit) and start_ms <= utterance.grid_ms(k) < end_ms:
+                return True
+        return False
 
     def accepts(self, time_ms: float) -> bool:
         """Whether a frame at `time_ms` would be taken: it comes after the last one pushed."""
@@ -245,7 +250,17 @@ class StreamingEstimator:
             return self._now(time_ms)
         floor = self.frames[0].time_ms if self.frames else self.last_ms
         paused = self.speaking.pause_ms if self.speaking is not None else None
-        return max(float(time_ms), floor, self.last_end_ms, paused if paused is not None else -math.inf)
+        bounds = (floor, self.last_end_ms, paused if paused is not None else -math.inf)
+        start = max(float(time_ms), *bounds)
+        # Its grid in the phase of the frames already posed: when its first sample's frame was not posed
+        # and the one before it was (a 25 fps camera, looked at every other frame), the start moves back
+        # less than a grid step, so the kept frames it samples need no pose on naming (docs/serving.md).
+        shown = self._shown_at(grid.sample_ms(start, 0))
+        if shown is not None and shown.people is None:
+            posed = [f.time_ms for f in self.frames if f.time_ms < shown.time_ms and f.people is not None]
+            if posed and shown.time_ms - posed[-1] < FRAME_MS:
+                start = max(posed[-1] - grid.HALF_MS, *bounds)
+        return start
 
     def _stream_end(self) -> float:
         return (self.last_ms + self.interval_ms) if self.last_ms is not None else 0.0

@@ -1,0 +1,63 @@
+"""The stages overlapped (`pipeline=true`, docs/serving.md#pipeline): the worker that decodes and poses
+frames ahead poses the very frames the feed then uses — those the speech tracker looks at and those an
+utterance samples — so the loop's thread seldom poses one itself and no frame is posed twice. At 25 fps
+the tracker's 80 ms looks and an utterance's 80 ms grid can fall on alternate frames; the looks move
+into the grid's phase, so one pose serves both."""
+
+from __future__ import annotations
+
+import threading
+from collections import Counter
+
+import numpy as np
+from helpers import two_people
+from test_abutting_turns import VOICE, tracker
+from test_one_in_view import BLOCK, WIDTH
+
+from addressee.models.loading import untrained_run
+from addressee.serving import StreamingEstimator
+from addressee.serving.recording import Ahead
+from addressee.serving.replay import Feed
+
+CAMERA_MS = 40.0  # a 25 fps camera
+
+
+def play(tmp_path, pipelined: bool) -> tuple[Counter, Counter, list]:
+    """Six seconds of a 25 fps camera and 80 ms blocks of sound through a feed; returns the poses per
+    frame time, the poses per thread, and the estimates."""
+    by_frame: Counter = Counter()
+    by_thread: Counter = Counter()
+
+    def pose(image):
+        by_frame[int(image[0, 0, 0]) * CAMERA_MS] += 1
+        by_thread[threading.current_thread().name] += 1
+        return two_people()
+
+    run = untrained_run(tmp_path / "run", "pose", "three_class", image_size=26, seed=0)
+    track = tracker()
+    feed = Feed(StreamingEstimator.from_run(run, pose_source=pose), track)
+    frames = [(np.full((96, WIDTH, 3), k % 250, np.uint8), k * CAMERA_MS, k) for k in range(150)]
+    source = Ahead(frames, pose, feed.needs_people) if pipelined else ((*f, None) for f in frames)
+    out = []
+    for image, t, k, people in source:
+        track.script_time["t"] = t
+        out += feed.frame(image, t, people)
+        if k % 2 == 0:
+            out += feed.sound(np.full(BLOCK, 0.2 if VOICE[0] <= t < VOICE[1] else 0.0, np.float32), t)
+    out += feed.end(150 * CAMERA_MS)
+    return by_frame, by_thread, out
+
+
+def test_the_worker_poses_the_frames_the_feed_uses_and_the_loop_seldom_poses(tmp_path):
+    by_frame, by_thread, estimates = play(tmp_path / "ahead", pipelined=True)
+    alone_frames, _, alone_estimates = play(tmp_path / "loop", pipelined=False)
+    assert max(by_frame.values()) == 1  # no frame posed twice
+    used = set(alone_frames)  # without a worker, the loop poses exactly the frames it uses
+    assert len(used) >= 50  # the tracker looks while voice may be on, the utterances sample
+    loop = by_thread[threading.main_thread().name]
+    assert loop <= 6 and by_thread["decode-and-pose"] >= len(used) - loop
+    assert len(set(by_frame) - used) <= 6  # few frames posed ahead and not used
+    assert [(e.speaker, e.window_start_ms, e.prediction) for e in estimates] == [
+        (e.speaker, e.window_start_ms, e.prediction) for e in alone_estimates
+    ]  # the same answers, with the work overlapped
+    assert any(e.prediction for e in estimates)
