@@ -13,15 +13,13 @@ the answer so far is the §8 vote over its windows. A frame shown at time t is o
 frame arrives, so each grid sample is taken at the first push after it: an estimate comes out at the
 window's end, at most one camera frame late.
 
-Live, a frame without the speaker's face or pose loses only its window (reported with `reason`), not
-the utterance as offline (§3.6); `bridge=k` holds the last good frame over gaps of up to k frames.
-Memory is bounded: the last 10 embeddings per open utterance and the few frames still to be sampled.
+Live, a frame without the speaker's face or pose loses only its window (`reason`), not the utterance as
+offline (§3.6); `bridge=k` holds the last good frame over gaps of up to k frames. Memory is bounded.
 
 Who speaks can also be found from the stream itself (docs/speakers.md): a `SpeechTracker` hears the
 sound and looks at the frames beside the estimator (both fed by `replay.Feed`), and its decisions come
 to `push(..., found=)` and `speech_found`. A decision comes a few hundred ms after the speech began; the
-utterance still starts where the speech did, since the frames of the tracker's lookback are kept
-(`keep_frames`).
+utterance still starts there, as the frames of the tracker's lookback are kept (`keep_frames`).
 """
 
 from __future__ import annotations
@@ -163,13 +161,11 @@ class StreamingEstimator:
         return out
 
     def keep_frames(self, lookback_ms: float) -> None:
-        """Keep the frames of the last `lookback_ms` even when no utterance needs them, so that a speaker
-        named that late still starts where the speech did (a speech tracker's `lookback_ms`)."""
+        """Keep the frames of the last `lookback_ms` (a speech tracker's): a speaker named late starts there."""
         self.keep_ms = max(self.keep_ms, float(lookback_ms))
 
     def samples_between(self, start_ms: float, end_ms: float) -> bool:
-        """Whether an open utterance's next grid samples fall in [start_ms, end_ms): a frame shown then
-        will be sampled (for a worker that poses frames ahead, asked from its thread: `Feed.needs_people`)."""
+        """Whether an open utterance samples a frame shown in [start_ms, end_ms) (`Feed.needs_people`)."""
         for utterance in list(self.utterances):
             limit = utterance.certain()
             k = max(utterance.taken, math.ceil((start_ms - utterance.grid_ms(0)) / FRAME_MS))
@@ -236,8 +232,7 @@ class StreamingEstimator:
 
     # ------------------------------------------------------------------------------------ the work
     def _now(self, time_ms: float | None) -> float:
-        """A speech event's time; one before the last pushed frame counts as that frame's (its grid
-        samples may already be taken)."""
+        """A speech event's time; one before the last pushed frame counts as that frame's."""
         last = self.last_ms if self.last_ms is not None else -math.inf
         if time_ms is None:
             return last if self.last_ms is not None else 0.0
@@ -245,16 +240,15 @@ class StreamingEstimator:
 
     def _backdated(self, time_ms: float | None) -> float:
         """A late-named start: kept where it was, within the frames still held and after the last
-        utterance (the one before it may have ended later than this start was heard)."""
+        utterance (which may have ended later than this start was heard), on a posed frame's phase."""
         if time_ms is None or self.last_ms is None:
             return self._now(time_ms)
         floor = self.frames[0].time_ms if self.frames else self.last_ms
         paused = self.speaking.pause_ms if self.speaking is not None else None
         bounds = (floor, self.last_end_ms, paused if paused is not None else -math.inf)
         start = max(float(time_ms), *bounds)
-        # Its grid in the phase of the frames already posed: when its first sample's frame was not posed
-        # and the one before it was (a 25 fps camera, looked at every other frame), the start moves back
-        # less than a grid step, so the kept frames it samples need no pose on naming (docs/serving.md).
+        # in the phase of the frames posed: when its first sample's frame was not posed and the one before
+        # was (25 fps, looked at every other frame), back under a step, so naming needs no poses
         shown = self._shown_at(grid.sample_ms(start, 0))
         if shown is not None and shown.people is None:
             posed = [f.time_ms for f in self.frames if f.time_ms < shown.time_ms and f.people is not None]
