@@ -155,7 +155,7 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(sweeper):
     """submitit_local, two jobs at once: one gets SIGTERM then SIGKILL (what SLURM sends at a time limit or
     `scancel`). It is marked KILLED and so is the sweep's parent; the other finishes; a rerun redoes only
     the killed one, and the parent is FINISHED with one finished run per configuration."""
-    overrides = ["sweep.name=scancel", "fusion=late", "fold=0,1", "trainer.max_epochs=12", "callbacks/stopping=none",
+    overrides = ["sweep.name=scancel", "fusion=late", "fold=0,1", "trainer.max_epochs=4", "callbacks/stopping=none",
                  "hydra/launcher=submitit_local"]  # fmt: skip
     process = subprocess.Popen(sweeper.command(*overrides), env=sweeper.env, cwd=sweeper.root, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
