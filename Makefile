@@ -97,8 +97,8 @@ bench: $(STAMP) $(SPEECH_SAMPLE)  ## data, training, preprocessing, serving, spe
 	$(BIN)/python benchmarks/bench_serving.py $(if $(VIDEO),--video $(VIDEO))
 	$(BIN)/python benchmarks/bench_speakers.py $(if $(SPEECH_VIDEO),--video $(SPEECH_VIDEO))
 	$(BIN)/python benchmarks/bench_real_speech.py
-	@if [ -f $(MP_STAMP) ]; then $(BIN)/python benchmarks/calibrate_mouth.py; \
-	else echo "calibrate_mouth.py skipped: MediaPipe is not installed (make mediapipe)"; fi
+	@if [ -f $(MP_STAMP) ]; then $(BIN)/python benchmarks/calibrate_mouth.py && $(BIN)/python benchmarks/bench_turns.py; \
+	else echo "calibrate_mouth.py and bench_turns.py skipped: MediaPipe is not installed (make mediapipe)"; fi
 	$(BIN)/python benchmarks/bench_export.py $(if $(RUN),--run $(RUN))
 	$(BIN)/python benchmarks/bench_explain.py $(if $(RUN),--run $(RUN))
 	$(BIN)/python benchmarks/bench_models.py $(if $(XAE_CODE),--reference $(XAE_CODE))

@@ -381,8 +381,7 @@ def test_real_mediapipe_finds_two_photographed_people_and_keeps_the_contract(raw
 def test_the_landmarker_finds_both_photographed_people_in_one_pass_and_keeps_time_order(tmp_path, monkeypatch):
     """The Tasks API's PoseLandmarker on the wheel's own networks (bundled into the cache on first use):
     two portraits in the lower corners of a wide frame, in one pass, each once, also when tracked; the
-    same time again is the same answer, an earlier time starts anew. (Two portraits side by side, as in
-    the test above, are found as one: the detector's person boxes, extrapolated from a face, overlap.)"""
+    same time again is the same answer, an earlier time starts anew."""
     from matplotlib import cbook
 
     monkeypatch.setenv("ADDRESSEE_CACHE", str(tmp_path / "cache"))
@@ -403,12 +402,46 @@ def test_the_landmarker_finds_both_photographed_people_in_one_pass_and_keeps_tim
             for pose, person in zip(people, estimator.ids, strict=True):
                 assert ids.setdefault("left" if pose[0, 0] < 480 else "right", person) == person
         assert sorted(ids.values()) == [0, 1]
-        assert estimator.passes == 3
+        assert estimator.passes == 3 + 1  # and one masked search, on the first frame (fewer than 4 found)
         again = estimator.landmarker.last
         estimator(frame, 160.0)
         assert estimator.landmarker.last is again  # the same time: the same answer, no new pass of the graph
         assert len(estimator(frame, 0.0)) == 2  # back in time: a fresh graph, both found again
         assert estimator(np.full((480, 960, 3), 128, dtype=np.uint8), 80.0) == []
+    finally:
+        estimator.close()
+
+
+def test_the_landmarker_finds_the_second_of_two_portraits_side_by_side_by_a_masked_search(tmp_path, monkeypatch):
+    """Two portraits side by side: the landmarker's detector keeps one of the two (their person boxes,
+    extrapolated from a face, overlap). The masked search finds the other from the first frame and
+    tracks them; while it finds nobody it looks every SEARCH_EVERY frames only."""
+    from matplotlib import cbook
+
+    from addressee.perception.vision.mediapipe import SEARCH_EVERY
+
+    monkeypatch.setenv("ADDRESSEE_CACHE", str(tmp_path / "cache"))
+    portrait = cv2.imread(str(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False)))
+    small = cv2.resize(portrait, (400, 470))
+    frame = np.full((480, 880, 3), 128, dtype=np.uint8)
+    frame[10:, 20:420], frame[10:, 460:860] = small, small
+    estimator = MediaPipePose(max_people=2, finder="landmarker")
+    try:
+        assert len(estimator.landmarker(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), 0.0)) == 1  # alone, it sees one
+        estimator.landmarker.close()
+        estimator.landmarker = type(estimator.landmarker)(tmp_path / "cache" / "mediapipe", 2)
+        for k in range(3):
+            people = estimator(frame, 80.0 * k)
+            assert_contract(people, 880, 480)
+            noses = sorted(float(p[0, 0]) for p in people if p[0, 2] > 0)
+            assert len(noses) == 2 and noses[0] < 440 < noses[1], (k, noses)
+        assert estimator.passes == 6  # the landmarker and the search on each frame: the search tracks someone
+        alone = frame.copy()
+        alone[:, 440:] = 128  # one portrait left: the search finds nobody, then waits
+        passes = estimator.passes
+        for k in range(3, 3 + 2 * SEARCH_EVERY):
+            assert len(estimator(alone, 80.0 * k)) == 1
+        assert estimator.passes - passes == 2 * SEARCH_EVERY + 2  # a search on the first frame, then one in 4
     finally:
         estimator.close()
 

@@ -12,6 +12,7 @@ mask_margin: 0.15  # masked box = the visible landmarks' extent + this fraction 
 face_rule: eyes
 # passes: the legacy solution, one person a pass, each found person masked before the next (max_people
 # passes at most) | landmarker: MediaPipe Tasks' PoseLandmarker on the same networks, up to max_people in
-# one pass, tracked from frame to frame (the detector runs only when someone is lost); the default: on
-# the street video of docs/benchmarks.md it poses people at 60–70 % of the passes' cost and finds more
+# one pass, tracked from frame to frame (the detector runs only when someone is lost), with a masked search
+# for the people its detector misses beside others; the default: on the street video of docs/benchmarks.md
+# it poses people at 60–70 % of the passes' cost and finds more
 finder: landmarker

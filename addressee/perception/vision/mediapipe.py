@@ -64,6 +64,11 @@ FACE_RULES = ("eyes", "none")
 #: `finder`: "passes" (one person a pass of the legacy solution, found people masked) or "landmarker" (the
 #: Tasks API's PoseLandmarker: every person in one pass, tracked from frame to frame; landmarker.py).
 FINDERS = ("passes", "landmarker")
+#: How often (in frames) the landmarker's masked search for someone it missed runs while it finds nobody.
+SEARCH_EVERY = 4
+#: The fewest COCO-18 keypoints a person the masked search finds must show (head and shoulders have 8).
+SEARCH_MIN_KEYPOINTS = 6
+SEARCH_APART = 0.5  # × the longer side of a found person's landmarks, on each side
 #: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
 MODEL_FILES = {0: "pose_landmark_lite.tflite", 1: "pose_landmark_full.tflite", 2: "pose_landmark_heavy.tflite"}
 
@@ -210,12 +215,15 @@ class MediaPipePose:
         if finder not in FINDERS:
             raise AddresseeError("pose.mediapipe.finder", f"is {finder!r}; expected passes or landmarker")
         _check_face_rule(face_rule)  # before MediaPipe loads its graph
-        self.landmarker = None
+        self.landmarker = self.searcher = None
+        self.searched, self.search_found = SEARCH_EVERY - 1, False  # frames since the masked search; found?
         if finder == "landmarker" and detector is None:  # several people a pass, tracked (landmarker.py)
             from addressee.paths import cache_dir
             from addressee.perception.vision.landmarker import MultiPoseLandmarker
 
             self.landmarker = MultiPoseLandmarker(cache_dir() / "mediapipe", max_people, min_detection_confidence)
+            # the people it misses beside others (its detector keeps one of two close together): see _search
+            self.searcher = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
         elif detector is None:
             detector = BlazePose(model_complexity, min_detection_confidence)
         self.detector: Detector | None = detector
@@ -268,6 +276,7 @@ class MediaPipePose:
         self.passes += 1
         poses: list[np.ndarray] = []
         boxes: list[tuple[int, int, int, int]] = []
+        extents: list[np.ndarray] = []  # each found person's landmarks in pixels, for the masked search
         for landmarks in self.landmarker(image, time_ms):
             xy, _, detected = landmark_pixels(landmarks, width, height, self.min_visibility)
             # in its video mode PoseLandmarker can report a tracked person and a fresh detection of them
@@ -275,12 +284,47 @@ class MediaPipePose:
                 continue
             poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
             boxes.append(mask_box(xy[detected], width, height, 0.0))
+            extents.append(xy[detected])
+        if poses and len(poses) < self.max_people:  # (nobody found: the same detector finds nobody masked)
+            poses += self._search(image, time_ms, extents)
         return poses
+
+    def _search(self, image: np.ndarray, time_ms: float | None, found: list[np.ndarray]) -> list[np.ndarray]:
+        """The landmarker's detector keeps one of two people whose regions overlap (two close-ups side by
+        side): with fewer than `max_people` found, a second landmarker looks at the frame with those
+        masked, as the passes finder does, and tracks whom it finds there. While it tracks nobody it
+        looks every `SEARCH_EVERY` frames only, so one person alone costs little more."""
+        assert self.searcher is not None
+        self.searched += 1
+        if not self.search_found and self.searched < SEARCH_EVERY:
+            return []
+        self.searched = 0
+        height, width = image.shape[:2]
+        masked = image.copy()
+        fill = image.reshape(-1, 3).mean(axis=0)
+        for x0, y0, x1, y1 in [mask_box(xy, width, height, self.mask_margin) for xy in found]:
+            masked[y0:y1, x0:x1] = fill
+        near = [mask_box(xy, width, height, SEARCH_APART) for xy in found]
+        self.passes += 1
+        more = []
+        for landmarks in self.searcher(masked, time_ms):
+            xy, _, detected = landmark_pixels(landmarks, width, height, self.min_visibility)
+            # what the mask left of someone found (the top of a head above its box) is not another person:
+            # kept only when centred outside everyone's box grown by SEARCH_APART, and seen enough
+            if not detected.any() or _inside_any(xy[detected].mean(axis=0), near):
+                continue
+            pose = landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule)
+            if (pose[:, 2] > 0).sum() >= SEARCH_MIN_KEYPOINTS:
+                more.append(pose)
+        self.search_found = bool(more)
+        return more[: self.max_people - len(found)]
 
     def close(self) -> None:
         """Free MediaPipe's graph (a test's fake detector has nothing to free)."""
         if self.landmarker is not None:
             self.landmarker.close()
+        if self.searcher is not None:
+            self.searcher.close()
         close = getattr(self.detector, "close", None)
         if close is not None:
             close()
