@@ -82,6 +82,10 @@ def test_summaries_are_shares_and_deterministic(batch):
     assert a.frames.shape == (4, 10) and np.allclose(a.frames.sum(1), 1.0)
     assert a.keypoints.shape == (4, 18) and np.allclose(a.keypoints.sum(1), 1.0)
     assert a.saliency.shape == (4, 10, 48, 48) and (a.saliency >= 0).all()
+    without = attribute(model("late"), *batch, steps=8, gradients=False)  # no Integrated Gradients: the rest the same
+    for name in ("target", "face_share", "pose_share", "frames", "keypoints", "output_difference"):
+        assert np.array_equal(getattr(without, name), getattr(a, name)), name
+    assert without.saliency is None and np.isnan(without.delta).all()
 
 
 @pytest.mark.slow

@@ -60,7 +60,7 @@ def test_planted_cue_moves_the_modality_share(planted_runs, informative, tmp_pat
     assert share > 0.75 and share > 3 * other, (share, other)
 
 
-def _attributions(run, store, seed=None):
+def _attributions(run, store, seed=None, gradients=True):
     from addressee.models import build_model
     from addressee.models.loading import load_network
 
@@ -70,7 +70,7 @@ def _attributions(run, store, seed=None):
         net = build_model(net.name, net.head_name, image_size=48).eval()
     faces, poses = SequenceStore(store).take(np.arange(0, 72, 3))
     faces, poses = torch.from_numpy(faces), torch.from_numpy(poses)
-    return attribute(net, faces, poses, steps=8), poses
+    return attribute(net, faces, poses, steps=8, gradients=gradients), poses
 
 
 @pytest.mark.slow
@@ -88,9 +88,9 @@ def test_randomised_weights_change_the_explanations(planted_runs):
         np.nanmean(rank_correlation(trained.saliency, _attributions(run, store, s)[0].saliency)) for s in RESEEDS
     ]
     store, run, _ = planted_runs["pose"]
-    trained, poses = _attributions(run, store)
+    trained, poses = _attributions(run, store, gradients=False)  # keypoints: no Integrated Gradients needed
     detected = (poses[..., 2] > 0).any(1).numpy()  # never-detected joints have no importance in either
-    fresh = [_attributions(run, store, s)[0].keypoints for s in RESEEDS]
+    fresh = [_attributions(run, store, s, gradients=False)[0].keypoints for s in RESEEDS]
     keypoint_rho = [np.nanmean(rank_correlation(trained.keypoints, k, detected)) for k in fresh]
     print(f"saliency ρ {np.round(saliency_rho, 3)}, keypoint ρ {np.round(keypoint_rho, 3)}")
     assert np.mean(saliency_rho) < SALIENCY_RHO and np.mean(keypoint_rho) < KEYPOINT_RHO, (saliency_rho, keypoint_rho)

@@ -113,9 +113,16 @@ def _joint_shares(
 
 
 def attribute(
-    net: Network, faces: torch.Tensor, poses: torch.Tensor, steps: int = 32, internal_batch_size: int | None = None
+    net: Network,
+    faces: torch.Tensor,
+    poses: torch.Tensor,
+    steps: int = 32,
+    internal_batch_size: int | None = None,
+    gradients: bool = True,
 ) -> Attributions:
-    """Attributions of each sequence's predicted class, inputs in store format (method §13's inputs)."""
+    """Attributions of each sequence's predicted class, inputs in store format (method §13's inputs).
+    `gradients=False` leaves out Integrated Gradients, the costly part (saliency None, delta NaN), for a
+    caller that needs only the shares, frames and keypoints."""
     net = net.eval()
     transform = net.eval_transform()
     with torch.no_grad():
@@ -162,16 +169,18 @@ def attribute(
             else None
         )
 
-    ig = IntegratedGradients(forward)
-    gradients, delta = ig.attribute(
-        inputs,
-        baselines=baselines,
-        target=target,
-        n_steps=steps,
-        internal_batch_size=internal_batch_size,
-        return_convergence_delta=True,
-    )
-    saliency = gradients[0].detach().abs().sum(2).numpy() if uses[0] else None  # [B, T, S, S]
+    saliency, delta = None, torch.full((b,), float("nan"))
+    if gradients:
+        ig = IntegratedGradients(forward)
+        integrated, delta = ig.attribute(
+            inputs,
+            baselines=baselines,
+            target=target,
+            n_steps=steps,
+            internal_batch_size=internal_batch_size,
+            return_convergence_delta=True,
+        )
+        saliency = integrated[0].detach().abs().sum(2).numpy() if uses[0] else None  # [B, T, S, S]
     return Attributions(
         target=target.numpy(),
         face_share=face_share.numpy(),
