@@ -54,7 +54,12 @@ $(SPEECH_SAMPLE): $(STAMP)
 
 speech-sample: $(SPEECH_SAMPLE)  ## the real-speech tests' recording: pyannote-audio's 30 s sample and its RTTM, from PyPI
 
-test: lint $(MP_STAMP) browser $(SPEECH_SAMPLE)  ## the layer contract and style (make lint), then every test, MediaPipe's, the browser's and the real recording's too (what CI runs)
+# What the tests need is made side by side (a sub-make with -j3): Debian's Chromium downloads and unpacks while
+# pip installs torch and uv the package, and MediaPipe and the recording are fetched while lint runs; on a
+# fresh machine the set-up then takes the time of its longest branch, not of all of them (docs/testing.md).
+# -Otarget keeps each target's output together; a failing one still fails `make test`.
+test:  ## the layer contract and style (make lint), then every test, MediaPipe's, the browser's and the real recording's too (what CI runs)
+	$(MAKE) --no-print-directory -j3 -Otarget lint $(MP_STAMP) browser $(SPEECH_SAMPLE)
 	$(BIN)/python -m pytest
 
 # MediaPipe's stamp: a fast test checks the COCO-18 mapping against MediaPipe's own landmark enum.
