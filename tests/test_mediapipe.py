@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import shutil
 import sys
+import threading
 
 import cv2
 import numpy as np
@@ -415,7 +416,8 @@ def test_the_landmarker_finds_both_photographed_people_in_one_pass_and_keeps_tim
 def test_the_landmarker_finds_the_second_of_two_portraits_side_by_side_by_a_masked_search(tmp_path, monkeypatch):
     """Two portraits side by side: the landmarker's detector keeps one of the two (their person boxes,
     extrapolated from a face, overlap). The masked search finds the other from the first frame and
-    tracks them; while it finds nobody it looks every SEARCH_EVERY frames only."""
+    tracks them, on a thread of its own beside the landmarker; while it finds nobody it looks every
+    SEARCH_EVERY frames only."""
     from matplotlib import cbook
 
     from addressee.perception.vision.mediapipe import SEARCH_EVERY
@@ -430,18 +432,26 @@ def test_the_landmarker_finds_the_second_of_two_portraits_side_by_side_by_a_mask
         assert len(estimator.landmarker(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), 0.0)) == 1  # alone, it sees one
         estimator.landmarker.close()
         estimator.landmarker = type(estimator.landmarker)(tmp_path / "cache" / "mediapipe", 2)
+        threads, search = [], estimator._masked_search  # where each search runs
+        monkeypatch.setattr(
+            estimator, "_masked_search", lambda *a: threads.append(threading.current_thread().name) or search(*a)
+        )
         for k in range(3):
             people = estimator(frame, 80.0 * k)
             assert_contract(people, 880, 480)
             noses = sorted(float(p[0, 0]) for p in people if p[0, 2] > 0)
             assert len(noses) == 2 and noses[0] < 440 < noses[1], (k, noses)
         assert estimator.passes == 6  # the landmarker and the search on each frame: the search tracks someone
+        # the first search waits for the landmarker's people; tracking, it runs beside the landmarker
+        assert threads[0] == threading.main_thread().name and [t[:11] for t in threads[1:]] == ["pose-search"] * 2
         alone = frame.copy()
         alone[:, 440:] = 128  # one portrait left: the search finds nobody, then waits
         passes = estimator.passes
         for k in range(3, 3 + 2 * SEARCH_EVERY):
             assert len(estimator(alone, 80.0 * k)) == 1
-        assert estimator.passes - passes == 2 * SEARCH_EVERY + 2  # a search on the first frame, then one in 4
+        # the first frame: the landmarker, the search beside it and (the search lost her) the third look;
+        # then the landmarker on each frame and, the search waiting, one search in SEARCH_EVERY frames
+        assert estimator.passes - passes == 2 * SEARCH_EVERY + 3
     finally:
         estimator.close()
 

@@ -1,7 +1,7 @@
 """Several people in one pass: MediaPipe Tasks' PoseLandmarker (`pose.mediapipe.finder=landmarker`) on the
 BlazePose models that ship inside the MediaPipe wheel, so that it loads offline.
 
-The legacy `solutions.pose` (mediapipe.py's `BlazePose`) finds one person per call; the Tasks API's
+The legacy `solutions.pose` (blazepose.py's `BlazePose`) finds one person per call; the Tasks API's
 PoseLandmarker finds up to `num_poses` and, in its video mode, tracks them: the person detector runs
 only when a tracked person is lost, the landmark model on each tracked person's region otherwise.
 Its model is a bundle (`.task`) of the two networks with their input metadata. The wheel carries the

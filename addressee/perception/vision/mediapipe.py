@@ -18,9 +18,8 @@ is built.
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable
-from pathlib import Path
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
@@ -69,8 +68,6 @@ SEARCH_EVERY = 4
 #: The fewest COCO-18 keypoints a person the masked search finds must show (head and shoulders have 8).
 SEARCH_MIN_KEYPOINTS = 6
 SEARCH_APART = 0.5  # × the longer side of a found person's landmarks, on each side
-#: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
-MODEL_FILES = {0: "pose_landmark_lite.tflite", 1: "pose_landmark_full.tflite", 2: "pose_landmark_heavy.tflite"}
 
 #: One person per call: an RGB image [H, W, 3] → landmarks [33, 4] (x, y normalised to [0, 1], z, visibility)
 #: or None when it finds nobody.
@@ -143,53 +140,6 @@ def _inside_any(point: np.ndarray, boxes: list[tuple[int, int, int, int]]) -> bo
     return any(x0 <= point[0] < x1 and y0 <= point[1] < y1 for x0, y0, x1, y1 in boxes)
 
 
-def _pose_solution():
-    """MediaPipe's legacy `solutions.pose` module, or the one-line error that says how to install it."""
-    try:
-        from mediapipe.python.solutions import pose
-    except ImportError:
-        raise AddresseeError(
-            "pose.source",
-            "is 'mediapipe' but MediaPipe is not installed; run `make mediapipe` (MediaPipe 0.10.14 without "
-            "opencv-contrib-python, see docs/preprocessing.md)",
-        ) from None
-    return pose
-
-
-class BlazePose:
-    """MediaPipe Pose on single images (`static_image_mode`: every frame detected afresh, no tracking
-    between passes): the real `Detector`."""
-
-    def __init__(self, model_complexity: int = 1, min_detection_confidence: float = 0.5):
-        solution = _pose_solution()
-        if model_complexity not in MODEL_FILES:
-            raise AddresseeError("pose.mediapipe.model_complexity", f"is {model_complexity!r}; expected 0, 1 or 2")
-        model = Path(solution.__file__).parents[2] / "modules" / "pose_landmark" / MODEL_FILES[model_complexity]
-        if not model.is_file():  # MediaPipe would try to download it (a traceback offline)
-            raise AddresseeError(
-                "pose.mediapipe.model_complexity",
-                f"is {model_complexity} but its model {model.name} is not installed (the wheel carries only "
-                f"model_complexity=1); use 1 or put the file in {model.parent}",
-            )
-        self.pose = solution.Pose(
-            static_image_mode=True,
-            model_complexity=model_complexity,
-            enable_segmentation=False,
-            min_detection_confidence=min_detection_confidence,
-        )
-
-    def __call__(self, image_rgb: np.ndarray) -> np.ndarray | None:
-        with warnings.catch_warnings():  # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses
-            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
-            result = self.pose.process(image_rgb)
-        if result.pose_landmarks is None:
-            return None
-        return np.array([[p.x, p.y, p.z, p.visibility] for p in result.pose_landmarks.landmark], dtype=np.float32)
-
-    def close(self) -> None:
-        self.pose.close()
-
-
 class MediaPipePose:
     """A frame (BGR) → every person found in it (up to `max_people`) as a pixel-space COCO-18 pose float32
     [18, 3], undetected keypoints (0, 0, 0): what `read_openpose_json` returns for an OpenPose frame.
@@ -215,8 +165,11 @@ class MediaPipePose:
         if finder not in FINDERS:
             raise AddresseeError("pose.mediapipe.finder", f"is {finder!r}; expected passes or landmarker")
         _check_face_rule(face_rule)  # before MediaPipe loads its graph
-        self.landmarker = self.searcher = None
+        self.landmarker = self.searcher = self.rechecker = None
         self.searched, self.search_found = SEARCH_EVERY - 1, False  # frames since the masked search; found?
+        self.extents: list[np.ndarray] = []  # the people the landmarker found last, in pixels (see _landmarked)
+        self.extents_ms: float | None = None
+        self.beside: ThreadPoolExecutor | None = None  # where the tracking search runs beside the landmarker
         if finder == "landmarker" and detector is None:  # several people a pass, tracked (landmarker.py)
             from addressee.paths import cache_dir
             from addressee.perception.vision.landmarker import MultiPoseLandmarker
@@ -224,7 +177,10 @@ class MediaPipePose:
             self.landmarker = MultiPoseLandmarker(cache_dir() / "mediapipe", max_people, min_detection_confidence)
             # the people it misses beside others (its detector keeps one of two close together): see _search
             self.searcher = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
+            self.rechecker = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
         elif detector is None:
+            from addressee.perception.vision.blazepose import BlazePose
+
             detector = BlazePose(model_complexity, min_detection_confidence)
         self.detector: Detector | None = detector
         self.person_ids = PersonIds()  # `ids`: each returned person's id, stable across frames (person_ids.py)
@@ -270,9 +226,18 @@ class MediaPipePose:
         return poses
 
     def _landmarked(self, image: np.ndarray, time_ms: float | None) -> list[np.ndarray]:
-        """Every person in one pass of the landmarker, a tracked person reported twice kept once."""
+        """Every person in one pass of the landmarker, a tracked person reported twice kept once, and whom
+        the masked search finds beside them (`_search`). While the search tracks someone it runs beside the
+        landmarker, on a second core (MediaPipe's graphs release the GIL), on the frame masked where the
+        landmarker's people were one frame before; whom it finds is then checked against this frame's."""
         assert self.landmarker is not None
         height, width = image.shape[:2]
+        later = time_ms is not None and self.extents_ms is not None and time_ms > self.extents_ms
+        beside = None
+        if self.search_found and self.extents and later:
+            if self.beside is None:
+                self.beside = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pose-search")
+            beside = self.beside.submit(self._masked_search, image, time_ms, self.extents)
         self.passes += 1
         poses: list[np.ndarray] = []
         boxes: list[tuple[int, int, int, int]] = []
@@ -285,32 +250,51 @@ class MediaPipePose:
             poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
             boxes.append(mask_box(xy[detected], width, height, 0.0))
             extents.append(xy[detected])
-        if poses and len(poses) < self.max_people:  # (nobody found: the same detector finds nobody masked)
-            poses += self._search(image, time_ms, extents)
-        return poses
+        self.extents, self.extents_ms = extents, time_ms
+        wanted = bool(poses) and len(poses) < self.max_people  # (nobody found: the detector finds nobody masked)
+        if beside is None:
+            return poses + self._search(image, time_ms, extents) if wanted else poses
+        self.passes += 1
+        more = self._new_people(beside.result(), extents, width, height) if wanted else []
+        if wanted and not more:  # the landmarker took whom the search tracked (its detector switches between
+            self.passes += 1  # two close people): a third landmarker looks, masked where the found are now
+            more = self._new_people(
+                self._masked_search(image, time_ms, extents, self.rechecker), extents, width, height
+            )
+        self.search_found = self.search_found and (wanted or not poses)  # everyone found: nobody left to track
+        return poses + more
 
     def _search(self, image: np.ndarray, time_ms: float | None, found: list[np.ndarray]) -> list[np.ndarray]:
         """The landmarker's detector keeps one of two people whose regions overlap (two close-ups side by
         side): with fewer than `max_people` found, a second landmarker looks at the frame with those
         masked, as the passes finder does, and tracks whom it finds there. While it tracks nobody it
         looks every `SEARCH_EVERY` frames only, so one person alone costs little more."""
-        assert self.searcher is not None
         self.searched += 1
         if not self.search_found and self.searched < SEARCH_EVERY:
             return []
+        self.passes += 1
+        height, width = image.shape[:2]
+        return self._new_people(self._masked_search(image, time_ms, found), found, width, height)
+
+    def _masked_search(self, image: np.ndarray, time_ms: float | None, found: list[np.ndarray], searcher=None) -> list:
+        """The search landmarker's people on the frame with `found` (pixel landmarks) covered."""
+        searcher = searcher or self.searcher
+        assert searcher is not None
         self.searched = 0
         height, width = image.shape[:2]
         masked = image.copy()
         fill = image.reshape(-1, 3).mean(axis=0)
         for x0, y0, x1, y1 in [mask_box(xy, width, height, self.mask_margin) for xy in found]:
             masked[y0:y1, x0:x1] = fill
+        return searcher(masked, time_ms)
+
+    def _new_people(self, people: list[np.ndarray], found: list[np.ndarray], width: int, height: int) -> list:
+        """Whom the search found that is nobody in `found`: not what the mask left of someone (the top of a head
+        above its box), so centred outside everyone's box grown by SEARCH_APART, and seen enough."""
         near = [mask_box(xy, width, height, SEARCH_APART) for xy in found]
-        self.passes += 1
         more = []
-        for landmarks in self.searcher(masked, time_ms):
+        for landmarks in people:
             xy, _, detected = landmark_pixels(landmarks, width, height, self.min_visibility)
-            # what the mask left of someone found (the top of a head above its box) is not another person:
-            # kept only when centred outside everyone's box grown by SEARCH_APART, and seen enough
             if not detected.any() or _inside_any(xy[detected].mean(axis=0), near):
                 continue
             pose = landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule)
@@ -323,8 +307,11 @@ class MediaPipePose:
         """Free MediaPipe's graph (a test's fake detector has nothing to free)."""
         if self.landmarker is not None:
             self.landmarker.close()
-        if self.searcher is not None:
-            self.searcher.close()
+        if self.beside is not None:
+            self.beside.shutdown(wait=True)
+        for searcher in (self.searcher, self.rechecker):
+            if searcher is not None:
+                searcher.close()
         close = getattr(self.detector, "close", None)
         if close is not None:
             close()
