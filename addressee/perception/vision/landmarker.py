@@ -96,6 +96,9 @@ class MultiPoseLandmarker:
         self.landmarker = self._open()
 
     def _open(self):
+        # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses. Silenced for the process, not
+        # per call: `warnings.catch_warnings` is not thread-safe, and two landmarkers run on two threads at once
+        warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
         from mediapipe.tasks.python import vision
         from mediapipe.tasks.python.core.base_options import BaseOptions
 
@@ -120,9 +123,7 @@ class MultiPoseLandmarker:
             self.landmarker.close()
             self.landmarker = self._open()
         image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(image_rgb))
-        with warnings.catch_warnings():  # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses
-            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
-            result = self.landmarker.detect_for_video(image, int(time_ms))
+        result = self.landmarker.detect_for_video(image, int(time_ms))
         self.last_ms = time_ms
         self.last = [
             np.array([[p.x, p.y, p.z, p.visibility] for p in person], dtype=np.float32)
