@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import threading
 from pathlib import Path
 
 import cv2
@@ -375,6 +376,36 @@ def test_cli_help_and_exit_code(recording, tmp_path, pose_run):
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"error: {tmp_path / 'none.avi'}: video file is missing"]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_with_mediapipe_the_worker_and_the_estimator_pose_with_graphs_of_their_own(
+    recording, pose_run, tmp_path, monkeypatch
+):
+    """pipeline=true, pose.source=mediapipe: the worker that poses ahead and the estimator (a frame the
+    worker did not pose) have MediaPipe graphs of their own, each called from one thread, so each tracks
+    its frames in order and the poses cannot depend on which thread reaches a frame first (one shared
+    graph gave other answers from run to run on real video); both are closed at the end."""
+    from addressee.perception.vision import mediapipe
+
+    made = []
+
+    class Graphs:  # stands in for MediaPipePose: which threads call each one
+        def __init__(self, **settings):
+            self.threads, self.closed = set(), False
+            made.append(self)
+
+        def __call__(self, image, time_ms=None):
+            self.threads.add(threading.current_thread().name)
+            return two_people()
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(mediapipe, "MediaPipePose", Graphs)
+    estimate(estimate_cfg(pose_run, recording, tmp_path / "out", "pose.source=mediapipe"))
+    assert len(made) == 2 and all(graphs.closed for graphs in made)
+    assert made[0].threads == {"decode-and-pose"} and made[1].threads <= {threading.main_thread().name}
 
 
 def test_push_refuses_what_is_not_a_frame_or_a_pose(pose_run):

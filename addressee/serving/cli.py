@@ -31,7 +31,7 @@ from addressee.serving.annotate import annotate
 from addressee.serving.faults import describe, summarise
 from addressee.serving.found_speech import found_lines, label_turns, speech_summary, speech_tracker, write_found
 from addressee.serving.microphone import Microphone
-from addressee.serving.recording import Ahead, FrameSource, LockedPose, OpenPoseFolder, read_turns, score_estimates
+from addressee.serving.recording import Ahead, FrameSource, OpenPoseFolder, read_turns, score_estimates
 from addressee.serving.replay import Feed, FrameShown, SoundHeard, StreamEnd, Turn, TurnEdge, open_audio, timeline
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
@@ -99,11 +99,14 @@ def estimate(cfg: DictConfig) -> dict:
         settings = cast(dict, OmegaConf.to_container(cfg.speech, resolve=True))
         audio = open_audio(settings, cfg.video, clock)
         tracker = speech_tracker(settings, cfg.video, video.width, audio)
-    pose_source = None
-    if cfg.pose.source == "mediapipe" and cfg.pipeline:  # one MediaPipe graph for both threads
+    ahead = own = None  # the pipeline's worker poses with MediaPipe graphs of its own, the estimator (a frame
+    # the worker did not pose) with its own, both made now: each tracks the frames of one thread in their order,
+    # so the poses do not depend on which thread reaches a frame first (one shared graph made `estimate` give
+    # other answers from run to run)
+    if cfg.pose.source == "mediapipe" and cfg.pipeline:
         from addressee.perception.vision.mediapipe import MediaPipePose
 
-        pose_source = LockedPose(MediaPipePose(**cast(dict, mediapipe)))
+        ahead, own = MediaPipePose(**cast(dict, mediapipe)), MediaPipePose(**cast(dict, mediapipe))
     estimator = StreamingEstimator.from_run(
         cfg.run,
         tracking_uri=cfg.tracking_uri,
@@ -113,21 +116,24 @@ def estimate(cfg: DictConfig) -> dict:
         bridge=cfg.bridge,
         mediapipe=mediapipe,
         on_utterance=ended.append,
-        **({"pose_source": pose_source} if pose_source is not None else {}),
+        **({"pose_source": own} if own is not None else {}),
     )
     feed = Feed(estimator, tracker)
     try:
         with atomic_dir(out) as tmp:
-            summary = _play(cfg, feed, video, poses, (turns, drops, labels, audio), tmp, ended)
+            summary = _play(cfg, feed, video, poses, (turns, drops, labels, audio), tmp, ended, ahead)
     finally:
         video.close()
+        for graphs in (ahead, own):
+            if graphs is not None:
+                graphs.close()
         if isinstance(audio, Microphone):
             audio.close()
     print_summary(summary, out)
     return summary
 
 
-def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended) -> dict:
+def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended, ahead) -> dict:
     turns, drops, labels, audio = given
     estimator = feed.estimator
     assert estimator is not None  # estimate() builds the feed with one
@@ -139,7 +145,7 @@ def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended) -
         if not writer.isOpened():
             raise AddresseeError(tmp / "annotated.mp4", "cannot be written: OpenCV has no MPEG-4 encoder here")
     try:
-        estimates, turn_of, frames, seconds = _replay(cfg, feed, video, poses, turns, writer, audio)
+        estimates, turn_of, frames, seconds = _replay(cfg, feed, video, poses, turns, writer, audio, ahead)
     finally:
         if writer is not None:
             writer.release()
@@ -162,7 +168,7 @@ def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended) -
     return summary
 
 
-def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=None) -> tuple:
+def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=None, ahead=None) -> tuple:
     """The recording played into the estimator in time order (`replay.timeline`), with who speaks when;
     returns the estimates, the turn each utterance replays, the frames played and the seconds it took."""
     estimator = feed.estimator
@@ -175,8 +181,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
     since = 0.0  # the sound's work since the frame before: part of the next frame's
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
-    source = estimator.stages.pose_source if cfg.pose.source == "mediapipe" else None
-    frames: Iterable[tuple] = Ahead(video, source, feed.needs_people) if cfg.pipeline else video.unposed()
+    frames: Iterable[tuple] = Ahead(video, ahead, feed.needs_people) if cfg.pipeline else video.unposed()
     played = 0
     with tqdm(total=video.expected_frames, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
         for event in timeline(frames, video.frame_ms, audio, turns):

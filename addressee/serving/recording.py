@@ -178,17 +178,6 @@ def score_estimates(
     return score(table, classes), table
 
 
-class LockedPose:
-    """A pose source shared by two threads (MediaPipe's graph is not re-entrant): one call at a time."""
-
-    def __init__(self, pose_source):
-        self.pose_source, self.lock = pose_source, threading.Lock()
-
-    def __call__(self, image: np.ndarray) -> list[np.ndarray]:
-        with self.lock:
-            return self.pose_source(image)
-
-
 class Ahead:
     """The stages overlapped: a worker thread decodes the next frames and runs the pose source on those
     that `needed(time_ms)` says the stream will use (`replay.Feed.needs_people`; by default one per 80 ms

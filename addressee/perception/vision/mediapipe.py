@@ -232,7 +232,7 @@ class MediaPipePose:
         landmarker's people were one frame before; whom it finds is then checked against this frame's."""
         assert self.landmarker is not None
         height, width = image.shape[:2]
-        later = time_ms is not None and self.extents_ms is not None and time_ms > self.extents_ms
+        later = time_ms is None or self.extents_ms is None or time_ms > self.extents_ms  # None: 80 ms on
         beside = None
         if self.search_found and self.extents and later:
             if self.beside is None:
