@@ -3,12 +3,12 @@ detector of mediapipe.py's passes finder (`pose.mediapipe.finder=passes`)."""
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from addressee.errors import AddresseeError
+from addressee.perception.vision.mediapipe import quiet_protobuf
 
 #: Landmark model file per `model_complexity`; the wheel carries only "full" (MediaPipe downloads the others).
 MODEL_FILES = {0: "pose_landmark_lite.tflite", 1: "pose_landmark_full.tflite", 2: "pose_landmark_heavy.tflite"}
@@ -42,6 +42,7 @@ class BlazePose:
                 f"is {model_complexity} but its model {model.name} is not installed (the wheel carries only "
                 f"model_complexity=1); use 1 or put the file in {model.parent}",
             )
+        quiet_protobuf()
         self.pose = solution.Pose(
             static_image_mode=True,
             model_complexity=model_complexity,
@@ -50,9 +51,7 @@ class BlazePose:
         )
 
     def __call__(self, image_rgb: np.ndarray) -> np.ndarray | None:
-        with warnings.catch_warnings():  # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses
-            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
-            result = self.pose.process(image_rgb)
+        result = self.pose.process(image_rgb)
         if result.pose_landmarks is None:
             return None
         return np.array([[p.x, p.y, p.z, p.visibility] for p in result.pose_landmarks.landmark], dtype=np.float32)

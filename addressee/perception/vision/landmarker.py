@@ -13,13 +13,13 @@ detector's pixels in [-1, 1], the landmark model's in [0, 1]), and checked by it
 from __future__ import annotations
 
 import hashlib
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from addressee.errors import AddresseeError
 from addressee.files import atomic_write_bytes
+from addressee.perception.vision.mediapipe import quiet_protobuf
 
 #: The wheel's networks, as the bundle names them (MediaPipe's own pose_landmarker_full.task does too).
 NETWORKS = {
@@ -96,9 +96,7 @@ class MultiPoseLandmarker:
         self.landmarker = self._open()
 
     def _open(self):
-        # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses. Silenced for the process, not
-        # per call: `warnings.catch_warnings` is not thread-safe, and two landmarkers run on two threads at once
-        warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
+        quiet_protobuf()
         from mediapipe.tasks.python import vision
         from mediapipe.tasks.python.core.base_options import BaseOptions
 

@@ -18,6 +18,7 @@ is built.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -72,6 +73,14 @@ SEARCH_APART = 0.5  # × the longer side of a found person's landmarks, on each 
 #: One person per call: an RGB image [H, W, 3] → landmarks [33, 4] (x, y normalised to [0, 1], z, visibility)
 #: or None when it finds nobody.
 Detector = Callable[[np.ndarray], "np.ndarray | None"]
+
+
+def quiet_protobuf() -> None:
+    """Silence, for the process, the warning protobuf 4.25 gives on every call of MediaPipe 0.10.14 (it uses
+    an API protobuf deprecates). Once, when a graph is made, not around each call: `warnings.catch_warnings`
+    is not thread-safe, and MediaPipe runs on two threads at once (the pose worker beside the loop's Face
+    Mesh; the masked search beside the landmarker)."""
+    warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
 
 
 def landmark_pixels(
@@ -168,16 +177,15 @@ class MediaPipePose:
         self.landmarker = self.searcher = self.rechecker = None
         self.searched, self.search_found = SEARCH_EVERY - 1, False  # frames since the masked search; found?
         self.extents: list[np.ndarray] = []  # the people the landmarker found last, in pixels (see _landmarked)
-        self.extents_ms: float | None = None
         self.beside: ThreadPoolExecutor | None = None  # where the tracking search runs beside the landmarker
         if finder == "landmarker" and detector is None:  # several people a pass, tracked (landmarker.py)
             from addressee.paths import cache_dir
             from addressee.perception.vision.landmarker import MultiPoseLandmarker
 
             self.landmarker = MultiPoseLandmarker(cache_dir() / "mediapipe", max_people, min_detection_confidence)
-            # the people it misses beside others (its detector keeps one of two close together): see _search
-            self.searcher = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
-            self.rechecker = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
+            if max_people > 1:  # whom it misses beside others (its detector keeps one of two close): _search
+                self.searcher = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
+                self.rechecker = MultiPoseLandmarker(cache_dir() / "mediapipe", 1, min_detection_confidence)
         elif detector is None:
             from addressee.perception.vision.blazepose import BlazePose
 
@@ -232,12 +240,14 @@ class MediaPipePose:
         landmarker's people were one frame before; whom it finds is then checked against this frame's."""
         assert self.landmarker is not None
         height, width = image.shape[:2]
-        later = time_ms is None or self.extents_ms is None or time_ms > self.extents_ms  # None: 80 ms on
+        last = self.landmarker.last_ms  # the frame before's time (None: a frame without one is 80 ms on)
+        later = time_ms is None or last is None or time_ms > last
         beside = None
         if self.search_found and self.extents and later:
             if self.beside is None:
                 self.beside = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pose-search")
             beside = self.beside.submit(self._masked_search, image, time_ms, self.extents)
+            self.searched = 0
         self.passes += 1
         poses: list[np.ndarray] = []
         boxes: list[tuple[int, int, int, int]] = []
@@ -250,7 +260,7 @@ class MediaPipePose:
             poses.append(landmarks_to_coco18(landmarks, width, height, self.min_visibility, self.face_rule))
             boxes.append(mask_box(xy[detected], width, height, 0.0))
             extents.append(xy[detected])
-        self.extents, self.extents_ms = extents, time_ms
+        self.extents = extents
         wanted = bool(poses) and len(poses) < self.max_people  # (nobody found: the detector finds nobody masked)
         if beside is None:
             return poses + self._search(image, time_ms, extents) if wanted else poses
@@ -272,7 +282,7 @@ class MediaPipePose:
         self.searched += 1
         if not self.search_found and self.searched < SEARCH_EVERY:
             return []
-        self.passes += 1
+        self.passes, self.searched = self.passes + 1, 0
         height, width = image.shape[:2]
         return self._new_people(self._masked_search(image, time_ms, found), found, width, height)
 
@@ -280,7 +290,6 @@ class MediaPipePose:
         """The search landmarker's people on the frame with `found` (pixel landmarks) covered."""
         searcher = searcher or self.searcher
         assert searcher is not None
-        self.searched = 0
         height, width = image.shape[:2]
         masked = image.copy()
         fill = image.reshape(-1, 3).mean(axis=0)

@@ -24,7 +24,6 @@ the face and make a listener who looks around seem to talk. Two backends:
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +32,7 @@ import numpy as np
 
 from addressee.errors import AddresseeError
 from addressee.perception.vision.keypoints import L_EAR, L_EYE, L_SHOULDER, NECK, NOSE, R_EAR, R_EYE, R_SHOULDER
+from addressee.perception.vision.mediapipe import quiet_protobuf
 
 BACKENDS = ("facemesh", "pixels")
 
@@ -197,6 +197,7 @@ class MouthOpening:
     def _mesh(self, side: str | None):
         if side not in self._meshes:
             assert self._solution is not None
+            quiet_protobuf()
             self._meshes[side] = self._solution.FaceMesh(
                 static_image_mode=self.static_image_mode,
                 max_num_faces=1,
@@ -210,9 +211,7 @@ class MouthOpening:
         if box is None:
             return None, False
         crop = cv2.cvtColor(crop_region(image_bgr, box, self.crop_px), cv2.COLOR_BGR2RGB)
-        with warnings.catch_warnings():  # protobuf 4.25 warns on every call about an API MediaPipe 0.10.14 uses
-            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
-            result = self._mesh(side).process(crop)
+        result = self._mesh(side).process(crop)
         if not result.multi_face_landmarks:
             return None, True
         marks = result.multi_face_landmarks[0].landmark
