@@ -384,8 +384,8 @@ def test_with_mediapipe_the_worker_and_the_estimator_pose_with_graphs_of_their_o
 ):
     """pipeline=true, pose.source=mediapipe: the worker that poses ahead and the estimator (a frame the
     worker did not pose) have MediaPipe graphs of their own, each called from one thread, so each tracks
-    its frames in order and the poses cannot depend on which thread reaches a frame first (one shared
-    graph gave other answers from run to run on real video); both are closed at the end."""
+    its frames in order, not in the order the two threads happen to reach them; both are closed at the
+    end."""
     from addressee.perception.vision import mediapipe
 
     made = []

@@ -101,8 +101,7 @@ def estimate(cfg: DictConfig) -> dict:
         tracker = speech_tracker(settings, cfg.video, video.width, audio)
     ahead = own = None  # the pipeline's worker poses with MediaPipe graphs of its own, the estimator (a frame
     # the worker did not pose) with its own, both made now: each tracks the frames of one thread in their order,
-    # so the poses do not depend on which thread reaches a frame first (one shared graph made `estimate` give
-    # other answers from run to run)
+    # not in the order the two threads happen to reach them (docs/serving.md, "The pipeline")
     if cfg.pose.source == "mediapipe" and cfg.pipeline:
         from addressee.perception.vision.mediapipe import MediaPipePose
 
