@@ -7,6 +7,7 @@ into the grid's phase, so one pose serves both."""
 from __future__ import annotations
 
 import threading
+import time
 from collections import Counter
 
 import numpy as np
@@ -22,15 +23,18 @@ from addressee.serving.replay import Feed
 CAMERA_MS = 40.0  # a 25 fps camera
 
 
-def play(tmp_path, pipelined: bool) -> tuple[Counter, Counter, list]:
+def play(tmp_path, pipelined: bool, slow: str | None = None) -> tuple[Counter, Counter, list]:
     """Six seconds of a 25 fps camera and 80 ms blocks of sound through a feed; returns the poses per
-    frame time, the poses per thread, and the estimates."""
+    frame time, the poses per thread, and the estimates. `slow`: "worker" (its poses take 5 ms more) or
+    "loop" (each frame's handling does), to change how far the worker gets ahead of the loop."""
     by_frame: Counter = Counter()
     by_thread: Counter = Counter()
 
     def pose(image):
         by_frame[int(image[0, 0, 0]) * CAMERA_MS] += 1
         by_thread[threading.current_thread().name] += 1
+        if slow == "worker" and threading.current_thread() is not threading.main_thread():
+            time.sleep(0.005)
         return two_people()
 
     run = untrained_run(tmp_path / "run", "pose", "three_class", image_size=26, seed=0)
@@ -42,6 +46,8 @@ def play(tmp_path, pipelined: bool) -> tuple[Counter, Counter, list]:
     for image, t, k, people in source:
         track.script_time["t"] = t
         out += feed.frame(image, t, people)
+        if slow == "loop":
+            time.sleep(0.005)
         if k % 2 == 0:
             out += feed.sound(np.full(BLOCK, 0.2 if VOICE[0] <= t < VOICE[1] else 0.0, np.float32), t)
     out += feed.end(150 * CAMERA_MS)
@@ -61,3 +67,16 @@ def test_the_worker_poses_the_frames_the_feed_uses_and_the_loop_seldom_poses(tmp
         (e.speaker, e.window_start_ms, e.prediction) for e in alone_estimates
     ]  # the same answers, with the work overlapped
     assert any(e.prediction for e in estimates)
+
+
+def test_the_frames_posed_ahead_do_not_depend_on_how_fast_either_thread_runs(tmp_path):
+    """The worker is told which frames to pose by the loop, at a fixed point of the stream (`Ahead`): a
+    worker slower than the loop, or a loop slower than the worker, poses the same frames on the same
+    threads, and the estimates are the same. So a pose source that tracks (MediaPipe) sees the same frames
+    in the same order every run."""
+    runs = [play(tmp_path / slow, pipelined=True, slow=slow) for slow in ("worker", "loop")]
+    (frames, threads, estimates), (other_frames, other_threads, other_estimates) = runs
+    assert frames == other_frames and threads == other_threads
+    assert [(e.speaker, e.window_start_ms, e.prediction, e.probs) for e in estimates] == [
+        (e.speaker, e.window_start_ms, e.prediction, e.probs) for e in other_estimates
+    ]

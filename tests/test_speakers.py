@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -338,25 +339,29 @@ def test_frames_decoded_and_posed_ahead_in_a_worker_thread():
         return two_people()
 
     out = []
-    for _image, _t, k, people in Ahead(frames, pose, depth=1):  # by default, one frame per 80 ms grid step
+    for _image, _t, k, people in Ahead(frames, pose):  # by default, one frame per 80 ms grid step
         out.append((k, people is not None))
     assert [k for k, _ in out] == list(range(12))
     assert posed == [k for k, has in out if has] == [0, 2, 4, 6, 8, 10]
     posed.clear()
-    asked = []
+    asked, asked_on = [], set()
 
-    def needed(time_ms):  # what the feed will use: asked in order, from the worker's thread
+    def needed(time_ms):  # what the feed will use: asked in order, on the loop's thread
         asked.append(time_ms)
+        asked_on.add(threading.current_thread().name)
         return time_ms in (40.0, 120.0, 160.0)
 
-    assert [k for *_, k, people in Ahead(frames, pose, needed, depth=1) if people is not None] == [1, 3, 4]
+    assert [k for *_, k, people in Ahead(frames, pose, needed) if people is not None] == [1, 3, 4]
     assert posed == [1, 3, 4] and asked == [40.0 * k for k in range(12)]
+    assert threading.main_thread().name in asked_on and len(asked_on) == 1
 
     def broken(image):
         raise AddresseeError("pose", "the pose source failed")
 
     with pytest.raises(AddresseeError, match="pose: the pose source failed"):
         list(Ahead(frames, broken))
+    with pytest.raises(ValueError, match="lead must be at least 1 frame, not 0"):
+        Ahead(frames, pose, lead=0)
 
 
 def test_a_microphone_without_portaudio_is_one_line(monkeypatch):
@@ -379,7 +384,7 @@ def test_a_microphone_without_portaudio_is_one_line(monkeypatch):
 
 def test_a_reader_that_stops_early_does_not_hang_the_worker():
     frames = [(np.zeros((4, 4, 3), np.uint8), 80.0 * k, k) for k in range(50)]
-    ahead = Ahead(frames, None, depth=1)
+    ahead = Ahead(frames, None)
     for _image, _t, k, _people in ahead:
         if k == 2:
             break  # the worker holds a full queue; stopping must still end it

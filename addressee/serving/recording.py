@@ -7,9 +7,10 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import cast
+from typing import NamedTuple, cast
 
 import cv2
 import numpy as np
@@ -178,57 +179,106 @@ def score_estimates(
     return score(table, classes), table
 
 
+class _Due(NamedTuple):
+    """The worker's word that the next frame is decoded: its time (None: the stream has ended)."""
+
+    time_ms: float | None
+
+
 class Ahead:
     """The stages overlapped: a worker thread decodes the next frames and runs the pose source on those
     that `needed(time_ms)` says the stream will use (`replay.Feed.needs_people`; by default one per 80 ms
     grid step), while the main thread encodes and decides. Yields what `FrameSource` does, plus the people
     (None: not posed ahead; the estimator poses it if it samples it), as `replay.timeline` takes them.
-    `depth` frames wait at most. An error in the worker is raised in the main thread."""
+    An error in the worker is raised in the main thread.
+
+    `needed` is asked on the main thread, for frame k + `lead` when frame k is asked for: after every
+    frame before k has been handled and before frame k is. So the frames posed ahead depend on the stream
+    alone, not on how fast either thread runs (with MediaPipe, whose tracking depends on the frames it saw,
+    that makes the answers repeatable). The worker poses at most `lead` frames ahead of the loop; the
+    larger `lead`, the more the two threads' uneven frames even out, and the older what the guess knows."""
 
     def __init__(
-        self, frames: FrameSource, pose_source=None, needed: Callable[[float], bool] | None = None, depth: int = 3
+        self, frames: FrameSource, pose_source=None, needed: Callable[[float], bool] | None = None, lead: int = 2
     ):
         if needed is None:
             throttle = GridThrottle()
             needed = lambda time_ms: throttle.take(time_ms, lambda: True)  # noqa: E731
-        self.frames, self.pose_source, self.needed = frames, pose_source, needed
-        self.queue: queue.Queue = queue.Queue(maxsize=depth)
+        if lead < 1:
+            raise ValueError(f"lead must be at least 1 frame, not {lead}")
+        self.frames, self.pose_source, self.needed, self.lead = frames, pose_source, needed, lead
+        self.out: queue.Queue = queue.Queue()  # worker → loop: a frame decoded (_Due), posed, None, an error
+        self.verdicts: queue.Queue = queue.Queue()  # loop → worker: pose the next frame, or not
         self.stop = threading.Event()
         self.pose_seconds, self.posed = 0.0, 0
         self.thread = threading.Thread(target=self._work, name="decode-and-pose", daemon=True)
 
     def _work(self) -> None:
         try:
-            for image, t, k in self.frames:
+            frames = iter(self.frames)
+            decoded: deque = deque()
+
+            def decode() -> None:  # one more frame, announced to the loop, which says whether to pose it
+                frame = next(frames, None) if not decoded or decoded[-1] is not None else None
+                self.out.put(_Due(frame[1] if frame is not None else None))
+                decoded.append(frame)
+
+            for _ in range(self.lead + 1):
+                decode()
+            while (frame := decoded.popleft()) is not None:
+                wanted = self._verdict()
+                if wanted is None:
+                    return  # the loop stopped reading
+                image, t, k = frame
                 people = None
-                if self.pose_source is not None and self.needed(t):
+                if wanted:
                     began = time.perf_counter()
                     people = [check_pose(p) for p in self.pose_source(image)]
                     self.pose_seconds += time.perf_counter() - began
                     self.posed += 1
-                if not self._put((image, t, k, people)):
-                    return
-            self._put(None)
+                self.out.put((image, t, k, people))
+                decode()
         except BaseException as err:  # noqa: BLE001  # raised again in the main thread
-            self._put(err)
+            self.out.put(err)
 
-    def _put(self, item) -> bool:
-        """Hand `item` over, unless the main thread has stopped reading (then never block on it)."""
+    def _verdict(self) -> bool | None:
+        """The loop's answer for the next frame to pose, or None once it has stopped reading."""
         while not self.stop.is_set():
             try:
-                self.queue.put(item, timeout=0.1)
-                return True
-            except queue.Full:
+                return self.verdicts.get(timeout=0.1)
+            except queue.Empty:
                 continue
-        return False
+        return None
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, float, int, list[np.ndarray] | None]]:
         self.thread.start()
+        ready: deque = deque()  # frames the worker handed over, not yet asked for
+        announced, ended = 0, False  # frames decoded so far (each given a verdict), the stream's end seen
+
+        def receive() -> None:
+            nonlocal announced, ended
+            item = self.out.get()
+            if isinstance(item, BaseException):
+                raise item
+            if not isinstance(item, _Due):
+                ready.append(item)
+            elif item.time_ms is None:
+                ended = True
+            else:
+                self.verdicts.put(self.pose_source is not None and self.needed(item.time_ms))
+                announced += 1
+
         try:
-            while (item := self.queue.get()) is not None:
-                if isinstance(item, BaseException):
-                    raise item
-                yield item
+            k = 0
+            while True:  # frame k is asked for: every frame before it has been handled
+                while not ended and announced <= k + self.lead:
+                    receive()
+                while not ready and not (ended and announced == k):
+                    receive()
+                if not ready:
+                    return
+                yield ready.popleft()
+                k += 1
         finally:
             self.stop.set()
             self.thread.join()
