@@ -4,12 +4,17 @@ streaming tests. Fixtures live in conftest.py."""
 
 from __future__ import annotations
 
+import atexit
+import functools
 import os
+import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
@@ -95,12 +100,33 @@ def closed_port() -> int:
         return s.getsockname()[1]
 
 
+@functools.cache
+def _empty_store() -> Path:
+    """An MLflow SQLite store with its tables and nothing else, made once per test process."""
+    from mlflow import MlflowClient
+
+    folder = Path(tempfile.mkdtemp(prefix="addressee-empty-store-"))
+    atexit.register(shutil.rmtree, folder, True)
+    MlflowClient(f"sqlite:///{folder}/mlflow.db").search_experiments()  # MLflow makes the tables here
+    return folder / "mlflow.db"
+
+
+def new_store(path: Path) -> str:
+    """The URI of a new, empty MLflow SQLite store at `path`: a copy of one made once per test process.
+    MLflow makes a new store's tables by running its ~50 schema migrations, about 3 s on the 2-core CPU
+    in every process that opens a new file; the copy is the same database. The tests of what happens to
+    a new store (tests/test_reliability.py, tests/test_quiet.py) let MLflow make theirs."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(_empty_store(), path)
+    return f"sqlite:///{path}"
+
+
 class MlflowServer:
     """A real `mlflow server` on a local port, SQLite backend, that a test can stop and start again."""
 
     def __init__(self, root, backend: str | None = None):
         self.root, self.port = root, closed_port()
-        self.backend = backend or f"sqlite:///{root}/server.db"
+        self.backend = backend or new_store(root / "server.db")
         self.uri = f"http://127.0.0.1:{self.port}"
         self.process = None
 

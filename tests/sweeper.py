@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 
-from helpers import FAST, run_train, train_command
+from helpers import FAST, new_store, run_train, train_command
 from launcher import run_python
 from mlflow import MlflowClient
 
@@ -27,7 +27,7 @@ class Sweeper:
 
     def __init__(self, root, data_overrides):
         self.root = root
-        self.uri = f"sqlite:///{root}/mlflow.db"
+        self.uri = new_store(root / "mlflow.db")
         self.env = {**os.environ, "MLFLOW_TRACKING_URI": self.uri, "ADDRESSEE_OUTPUTS": str(root)}
         self.base = [*data_overrides, *FAST, f"logger.artifact_location={root}/artifacts"]
         self.base += ["trainer.enable_progress_bar=false", "trainer.log_every_n_steps=1"]

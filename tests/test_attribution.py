@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from helpers import new_store
 from launcher import run_python
 
 from addressee.data.store import SequenceStore
@@ -132,7 +133,7 @@ def test_explain_after_training_logs_to_the_run(tiny_data_overrides, tmp_path):
     from addressee.config import compose
     from addressee.training.run import train
 
-    uri, run = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "run"
+    uri, run = new_store(tmp_path / "mlflow.db"), tmp_path / "run"
     overrides = [*tiny_data_overrides, "fusion=pose", "trainer.max_epochs=1", f"logger.tracking_uri={uri}",
                  f"logger.artifact_location={tmp_path}/artifacts", f"output_dir={run}", "evaluation.explain=true",
                  "evaluation.explain_args.steps=2", "evaluation.explain_args.max_sequences=5"]  # fmt: skip

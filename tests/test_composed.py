@@ -199,14 +199,14 @@ def test_train_py_trains_xae_logs_it_and_repeats_itself(tiny_data_overrides, tmp
     tags, its MLflow model predicting what SequenceModel predicts, and the same metrics a second time."""
     import mlflow
     import numpy as np
-    from helpers import ONE_SHORT_EPOCH, run_train
+    from helpers import ONE_SHORT_EPOCH, new_store, run_train
     from mlflow import MlflowClient
 
     from addressee.data.store import SequenceStore
     from addressee.models import registry
     from addressee.models.loading import load_network
 
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    uri = new_store(tmp_path / "mlflow.db")
     metrics = []
     for attempt in ("a", "b"):
         result = run_train(

@@ -9,7 +9,7 @@ import os
 import shutil
 
 import pytest
-from helpers import FAST_POSE, MlflowServer, run_train
+from helpers import FAST_POSE, MlflowServer, new_store, run_train
 from launcher import run_python
 from mlflow import MlflowClient
 
@@ -38,7 +38,7 @@ def test_the_link_make_ui_prints_opens_the_runs_table_with_the_scores(tiny_data_
     from playwright.sync_api import sync_playwright
 
     assert shutil.which(CHROMIUM), f"{CHROMIUM} is missing: make browser installs it"
-    store = f"sqlite:///{tmp_path}/mlflow.db"
+    store = new_store(tmp_path / "mlflow.db")
     env = {"MLFLOW_TRACKING_URI": store}
     trained = run_train(*tiny_data_overrides, *FAST_POSE, f"output_dir={tmp_path / 'run'}", env=env)
     assert trained.returncode == 0, trained.stderr[-3000:]

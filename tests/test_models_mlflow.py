@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from helpers import FAST_POSE, run_train
+from helpers import FAST_POSE, new_store, run_train
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
@@ -37,7 +37,7 @@ from addressee.training.run import log_model_wanted
 def trained(tiny_data_overrides, tmp_path_factory):
     """A pose-only run (1.3 MB of weights) with `checkpoint.log_model` left at auto: on, for a single run."""
     out = tmp_path_factory.mktemp("logged")
-    uri = f"sqlite:///{out}/mlflow.db"
+    uri = new_store(out / "mlflow.db")
     result = run_train(
         *tiny_data_overrides,
         *FAST_POSE,

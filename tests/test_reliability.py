@@ -9,7 +9,7 @@ import signal
 import subprocess
 
 import pytest
-from helpers import FAST_POSE, MlflowServer, closed_port, run_train, train_command, wait_for
+from helpers import FAST_POSE, MlflowServer, closed_port, new_store, run_train, train_command, wait_for
 from launcher import run_python
 
 from addressee.config import compose
@@ -157,7 +157,7 @@ def test_sigterm_and_ctrl_c_mark_the_run_killed_and_exit_non_zero(tiny_data_over
 
     from mlflow import MlflowClient
 
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    uri = new_store(tmp_path / "mlflow.db")
     overrides = ["fusion=late", "input.image_size=64", "trainer.max_epochs=50", "trainer.enable_progress_bar=false"]
     command = train_command(*tiny_data_overrides, *overrides, f"output_dir={tmp_path / 'r'}")
     env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "ADDRESSEE_OUTPUTS": str(tmp_path)}
@@ -260,7 +260,7 @@ def test_two_processes_score_the_same_weights_exactly_as_one(tiny_data_overrides
     first = run_train(*common, "logger=none", "checkpoint.full_state=true", f"output_dir={tmp_path / 'a'}", timeout=300)
     assert first.returncode == 0, first.stderr[-2000:]
     last = tmp_path / "a" / "checkpoints" / "last.ckpt"
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    uri = new_store(tmp_path / "mlflow.db")
     tables, scores = {}, {}
     for name, trainer in (("one", "trainer=cpu"), ("two", "trainer=ddp")):  # resumes at the end: tests only
         done = run_train(*common, trainer, f"checkpoint.resume_from={last}", f"output_dir={tmp_path / name}",
@@ -298,7 +298,6 @@ def test_sync_refuses_what_it_cannot_log(tmp_path):
         sync(tmp_path)
 
 
-@pytest.mark.slow  # a new SQLite store: MLflow's migrations take seconds
 def test_sync_takes_a_value_logged_a_millisecond_apart_for_the_same(tmp_path):
     """The journal and MLflow's logger each read the clock for one logging call: a value the server got
     before it went away must not be logged again because its timestamp differs by a millisecond."""
@@ -308,7 +307,7 @@ def test_sync_takes_a_value_logged_a_millisecond_apart_for_the_same(tmp_path):
     from addressee.training.journal import JOURNAL, write_run_record
     from addressee.training.sync import sync
 
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    uri = new_store(tmp_path / "mlflow.db")
     exp_id = prepare_store(uri, "addressee")
     client = MlflowClient(uri)
     run_id = client.create_run(exp_id).info.run_id

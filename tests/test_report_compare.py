@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import new_store
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param
 
@@ -261,7 +262,7 @@ def bootstrap_by_hand(
 @pytest.mark.slow  # a new MLflow store and the report's figures: about 8 s on the 2-core CPU
 def test_report_compares_the_models_of_a_sweep_on_shared_folds_and_seeds(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    uri = new_store(tmp_path / "mlflow.db")
     log_fake_sweep(uri, "fake-compare", str(tmp_path / "artifacts"))
     out = tmp_path / "report"
     main(["--sweep", "fake-compare", "--tracking-uri", uri, "--out", str(out), "--no-log"])

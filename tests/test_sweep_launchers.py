@@ -1,6 +1,7 @@
 """Sweeps that each start from the tiny corpus on their own MLflow database, apart from test_sweeps.py's
 trained tiny sweep (so the two files run on different test workers): a failed run, a sweep killed half way
-and resumed, the joblib and submitit launchers, a job killed by the scheduler, the Optuna sweeper, Exp. 2."""
+and resumed, the joblib launcher, the submitit launcher with a job killed by the scheduler, the Optuna sweeper,
+Exp. 2."""
 
 from __future__ import annotations
 
@@ -99,13 +100,6 @@ def test_two_parallel_joblib_jobs_lose_no_run_and_no_metric(sweeper):
 
 
 @pytest.mark.slow
-def test_submitit_local_launcher(sweeper):
-    result = sweeper.run("sweep.name=submitit", "fusion=pose", "fold=0,1", "hydra/launcher=submitit_local")
-    assert result.returncode == 0, result.stderr[-3000:]
-    check_every_run_and_metric(sweeper, "submitit", 2)
-
-
-@pytest.mark.slow
 def test_optuna_sweep_minimises_the_mean_validation_loss_over_folds(sweeper):
     result = sweeper.run(
         "+sweep=optuna", "sweep.name=optuna", "hydra.sweeper.n_trials=2", "sweep.folds=[0,1]", "fusion=pose"
@@ -154,7 +148,8 @@ def submitit_jobs(sweep: subprocess.Popen) -> list[psutil.Process]:
 def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(sweeper):
     """submitit_local, two jobs at once: one gets SIGTERM then SIGKILL (what SLURM sends at a time limit or
     `scancel`). It is marked KILLED and so is the sweep's parent; the other finishes; a rerun redoes only
-    the killed one, and the parent is FINISHED with one finished run per configuration."""
+    the killed one, and the parent is FINISHED with one finished run per configuration, each with every
+    metric and one value per epoch (what a submitit sweep that nobody stops gives: the launcher's test)."""
     overrides = ["sweep.name=scancel", "fusion=late", "fold=0,1", "trainer.max_epochs=4", "callbacks/stopping=none",
                  "hydra/launcher=submitit_local"]  # fmt: skip
     process = subprocess.Popen(sweeper.command(*overrides), env=sweeper.env, cwd=sweeper.root, text=True,
@@ -184,3 +179,7 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(sweeper):
     finished = [r for r in runs if r.info.status == "FINISHED"]
     assert parent.info.status == "FINISHED" and len(runs) == 3
     assert sorted(r.data.params["fold"] for r in finished) == ["0", "1"]
+    for run in finished:
+        assert not [k for k in STABLE_TEST_KEYS if k not in run.data.metrics], run.info.run_name
+        for key in ("train/loss", "val/loss"):
+            assert len(client.get_metric_history(run.info.run_id, key)) == 4  # trainer.max_epochs=4

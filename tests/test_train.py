@@ -3,7 +3,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 import torch
-from helpers import FAST, run_train, train_command
+from helpers import FAST, new_store, run_train, train_command
 from launcher import run_python
 from mlflow import MlflowClient
 
@@ -39,7 +39,7 @@ def hydra_run(tiny_data_overrides, tmp_path_factory):
         "input.image_size=160",  # the paper's network, 91.7 M parameters (checked below)
         "fold=2",  # slot 2 has utterances of 3+ sequences: every time bucket is scored
         f"logger.artifact_location={out}/artifacts",
-        env={"MLFLOW_TRACKING_URI": f"sqlite:///{out}/mlflow.db", "ADDRESSEE_OUTPUTS": str(out)},
+        env={"MLFLOW_TRACKING_URI": new_store(out / "mlflow.db"), "ADDRESSEE_OUTPUTS": str(out)},
         cwd=out,
     )
     assert result.returncode == 0, result.stderr[-3000:]
