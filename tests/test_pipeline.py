@@ -11,19 +11,20 @@ import time
 from collections import Counter
 
 import numpy as np
+import pytest
 from helpers import two_people
 from test_abutting_turns import VOICE, tracker
 from test_one_in_view import BLOCK, WIDTH
 
 from addressee.models.loading import untrained_run
 from addressee.serving import StreamingEstimator
-from addressee.serving.recording import Ahead
+from addressee.serving.recording import LEAD, Ahead
 from addressee.serving.replay import Feed
 
 CAMERA_MS = 40.0  # a 25 fps camera
 
 
-def play(tmp_path, pipelined: bool, slow: str | None = None) -> tuple[Counter, Counter, list]:
+def play(tmp_path, pipelined: bool, slow: str | None = None, lead: int | None = LEAD) -> tuple[Counter, Counter, list]:
     """Six seconds of a 25 fps camera and 80 ms blocks of sound through a feed; returns the poses per
     frame time, the poses per thread, and the estimates. `slow`: "worker" (its poses take 5 ms more) or
     "loop" (each frame's handling does), to change how far the worker gets ahead of the loop."""
@@ -41,7 +42,7 @@ def play(tmp_path, pipelined: bool, slow: str | None = None) -> tuple[Counter, C
     track = tracker()
     feed = Feed(StreamingEstimator.from_run(run, pose_source=pose), track)
     frames = [(np.full((96, WIDTH, 3), k % 250, np.uint8), k * CAMERA_MS, k) for k in range(150)]
-    source = Ahead(frames, pose, feed.needs_people) if pipelined else ((*f, None) for f in frames)
+    source = Ahead(frames, pose, feed.needs_people, lead) if pipelined else ((*f, None) for f in frames)
     out = []
     for image, t, k, people in source:
         track.script_time["t"] = t
@@ -54,8 +55,9 @@ def play(tmp_path, pipelined: bool, slow: str | None = None) -> tuple[Counter, C
     return by_frame, by_thread, out
 
 
-def test_the_worker_poses_the_frames_the_feed_uses_and_the_loop_seldom_poses(tmp_path):
-    by_frame, by_thread, estimates = play(tmp_path / "ahead", pipelined=True)
+@pytest.mark.parametrize("lead", [LEAD, None], ids=["the loop decides", "the worker decides"])
+def test_the_worker_poses_the_frames_the_feed_uses_and_the_loop_seldom_poses(tmp_path, lead):
+    by_frame, by_thread, estimates = play(tmp_path / "ahead", pipelined=True, lead=lead)
     alone_frames, _, alone_estimates = play(tmp_path / "loop", pipelined=False)
     assert max(by_frame.values()) == 1  # no frame posed twice
     used = set(alone_frames)  # without a worker, the loop poses exactly the frames it uses

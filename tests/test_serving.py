@@ -403,9 +403,13 @@ def test_with_mediapipe_the_worker_and_the_estimator_pose_with_graphs_of_their_o
             self.closed = True
 
     monkeypatch.setattr(mediapipe, "MediaPipePose", Graphs)
-    estimate(estimate_cfg(pose_run, recording, tmp_path / "out", "pose.source=mediapipe"))
+    summary = estimate(estimate_cfg(pose_run, recording, tmp_path / "out", "pose.source=mediapipe"))
     assert len(made) == 2 and all(graphs.closed for graphs in made)
     assert made[0].threads == {"decode-and-pose"} and made[1].threads <= {threading.main_thread().name}
+    assert summary["pipeline"] == "repeatable"  # a file: the loop decides which frames the worker poses
+    made.clear()
+    free = estimate(estimate_cfg(pose_run, recording, tmp_path / "free", "pose.source=mediapipe", "repeatable=false"))
+    assert free["pipeline"] == "the worker decides" and made[0].threads == {"decode-and-pose"}
 
 
 def test_push_refuses_what_is_not_a_frame_or_a_pose(pose_run):

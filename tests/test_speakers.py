@@ -353,13 +353,19 @@ def test_frames_decoded_and_posed_ahead_in_a_worker_thread():
 
     assert [k for *_, k, people in Ahead(frames, pose, needed) if people is not None] == [1, 3, 4]
     assert posed == [1, 3, 4] and asked == [40.0 * k for k in range(12)]
-    assert threading.main_thread().name in asked_on and len(asked_on) == 1
+    assert asked_on == {threading.main_thread().name}  # by default the loop decides (repeatable)
+    posed.clear()
+    asked.clear()
+    asked_on.clear()
+    assert [k for *_, k, people in Ahead(frames, pose, needed, lead=None) if people is not None] == [1, 3, 4]
+    assert posed == [1, 3, 4] and asked == [40.0 * k for k in range(12)] and asked_on == {"decode-and-pose"}
 
     def broken(image):
         raise AddresseeError("pose", "the pose source failed")
 
-    with pytest.raises(AddresseeError, match="pose: the pose source failed"):
-        list(Ahead(frames, broken))
+    for lead in (2, None):
+        with pytest.raises(AddresseeError, match="pose: the pose source failed"):
+            list(Ahead(frames, broken, lead=lead))
     with pytest.raises(ValueError, match="lead must be at least 1 frame, not 0"):
         Ahead(frames, pose, lead=0)
 
@@ -384,8 +390,9 @@ def test_a_microphone_without_portaudio_is_one_line(monkeypatch):
 
 def test_a_reader_that_stops_early_does_not_hang_the_worker():
     frames = [(np.zeros((4, 4, 3), np.uint8), 80.0 * k, k) for k in range(50)]
-    ahead = Ahead(frames, None)
-    for _image, _t, k, _people in ahead:
-        if k == 2:
-            break  # the worker holds a full queue; stopping must still end it
-    assert not ahead.thread.is_alive()
+    for lead in (2, None):
+        ahead = Ahead(frames, None, lead=lead, depth=1)
+        for _image, _t, k, _people in ahead:
+            if k == 2:
+                break  # the worker holds a full queue, or waits for the loop; stopping must still end it
+        assert not ahead.thread.is_alive()

@@ -84,6 +84,7 @@ class Estimate(Schema):
     annotate: Flag()
     threads: Maybe(Whole(1))
     pipeline: Flag()
+    repeatable: Maybe(Flag())
     max_seconds: Maybe(Number("a number of seconds > 0", gt=0))
     tracking_uri: Maybe(Text("a tracking URI"))
     progress: Flag()

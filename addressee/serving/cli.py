@@ -31,7 +31,7 @@ from addressee.serving.annotate import annotate
 from addressee.serving.faults import describe, summarise
 from addressee.serving.found_speech import found_lines, label_turns, speech_summary, speech_tracker, write_found
 from addressee.serving.microphone import Microphone
-from addressee.serving.recording import Ahead, FrameSource, OpenPoseFolder, read_turns, score_estimates
+from addressee.serving.recording import LEAD, Ahead, FrameSource, OpenPoseFolder, read_turns, score_estimates
 from addressee.serving.replay import Feed, FrameShown, SoundHeard, StreamEnd, Turn, TurnEdge, open_audio, timeline
 from addressee.serving.stream import StreamingEstimator
 from addressee.serving.utterance import Estimate, UtteranceEnd, estimate_columns
@@ -167,6 +167,11 @@ def _play(cfg, feed: Feed, video: FrameSource, poses, given, tmp: Path, ended, a
     return summary
 
 
+def repeatable(cfg, video: FrameSource) -> bool:
+    """Whether the pipeline's loop decides which frames its worker poses (`repeatable`; null: for a file)."""
+    return cfg.repeatable if cfg.repeatable is not None else not video.camera
+
+
 def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=None, ahead=None) -> tuple:
     """The recording played into the estimator in time order (`replay.timeline`), with who speaks when;
     returns the estimates, the turn each utterance replays, the frames played and the seconds it took."""
@@ -180,7 +185,8 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
     since = 0.0  # the sound's work since the frame before: part of the next frame's
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
-    frames: Iterable[tuple] = Ahead(video, ahead, feed.needs_people) if cfg.pipeline else video.unposed()
+    lead = LEAD if repeatable(cfg, video) else None  # the loop decides which frames the worker poses, or it
+    frames: Iterable[tuple] = Ahead(video, ahead, feed.needs_people, lead) if cfg.pipeline else video.unposed()
     played = 0
     with tqdm(total=video.expected_frames, unit="frame", desc="estimate", disable=not cfg.progress) as bar:
         for event in timeline(frames, video.frame_ms, audio, turns):
@@ -243,6 +249,7 @@ def _summary(
         "seconds": round(seconds, 3),
         "real_time_factor": round(video_seconds / seconds, 3) if seconds else None,
         "threads": torch.get_num_threads(),
+        "pipeline": ("repeatable" if repeatable(cfg, video) else "the worker decides") if cfg.pipeline else "off",
         "timings_ms": {k: round(v, 3) for k, v in estimator.timings_ms().items()},
         # the whole work of a frame on the loop's thread (poses found there, crop, encoding, decisions, and
         # the sound heard since the frame before: voice, direction, mouths), and each stage's calls

@@ -179,6 +179,11 @@ def score_estimates(
     return score(table, classes), table
 
 
+#: How many frames ahead of the loop a repeatable pipeline's worker may pose (`Ahead`): 1 kept the two threads
+#: waiting on each other, more makes the worker guess from older news (docs/benchmarks.md, "Serving").
+LEAD = 2
+
+
 class _Due(NamedTuple):
     """The worker's word that the next frame is decoded: its time (None: the stream has ended)."""
 
@@ -192,28 +197,56 @@ class Ahead:
     (None: not posed ahead; the estimator poses it if it samples it), as `replay.timeline` takes them.
     An error in the worker is raised in the main thread.
 
-    `needed` is asked on the main thread, for frame k + `lead` when frame k is asked for: after every
-    frame before k has been handled and before frame k is. So the frames posed ahead depend on the stream
-    alone, not on how fast either thread runs (with MediaPipe, whose tracking depends on the frames it saw,
-    that makes the answers repeatable). The worker poses at most `lead` frames ahead of the loop; the
-    larger `lead`, the more the two threads' uneven frames even out, and the older what the guess knows."""
+    With `lead` (frames), `needed` is asked on the main thread, for frame k + `lead` when frame k is asked
+    for: after every frame before k has been handled and before frame k is. The frames posed ahead then
+    depend on the stream alone, not on how fast either thread runs (with MediaPipe, whose tracking depends
+    on the frames it saw, that makes the answers repeatable), and the worker poses at most `lead` frames
+    ahead of the loop, waiting on it. With `lead=None` the worker asks `needed` itself as it reaches each
+    frame, up to `depth` frames ahead: it never waits on the loop, and its answers depend on how far the
+    loop has got."""
 
     def __init__(
-        self, frames: FrameSource, pose_source=None, needed: Callable[[float], bool] | None = None, lead: int = 2
+        self,
+        frames: FrameSource,
+        pose_source=None,
+        needed: Callable[[float], bool] | None = None,
+        lead: int | None = LEAD,
+        depth: int = 3,
     ):
         if needed is None:
             throttle = GridThrottle()
             needed = lambda time_ms: throttle.take(time_ms, lambda: True)  # noqa: E731
-        if lead < 1:
+        if lead is not None and lead < 1:
             raise ValueError(f"lead must be at least 1 frame, not {lead}")
         self.frames, self.pose_source, self.needed, self.lead = frames, pose_source, needed, lead
-        self.out: queue.Queue = queue.Queue()  # worker → loop: a frame decoded (_Due), posed, None, an error
-        self.verdicts: queue.Queue = queue.Queue()  # loop → worker: pose the next frame, or not
+        # worker → loop: frames (posed or not), None at the end, an error; with `lead`, also each frame's _Due
+        self.out: queue.Queue = queue.Queue(maxsize=depth if lead is None else 0)
+        self.verdicts: queue.Queue = queue.Queue()  # loop → worker (with `lead`): pose the next frame, or not
         self.stop = threading.Event()
         self.pose_seconds, self.posed = 0.0, 0
-        self.thread = threading.Thread(target=self._work, name="decode-and-pose", daemon=True)
+        work = self._ask_as_it_goes if lead is None else self._told
+        self.thread = threading.Thread(target=work, name="decode-and-pose", daemon=True)
 
-    def _work(self) -> None:
+    def _posed(self, frame: tuple, wanted: bool) -> tuple:
+        image, t, k = frame
+        people = None
+        if wanted and self.pose_source is not None:
+            began = time.perf_counter()
+            people = [check_pose(p) for p in self.pose_source(image)]
+            self.pose_seconds += time.perf_counter() - began
+            self.posed += 1
+        return image, t, k, people
+
+    def _ask_as_it_goes(self) -> None:
+        try:
+            for frame in self.frames:
+                if not self._put(self._posed(frame, self.pose_source is not None and self.needed(frame[1]))):
+                    return
+            self._put(None)
+        except BaseException as err:  # noqa: BLE001  # raised again in the main thread
+            self._put(err)
+
+    def _told(self) -> None:
         try:
             frames = iter(self.frames)
             decoded: deque = deque()
@@ -223,23 +256,26 @@ class Ahead:
                 self.out.put(_Due(frame[1] if frame is not None else None))
                 decoded.append(frame)
 
-            for _ in range(self.lead + 1):
+            for _ in range(cast(int, self.lead) + 1):
                 decode()
             while (frame := decoded.popleft()) is not None:
                 wanted = self._verdict()
                 if wanted is None:
                     return  # the loop stopped reading
-                image, t, k = frame
-                people = None
-                if wanted:
-                    began = time.perf_counter()
-                    people = [check_pose(p) for p in self.pose_source(image)]
-                    self.pose_seconds += time.perf_counter() - began
-                    self.posed += 1
-                self.out.put((image, t, k, people))
+                self.out.put(self._posed(frame, wanted))
                 decode()
         except BaseException as err:  # noqa: BLE001  # raised again in the main thread
             self.out.put(err)
+
+    def _put(self, item) -> bool:
+        """Hand `item` over, unless the main thread has stopped reading (then never block on it)."""
+        while not self.stop.is_set():
+            try:
+                self.out.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
 
     def _verdict(self) -> bool | None:
         """The loop's answer for the next frame to pose, or None once it has stopped reading."""
@@ -252,6 +288,19 @@ class Ahead:
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, float, int, list[np.ndarray] | None]]:
         self.thread.start()
+        try:
+            yield from (self._as_they_come() if self.lead is None else self._in_lockstep(self.lead))
+        finally:
+            self.stop.set()
+            self.thread.join()
+
+    def _as_they_come(self) -> Iterator[tuple]:
+        while (item := self.out.get()) is not None:
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+
+    def _in_lockstep(self, lead: int) -> Iterator[tuple]:
         ready: deque = deque()  # frames the worker handed over, not yet asked for
         announced, ended = 0, False  # frames decoded so far (each given a verdict), the stream's end seen
 
@@ -268,17 +317,13 @@ class Ahead:
                 self.verdicts.put(self.pose_source is not None and self.needed(item.time_ms))
                 announced += 1
 
-        try:
-            k = 0
-            while True:  # frame k is asked for: every frame before it has been handled
-                while not ended and announced <= k + self.lead:
-                    receive()
-                while not ready and not (ended and announced == k):
-                    receive()
-                if not ready:
-                    return
-                yield ready.popleft()
-                k += 1
-        finally:
-            self.stop.set()
-            self.thread.join()
+        k = 0
+        while True:  # frame k is asked for: every frame before it has been handled
+            while not ended and announced <= k + lead:
+                receive()
+            while not ready and not (ended and announced == k):
+                receive()
+            if not ready:
+                return
+            yield ready.popleft()
+            k += 1
