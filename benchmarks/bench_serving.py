@@ -125,7 +125,8 @@ def report(name: str, summary: dict) -> None:
     print(
         f"  {name}: {summary['real_time_factor']:.2f}× real time ({summary['frames']} frames at "
         f"{summary['fps']:.1f} fps; pose {t['pose']:.1f} ms, encoding {t['encode']:.1f} ms a frame, decision "
-        f"{t['decide']:.2f} ms); {stream['estimates']} estimates in {stream['windows']} windows"
+        f"{t['decide']:.2f} ms); {stream['estimates']} estimates in {stream['windows']} windows; "
+        f"pipeline: {summary['pipeline']}"
     )
     spreads = {"a frame's whole work": summary["per_frame_ms"], **summary["stage_ms"]}
     print("    ms p50 / p95 / max: " + "; ".join(
