@@ -82,3 +82,16 @@ def test_the_frames_posed_ahead_do_not_depend_on_how_fast_either_thread_runs(tmp
     assert [(e.speaker, e.window_start_ms, e.prediction, e.probs) for e in estimates] == [
         (e.speaker, e.window_start_ms, e.prediction, e.probs) for e in other_estimates
     ]
+
+
+def test_repeatable_by_default_for_a_file_not_for_a_camera():
+    """`repeatable=null`: the loop decides which frames the worker poses for a file (outputs repeatable),
+    the worker decides for a camera (its frames come when they come); true or false is taken as given."""
+    from types import SimpleNamespace
+
+    from addressee.serving.cli import repeatable
+
+    file, camera = SimpleNamespace(camera=False), SimpleNamespace(camera=True)
+    unset, on, off = (SimpleNamespace(repeatable=value) for value in (None, True, False))
+    assert repeatable(unset, file) and not repeatable(unset, camera)
+    assert repeatable(on, camera) and not repeatable(off, file)
