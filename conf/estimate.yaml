@@ -31,7 +31,7 @@ annotate: true  # write annotated.mp4 (skeletons, face box, a bar per class, the
 threads: null  # torch CPU threads; null = PyTorch's default
 pipeline: true  # a worker thread decodes (and, with MediaPipe, poses) the next frames while this one is encoded
 # with the pipeline: true = the loop decides which frames the worker poses, so the same file gives the same
-# outputs every run (the worker waits on the loop: slower); false = the worker decides as it reaches each
+# outputs every run (the worker waits on the loop: slower on some clips); false = the worker decides as it reaches each
 # frame (it never waits; the outputs vary with the threads' timing); null = true for a file, false for a camera
 repeatable: null
 max_seconds: null  # stop after this much of the video (or, for a camera, of wall-clock time)

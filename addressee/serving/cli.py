@@ -185,7 +185,7 @@ def _replay(cfg, feed: Feed, video: FrameSource, poses, turns, writer, audio=Non
     since = 0.0  # the sound's work since the frame before: part of the next frame's
     start = time.perf_counter()
     # the stages overlapped (pipeline=true): the next frames decoded, and posed, while this one is encoded
-    lead = LEAD if repeatable(cfg, video) else None  # the loop decides which frames the worker poses, or it
+    lead = LEAD if repeatable(cfg, video) else None  # who decides which frames the worker poses: the loop, or it
     frames: Iterable[tuple] = Ahead(video, ahead, feed.needs_people, lead) if cfg.pipeline else video.unposed()
     played = 0
     with tqdm(total=video.expected_frames, unit="frame", desc="estimate", disable=not cfg.progress) as bar:

@@ -234,8 +234,9 @@ class Feed:
         """Whether the frame at `time_ms`, not pushed yet, will need its people: an open utterance will
         sample it, or the tracker will look at it (it wants frames, and the look-throttle run over the
         frames asked about since the last one it looked at takes this one). A worker that poses frames
-        ahead (`recording.Ahead`) has this asked on the loop's thread, two frames early, so that it poses
-        the very frames this feed will use, not ones out of phase with them; a wrong guess costs one pose."""
+        ahead (`recording.Ahead`) has it asked a few frames early (on the loop's thread, two frames ahead,
+        when repeatable; else on its own, as it reaches the frame), so that it poses the very frames this
+        feed will use, not ones out of phase with them; a wrong guess costs one pose."""
         self.asked.append(time_ms)
         if self._sampled(time_ms):
             return True
