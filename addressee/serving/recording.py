@@ -252,7 +252,9 @@ class Ahead:
             decoded: deque = deque()
 
             def decode() -> None:  # one more frame, announced to the loop, which says whether to pose it
-                frame = next(frames, None) if not decoded or decoded[-1] is not None else None
+                if decoded and decoded[-1] is None:
+                    return  # the end is decoded and announced once
+                frame = next(frames, None)
                 self.out.put(_Due(frame[1] if frame is not None else None))
                 decoded.append(frame)
 
