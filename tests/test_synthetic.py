@@ -1,12 +1,17 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pandas as pd
+import pytest
+from tqdm import tqdm
 
 from addressee.data.store import SequenceStore
-from addressee.data.synthetic import SyntheticConfig, synthetic_store
+from addressee.data.synthetic import SyntheticConfig, generate, synthetic_store
+from addressee.data.synthetic.parallel import render_in_workers
+from addressee.errors import AddresseeError
 from tests.conftest import TINY
 
 
@@ -17,6 +22,35 @@ def test_same_seed_same_arrays(tiny_store, tmp_path):
         np.testing.assert_array_equal(a.faces, b.faces)
         np.testing.assert_array_equal(a.poses, b.poses)
         pd.testing.assert_frame_equal(a.frames, b.frames)
+
+
+@pytest.mark.slow  # starts two worker processes
+def test_slots_rendered_by_worker_processes_make_the_same_store_byte_for_byte(tiny_store, tmp_path):
+    totals = generate(TINY, tmp_path / "store", quiet=True, jobs=2)
+    made = {p.relative_to(tmp_path / "store"): p.read_bytes() for p in (tmp_path / "store").rglob("*") if p.is_file()}
+    kept = {p.relative_to(tiny_store): p.read_bytes() for p in tiny_store.rglob("*") if p.is_file()}
+    counted_alone = json.loads(kept.pop(next(p for p in kept if p.name == "generation.json")))  # synthetic_store's
+    assert made.keys() == kept.keys() and len(made) == 1 + 3 * TINY.n_slots
+    assert all(made[p] == kept[p] for p in made)
+    del totals["seconds"], counted_alone["seconds"]
+    assert totals == counted_alone and totals["frames_rendered"] > 0  # the slots' reports, summed alike
+
+
+@pytest.mark.slow  # starts worker processes
+def test_a_worker_process_failing_fails_the_generation_with_its_reason(tmp_path):
+    bad = SyntheticConfig(scale=0.05, n_slots=2)
+    object.__setattr__(bad, "abutting", 2.0)  # what the worker's own SyntheticConfig refuses
+    with tqdm(disable=True) as bar, pytest.raises(AddresseeError, match="abutting: is 2.0; expected a share"):
+        render_in_workers(bad, tmp_path, 2, bar)
+    (tmp_path / "a-file").write_text("")
+    with tqdm(disable=True) as bar, pytest.raises(RuntimeError, match=r"(?s)slots \[0\] exited with 1.*NotADirectory"):
+        render_in_workers(SyntheticConfig(scale=0.05, n_slots=1), tmp_path / "a-file", 1, bar)
+
+
+def test_generation_needs_one_process_or_more(tmp_path):
+    with pytest.raises(AddresseeError, match="jobs: is 0; expected 1 or more"):
+        generate(TINY, tmp_path / "store", quiet=True, jobs=0)
+    assert not (tmp_path / "store").exists()
 
 
 def test_other_seed_other_corpus(tiny_store, tmp_path):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -29,14 +30,14 @@ from tqdm import tqdm
 
 from addressee.data.augment import add_flipped
 from addressee.data.sequences import append_sequences, sequence_frames
-from addressee.data.store import FRAME_COLUMNS, SlotData, write_store
+from addressee.data.store import FRAME_COLUMNS, SlotData, StoreWriter
 from addressee.data.synthetic.gaze import FaceState, listener_frame, script_utterance
 from addressee.data.synthetic.render import render_frame
 from addressee.data.synthetic.scene import MARGIN, Scene, make_scene
 from addressee.data.synthetic.sound import SlotKey, speaker_voice, utterance_speech
 from addressee.data.synthetic.speech_plan import Speech
 from addressee.errors import AddresseeError
-from addressee.files import atomic_write_bytes
+from addressee.files import atomic_dir, atomic_write_bytes
 from addressee.grid import FRAME_MS, sample_ms
 from addressee.paths import cache_dir
 from addressee.perception.vision.frame import MISSING_FACE, speaker_frame
@@ -220,23 +221,51 @@ def _slot_setup(config: SyntheticConfig, index: int) -> tuple[np.random.Generato
     return rng, scene, _plan_utterances(rng, config.scale)
 
 
-def generate(config: SyntheticConfig, root: str | Path, quiet: bool = False) -> dict:
-    """Generate the corpus into a store at `root` (atomically); returns what was generated and dropped."""
+#: Below this many frames (≈ 3 s of rendering) a corpus is rendered in the calling process: starting
+#: worker processes would cost more than they save.
+PARALLEL_FRAMES = 2000
+
+
+def generate(config: SyntheticConfig, root: str | Path, quiet: bool = False, jobs: int | None = None) -> dict:
+    """Generate the corpus into a store at `root` (atomically); returns what was generated and dropped.
+
+    The slots are independent (each has its own random streams), so `jobs` processes can render them
+    side by side (`parallel`), each writing its own slots: the store is the same, byte for byte, for any
+    `jobs`. None: one per CPU core this process may use (at most one per slot), or one for a corpus of
+    fewer than `PARALLEL_FRAMES` frames.
+    """
     start = time.perf_counter()
-    reports: list[SlotReport] = []
-    with tqdm(total=expected_frames(config), unit="frame", desc="synthetic corpus", disable=quiet) as bar:
+    total = expected_frames(config)
+    if jobs is None:
+        jobs = 1 if total < PARALLEL_FRAMES else min(config.n_slots, _usable_cores())
+    if jobs < 1:
+        raise AddresseeError("jobs", f"is {jobs}; expected 1 or more processes")
+    names = [f"slot{i:02d}" for i in range(config.n_slots)]
+    meta = {"kind": "synthetic", "config": asdict(config), "generator_version": GENERATOR_VERSION}
+    with tqdm(total=total, unit="frame", desc="synthetic corpus", disable=quiet) as bar, atomic_dir(Path(root)) as tmp:
+        if jobs == 1:
+            reports = [write_slot(config, i, tmp, bar) for i in range(config.n_slots)]
+        else:
+            from addressee.data.synthetic.parallel import render_in_workers
 
-        def slots():
-            for i in range(config.n_slots):
-                slot, report = render_slot(config, i, bar)
-                reports.append(report)
-                yield slot
-
-        meta = {"kind": "synthetic", "config": asdict(config), "generator_version": GENERATOR_VERSION}
-        write_store(root, slots(), meta)
+            reports = render_in_workers(config, tmp, jobs, bar)
+        StoreWriter(tmp).finish(names, meta)
     totals = {k: sum(getattr(r, k) for r in reports) for k in asdict(SlotReport())}
     totals["seconds"] = round(time.perf_counter() - start, 2)
     return totals
+
+
+def _usable_cores() -> int:
+    if hasattr(os, "sched_getaffinity"):  # Linux: the cores this process may run on
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def write_slot(config: SyntheticConfig, index: int, store: Path, progress=None) -> SlotReport:
+    """Render slot `index` (`render_slot`) and write it into the store being built at `store`."""
+    slot, report = render_slot(config, index, progress)
+    StoreWriter(store).write_slot(slot)
+    return report
 
 
 def synthetic_store(config: SyntheticConfig, cache: str | Path | None = None, quiet: bool = False) -> Path:
