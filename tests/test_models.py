@@ -23,12 +23,14 @@ EXPECTED = {
 @pytest.mark.parametrize("fusion", list(FUSIONS))
 @pytest.mark.parametrize("head", list(CLASSES))
 def test_parameter_counts(fusion, head):
-    net = build_model(fusion, head)
+    with torch.device("meta"):  # shapes only: no 90 M weights drawn
+        net = build_model(fusion, head)
     assert count_parameters(net) == EXPECTED[fusion][0 if head == "three_class" else 1]
 
 
 def test_encoder_counts():
-    net = build_model("intermediate", "three_class")
+    with torch.device("meta"):
+        net = build_model("intermediate", "three_class")
     assert count_parameters(net.face_encoder) == 88_209_630
     assert count_parameters(net.pose_encoder) == 6_812
 

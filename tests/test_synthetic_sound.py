@@ -1,10 +1,13 @@
 """The synthetic corpus's sound track: the voices and the room are deterministic, the speaker's mouth
-follows the speech's envelope, the raw recording carries the audio (WAV and muxed), it comes from the
-speaker's side, and a voice-activity detector hears the speech and not the pauses."""
+follows the speech's envelope, the raw recording carries the audio (WAV and muxed) beside every rendered
+frame (lossless, held over the pauses), the sound comes from the speaker's side, and a voice-activity
+detector hears the speech and not the pauses."""
 
 from __future__ import annotations
 
+import bisect
 import copy
+import hashlib
 import importlib.resources
 import json
 import wave
@@ -22,7 +25,7 @@ from addressee.data.synthetic.corpus import slot_scene, sound_key
 from addressee.data.synthetic.raw import write_raw_slot
 from addressee.data.synthetic.sound import slot_sound, speaker_voice, utterance_sound, utterance_speech
 from addressee.data.synthetic.speech_plan import MAX_GAP_MS, plan_speech
-from addressee.grid import FRAME_MS
+from addressee.grid import FRAME_MS, HALF_MS
 from addressee.perception.audio.track import RATE
 
 SMALL = SyntheticConfig(seed=0, scale=0.05, n_slots=1)  # one slot of about 20 s
@@ -155,6 +158,22 @@ def test_raw_slot_has_the_sound_as_wav_and_in_the_video(raw_slot):
     np.testing.assert_array_equal(pcm, samples)
     video = cv2.VideoCapture(str(raw_slot / "naovideo.avi"))
     assert video.get(cv2.CAP_PROP_FRAME_COUNT) == frames and video.get(cv2.CAP_PROP_FPS) == 1000 / FRAME_MS
+
+
+def test_the_video_holds_each_rendered_frame_losslessly_over_the_windows_it_fills(raw_slot):
+    rendered = {}  # window → the digest of the frame rendered for it
+
+    def keep(image, detections, speaker, addressee, utterance, i, time_ms):
+        rendered[(time_ms - HALF_MS) // FRAME_MS] = hashlib.sha1(image.tobytes()).digest()
+
+    render_slot(SMALL, 0, on_frame=keep)
+    with av.open(str(raw_slot / "naovideo.avi")) as container:
+        decoded = [hashlib.sha1(f.to_ndarray(format="bgr24").tobytes()).digest() for f in container.decode(video=0)]
+    windows = sorted(rendered)
+    assert len(decoded) == windows[-1] + 1
+    shown = [windows[bisect.bisect_left(windows, k)] for k in range(len(decoded))]  # held over the pause before it
+    assert decoded == [rendered[w] for w in shown]
+    assert sum(w != k for k, w in enumerate(shown)) > len(decoded) // 10  # the slot has pauses to hold frames over
 
 
 def test_the_sound_comes_from_the_speakers_side(raw_slot):

@@ -2,7 +2,7 @@
 per frame and the addressee annotations in three formats — what `python -m addressee.preprocess` reads.
 
 The frames are the ones `render_slot` renders for the direct path (12.5 fps: one frame per 80 ms
-window; between utterances the last rendered frame is held), so preprocessing this corpus must give
+window; a pause shows the first frame of the utterance after it), so preprocessing this corpus must give
 exactly the sequences of `synthetic_store` (a test checks it).
 
     <root>/slot00/naovideo.avi                      FFV1 (lossless; or MPEG-4), 640×480, 12.5 fps, and the
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+from fractions import Fraction
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -67,14 +68,7 @@ def _render_raw_slot(
     config: SyntheticConfig, index: int, tmp: Path, progress: tqdm | None, codec: str, sound: bool
 ) -> list[tuple]:
     (tmp / "openpose").mkdir()
-    writer = cv2.VideoWriter(
-        str(tmp / "naovideo.avi"),
-        cv2.VideoWriter_fourcc(*CODECS[codec]),  # type: ignore[attr-defined]  # missing from OpenCV's stubs
-        1000 / FRAME_MS,
-        (WIDTH, HEIGHT),
-    )
-    if not writer.isOpened():
-        raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")
+    writer = _Video(tmp / "naovideo.avi", codec)
     state = {"next": 0}
     utterances: dict[int, list] = {}
     sides: dict[int, int] = {}
@@ -86,8 +80,8 @@ def _render_raw_slot(
             "people": [{"pose_keypoints_2d": d.astype(float).ravel().tolist()} for d in detections],
         }
         text = json.dumps(people)
-        while state["next"] <= k:  # hold this frame over the pause before it
-            writer.write(image)
+        writer.write(image, k + 1 - state["next"])  # held over the pause before it
+        while state["next"] <= k:
             (tmp / "openpose" / f"naovideo_{state['next']:012d}_keypoints.json").write_text(text)
             state["next"] += 1
         entry = utterances.setdefault(utterance_id, [_speaker(speaker.name), time_ms - HALF_MS, 0, addressee])
@@ -97,7 +91,7 @@ def _render_raw_slot(
             progress.update(1)
 
     render_slot(config, index, on_frame=on_frame)
-    writer.release()
+    writer.close()
     rows = [tuple(utterances[k]) for k in sorted(utterances)]
     _write_annotations(tmp, rows, end_ms=state["next"] * FRAME_MS)
     if sound:
@@ -107,6 +101,66 @@ def _render_raw_slot(
         silent = {"camera_hfov_deg": NAO_CAMERA_HFOV, "mouth_backend": MOUTH_BACKEND}
         (tmp / "recording.json").write_text(json.dumps(silent, indent=2) + "\n")
     return rows
+
+
+class _Video:
+    """The slot's video, written one rendered frame at a time with the number of 80 ms windows it fills.
+
+    FFV1 goes through PyAV: each rendered frame is encoded once, as a key frame, and its packet repeated
+    for every window it is held over (the pauses), so that the frames decoded are those of encoding
+    every window, in less than half the time. MPEG-4 goes through OpenCV and encodes every window, as a
+    camera would (its frames refer to the ones before them, so a packet cannot stand in for another)."""
+
+    def __init__(self, path: Path, codec: str):
+        self.path, self.codec = path, codec
+        if codec == "ffv1":
+            import av
+
+            self.container = av.open(str(path), "w")
+            self.stream = self.container.add_stream("ffv1", rate=Fraction(1000, FRAME_MS))
+            self.stream.width, self.stream.height, self.stream.pix_fmt = WIDTH, HEIGHT, "bgra"
+            self.stream.codec_context.gop_size = 1  # every frame a key frame: one can be repeated as it is
+            self.windows = 0
+            return
+        self.writer = cv2.VideoWriter(
+            str(path),
+            cv2.VideoWriter_fourcc(*CODECS[codec]),  # type: ignore[attr-defined]  # missing from OpenCV's stubs
+            1000 / FRAME_MS,
+            (WIDTH, HEIGHT),
+        )
+        if not self.writer.isOpened():
+            raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")
+
+    def write(self, image_bgr: np.ndarray, windows: int) -> None:
+        if windows < 1:  # a window already written
+            return
+        if self.codec != "ffv1":
+            for _ in range(windows):
+                self.writer.write(image_bgr)
+            return
+        import av
+
+        frame = av.VideoFrame.from_ndarray(image_bgr, format="bgr24").reformat(format="bgra")
+        frame.pts = self.windows
+        (packet,) = self.stream.encode(frame)  # FFV1 hands each frame's packet over at once
+        data, time_base = bytes(packet), packet.time_base
+        self.container.mux(packet)
+        for k in range(1, windows):
+            again = av.Packet(data)
+            again.pts = again.dts = self.windows + k
+            if time_base is not None:
+                again.time_base = time_base
+            again.stream, again.is_keyframe = self.stream, True
+            self.container.mux(again)
+        self.windows += windows
+
+    def close(self) -> None:
+        if self.codec != "ffv1":
+            self.writer.release()
+            return
+        for packet in self.stream.encode(None):
+            self.container.mux(packet)
+        self.container.close()
 
 
 def _write_sound(config: SyntheticConfig, index: int, tmp: Path, spoken: list[tuple], duration_ms: int) -> None:
