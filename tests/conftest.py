@@ -13,22 +13,34 @@ from pathlib import Path
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 if os.environ.get("PYTEST_XDIST_WORKER"):
     os.environ.update(ONE_THREAD)
+    import torch
 
-import pytest  # noqa: E402
-import torch  # noqa: E402
-
-from addressee.data.synthetic import SyntheticConfig, synthetic_store  # noqa: E402
-
-if os.environ.get("PYTEST_XDIST_WORKER"):
     torch.set_num_threads(1)
 
-#: A tiny synthetic corpus: 3 slots, ~15 % of the paper's size per slot (a second to generate).
-TINY = SyntheticConfig(seed=0, scale=0.15, n_slots=3)
+import pytest  # noqa: E402
+
+# Nothing here imports torch or the project at import time but in a worker: pytest-xdist's controller, which
+# runs no test, loads this file too, and those imports (about 5 s of CPU) would slow the workers it starts.
+
+
+def tiny_config():
+    """A tiny synthetic corpus: 3 slots, ~15 % of the paper's size per slot (a second to generate)."""
+    from addressee.data.synthetic import SyntheticConfig
+
+    return SyntheticConfig(seed=0, scale=0.15, n_slots=3)
+
+
+def __getattr__(name: str):
+    if name == "TINY":  # `from tests.conftest import TINY`, made when a test file asks for it
+        return tiny_config()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @pytest.fixture(scope="session")
 def tiny_store(tmp_path_factory) -> Path:
-    return synthetic_store(TINY, cache=tmp_path_factory.mktemp("cache"), quiet=True)
+    from addressee.data.synthetic import synthetic_store
+
+    return synthetic_store(tiny_config(), cache=tmp_path_factory.mktemp("cache"), quiet=True)
 
 
 @pytest.fixture(scope="session")
