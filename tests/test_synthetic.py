@@ -2,6 +2,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pandas as pd
@@ -45,6 +50,41 @@ def test_a_worker_process_failing_fails_the_generation_with_its_reason(tmp_path)
     (tmp_path / "a-file").write_text("")
     with tqdm(disable=True) as bar, pytest.raises(RuntimeError, match=r"(?s)slots \[0\] exited with 1.*NotADirectory"):
         render_in_workers(SyntheticConfig(scale=0.05, n_slots=1), tmp_path / "a-file", 1, bar)
+
+
+def _workers_for(store_parent) -> list[int]:
+    """The pids of the corpus workers whose command line names a store under `store_parent`."""
+    found = []
+    for entry in os.listdir("/proc"):
+        try:
+            command = open(f"/proc/{entry}/cmdline", "rb").read().split(b"\0")
+        except OSError:
+            continue
+        if b"addressee.data.synthetic.parallel" in command and any(str(store_parent).encode() in a for a in command):
+            found.append(int(entry))
+    return found
+
+
+@pytest.mark.slow  # starts a process that starts two; finds them in /proc (Linux)
+def test_a_signal_while_workers_render_leaves_no_store_and_no_worker(tmp_path):
+    code = (
+        "import signal, sys\n"
+        "def stop(*_): raise KeyboardInterrupt\n"
+        "signal.signal(signal.SIGTERM, stop)\n"
+        "from addressee.data.synthetic import SyntheticConfig, generate\n"
+        "generate(SyntheticConfig(scale=0.5, n_slots=2), sys.argv[1], quiet=True, jobs=2)\n"
+    )
+    caller = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "store")], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while len(_workers_for(tmp_path)) < 2 and caller.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    workers = _workers_for(tmp_path)
+    assert len(workers) == 2, "the two workers never ran"
+    caller.send_signal(signal.SIGTERM)
+    _, err = caller.communicate(timeout=30)
+    assert caller.returncode != 0 and "KeyboardInterrupt" in err
+    assert _workers_for(tmp_path) == []  # stopped and reaped by the caller
+    assert os.listdir(tmp_path) == []  # neither the store nor its temporary folder
 
 
 def test_generation_needs_one_process_or_more(tmp_path):

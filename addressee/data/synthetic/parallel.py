@@ -62,7 +62,8 @@ def render_in_workers(config: SyntheticConfig, store: Path, jobs: int, bar: tqdm
             threads.append(threading.Thread(target=follow, args=(worker,), daemon=True))
             threads[-1].start()
         for thread in threads:
-            thread.join()
+            while thread.is_alive():  # in short waits: a signal (Ctrl-C, SIGTERM) is raised here at once
+                thread.join(0.1)
         for worker in workers:
             worker.wait()
     finally:
