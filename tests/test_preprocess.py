@@ -20,7 +20,7 @@ RAW = SyntheticConfig(seed=0, scale=0.15, n_slots=2)
 
 @pytest.fixture(scope="session")
 def raw_corpus(tmp_path_factory):
-    return write_raw_corpus(RAW, tmp_path_factory.mktemp("raw") / "corpus", quiet=True)
+    return write_raw_corpus(RAW, tmp_path_factory.mktemp("raw") / "corpus", quiet=True, sound=False)  # none read
 
 
 def config(root, output, *overrides):

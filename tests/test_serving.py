@@ -40,7 +40,7 @@ IMAGE_SIZE = 64  # a small face CNN: the same code, a fraction of the time
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory) -> Path:
     """One raw synthetic slot (video, OpenPose JSON, utterance CSV) and the store preprocessing makes of it."""
-    root = write_raw_corpus(RAW, tmp_path_factory.mktemp("raw") / "corpus", quiet=True)
+    root = write_raw_corpus(RAW, tmp_path_factory.mktemp("raw") / "corpus", quiet=True, sound=False)  # turns given
     cfg = compose([f"corpus.root={root}", f"output={root.parent / 'store'}", "annotations.format=csv"], "preprocess")
     preprocess(cfg)
     return root / "slot00"
