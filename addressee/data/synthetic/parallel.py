@@ -29,7 +29,8 @@ _PACKAGE_ROOT = str(Path(__file__).resolve().parents[3])  # the folder that hold
 def render_in_workers(config: SyntheticConfig, store: Path, jobs: int, bar: tqdm) -> list[SlotReport]:
     """Render every slot of `config` into `store` with `jobs` worker processes; their reports in slot
     order. A worker's bad-input error is raised here as it was raised there; any other failure as a
-    RuntimeError with the end of the worker's error output. On an interrupt the workers are stopped."""
+    RuntimeError with the end of the worker's error output. A worker that fails, or an interrupt, stops
+    the others."""
     path = os.pathsep.join(p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p)
     env = {**os.environ, "PYTHONPATH": path}  # the workers run the caller's copy of the package
     settings = json.dumps(asdict(config))
@@ -51,7 +52,7 @@ def render_in_workers(config: SyntheticConfig, store: Path, jobs: int, bar: tqdm
                 elif kind == "error":
                     errors.append(AddresseeError(*json.loads(rest)))
 
-    workers, logs, threads = [], [], []
+    workers, logs, threads, stopped = [], [], [], set()
     try:
         for share in shares:
             log = tempfile.TemporaryFile()
@@ -61,23 +62,26 @@ def render_in_workers(config: SyntheticConfig, store: Path, jobs: int, bar: tqdm
             logs.append(log)
             threads.append(threading.Thread(target=follow, args=(worker,), daemon=True))
             threads[-1].start()
-        for thread in threads:
-            while thread.is_alive():  # in short waits: a signal (Ctrl-C, SIGTERM) is raised here at once
-                thread.join(0.1)
-        for worker in workers:
-            worker.wait()
+        while any(thread.is_alive() for thread in threads):  # in short waits: a signal is raised here at once
+            for thread in threads:
+                thread.join(0.05)
+            failed = [thread for worker, thread in zip(workers, threads, strict=True) if worker.poll()]
+            if failed:  # its last lines read (it has exited); the others are stopped below
+                failed[0].join()
+                break
     finally:
-        for worker in workers:
+        for i, worker in enumerate(workers):
             if worker.poll() is None:
                 worker.kill()
-                worker.wait()
+                stopped.add(i)
+            worker.wait()
     if errors:
         raise errors[0]
-    for worker, log, share in zip(workers, logs, shares, strict=True):
+    for i, (worker, log, share) in enumerate(zip(workers, logs, shares, strict=True)):
         log.seek(0)
         tail = log.read().decode(errors="replace").strip()[-2000:]
         log.close()
-        if worker.returncode != 0:
+        if worker.returncode != 0 and i not in stopped:
             code = worker.returncode
             raise RuntimeError(f"the synthetic-corpus worker for slots {share} exited with {code}:\n{tail}")
     missing = sorted(set(range(config.n_slots)) - set(reports))
