@@ -66,15 +66,19 @@ def render_in_workers(config: SyntheticConfig, store: Path, jobs: int, bar: tqdm
             for thread in threads:
                 thread.join(0.05)
             failed = [thread for worker, thread in zip(workers, threads, strict=True) if worker.poll()]
-            if failed:  # its last lines read (it has exited); the others are stopped below
+            if failed:  # its last lines read (it has exited); the others are stopped
                 failed[0].join()
                 break
-    finally:
-        for i, worker in enumerate(workers):
-            if worker.poll() is None:
+        for i, (worker, thread) in enumerate(zip(workers, threads, strict=True)):
+            if thread.is_alive():  # still rendering while another one failed
                 worker.kill()
                 stopped.add(i)
-            worker.wait()
+            worker.wait()  # (one whose output has ended is exiting, or has)
+    finally:
+        for worker in workers:  # an interrupt, or an error here: none is left running
+            if worker.poll() is None:
+                worker.kill()
+                worker.wait()
     if errors:
         raise errors[0]
     for i, (worker, log, share) in enumerate(zip(workers, logs, shares, strict=True)):
