@@ -22,8 +22,8 @@ import torch
 from hydra.utils import instantiate
 
 from addressee.config import compose
-from addressee.data.datamodule import resolve_store
-from addressee.data.synthetic import SyntheticConfig, generate
+from addressee.data.datamodule import resolve_store, synthetic_config
+from addressee.data.synthetic import generate
 from addressee.data.synthetic.corpus import PARALLEL_FRAMES, expected_frames
 from addressee.models.transform import InputTransform
 from addressee.training.build import build_datamodule
@@ -45,7 +45,7 @@ def files(root: Path) -> dict[Path, bytes]:
 
 def generation(data, rounds: int) -> None:
     """The corpus generated with jobs=1 and with the default number of workers, in turn."""
-    config = SyntheticConfig(**data.synthetic, swap_keypoints=bool(data.flip.swap_keypoints))
+    config = synthetic_config(data.get("synthetic"), data.get("flip"))
     if expected_frames(config) < PARALLEL_FRAMES:
         print(f"generation: under {PARALLEL_FRAMES} frames this corpus is always made in one process; not timed")
         return

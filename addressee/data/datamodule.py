@@ -47,15 +47,21 @@ def _batch_as_is(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return batch  # `__getitems__` already built the batch
 
 
+def synthetic_config(synthetic: dict | None, flip: dict | None):
+    """The `SyntheticConfig` of a `data` config's `synthetic` and `flip` settings."""
+    from addressee.data.synthetic import SyntheticConfig  # only when the synthetic corpus is the source
+
+    return SyntheticConfig(**(synthetic or {}), swap_keypoints=bool((flip or {}).get("swap_keypoints", True)))
+
+
 def resolve_store(
     source: str, path: str | None, synthetic: dict | None, flip: dict | None, quiet: bool = False
 ) -> Path:
     """The store a `data` config names: the cached synthetic corpus, or an existing store directory."""
     if source == "synthetic":
-        from addressee.data.synthetic import SyntheticConfig, synthetic_store  # only when it is the source
+        from addressee.data.synthetic import synthetic_store
 
-        config = SyntheticConfig(**(synthetic or {}), swap_keypoints=bool((flip or {}).get("swap_keypoints", True)))
-        return synthetic_store(config, cache=path, quiet=quiet)
+        return synthetic_store(synthetic_config(synthetic, flip), cache=path, quiet=quiet)
     if source == "store":
         if not path:
             raise AddresseeError("data.path", "is required with data=store (data.path=DIR)")

@@ -68,7 +68,7 @@ def _render_raw_slot(
     config: SyntheticConfig, index: int, tmp: Path, progress: tqdm | None, codec: str, sound: bool
 ) -> list[tuple]:
     (tmp / "openpose").mkdir()
-    writer = _Video(tmp / "naovideo.avi", codec)
+    writer = _video(tmp / "naovideo.avi", codec)
     state = {"next": 0}
     utterances: dict[int, list] = {}
     sides: dict[int, int] = {}
@@ -103,40 +103,27 @@ def _render_raw_slot(
     return rows
 
 
-class _Video:
-    """The slot's video, written one rendered frame at a time with the number of 80 ms windows it fills.
+def _video(path: Path, codec: str):
+    """The slot's video writer: `write(image, windows)` a rendered frame and the 80 ms windows it fills."""
+    return _Ffv1Video(path) if codec == "ffv1" else _OpenCvVideo(path, codec)
 
-    FFV1 goes through PyAV: each rendered frame is encoded once, as a key frame, and its packet repeated
-    for every window it is held over (the pauses), so that the frames decoded are those of encoding
-    every window, in less than half the time. MPEG-4 goes through OpenCV and encodes every window, as a
-    camera would (its frames refer to the ones before them, so a packet cannot stand in for another)."""
 
-    def __init__(self, path: Path, codec: str):
-        self.path, self.codec = path, codec
-        if codec == "ffv1":
-            import av
+class _Ffv1Video:
+    """FFV1 through PyAV: each rendered frame is encoded once, as a key frame, and its packet repeated for
+    every window it is held over (the pauses), so that the frames decoded are those of encoding every
+    window, in less than half the time."""
 
-            self.container = av.open(str(path), "w")
-            self.stream = self.container.add_stream("ffv1", rate=Fraction(1000, FRAME_MS))
-            self.stream.width, self.stream.height, self.stream.pix_fmt = WIDTH, HEIGHT, "bgra"
-            self.stream.codec_context.gop_size = 1  # every frame a key frame: one can be repeated as it is
-            self.windows = 0
-            return
-        self.writer = cv2.VideoWriter(
-            str(path),
-            cv2.VideoWriter_fourcc(*CODECS[codec]),  # type: ignore[attr-defined]  # missing from OpenCV's stubs
-            1000 / FRAME_MS,
-            (WIDTH, HEIGHT),
-        )
-        if not self.writer.isOpened():
-            raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")
+    def __init__(self, path: Path):
+        import av
+
+        self.container = av.open(str(path), "w")
+        self.stream = self.container.add_stream("ffv1", rate=Fraction(1000, FRAME_MS))
+        self.stream.width, self.stream.height, self.stream.pix_fmt = WIDTH, HEIGHT, "bgra"
+        self.stream.codec_context.gop_size = 1  # every frame a key frame: one can be repeated as it is
+        self.windows = 0
 
     def write(self, image_bgr: np.ndarray, windows: int) -> None:
         if windows < 1:  # a window already written
-            return
-        if self.codec != "ffv1":
-            for _ in range(windows):
-                self.writer.write(image_bgr)
             return
         import av
 
@@ -155,12 +142,31 @@ class _Video:
         self.windows += windows
 
     def close(self) -> None:
-        if self.codec != "ffv1":
-            self.writer.release()
-            return
         for packet in self.stream.encode(None):
             self.container.mux(packet)
         self.container.close()
+
+
+class _OpenCvVideo:
+    """MPEG-4 through OpenCV, every window encoded, as a camera would (its frames refer to the ones before
+    them, so a packet cannot stand in for another)."""
+
+    def __init__(self, path: Path, codec: str):
+        self.writer = cv2.VideoWriter(
+            str(path),
+            cv2.VideoWriter_fourcc(*CODECS[codec]),  # type: ignore[attr-defined]  # missing from OpenCV's stubs
+            1000 / FRAME_MS,
+            (WIDTH, HEIGHT),
+        )
+        if not self.writer.isOpened():
+            raise RuntimeError(f"OpenCV cannot write {CODECS[codec]} video here")
+
+    def write(self, image_bgr: np.ndarray, windows: int) -> None:
+        for _ in range(windows):
+            self.writer.write(image_bgr)
+
+    def close(self) -> None:
+        self.writer.release()
 
 
 def _write_sound(config: SyntheticConfig, index: int, tmp: Path, spoken: list[tuple], duration_ms: int) -> None:
