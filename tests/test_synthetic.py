@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pandas as pd
+import psutil
 import pytest
 from tqdm import tqdm
 
@@ -52,20 +53,23 @@ def test_a_worker_process_failing_fails_the_generation_with_its_reason(tmp_path)
         render_in_workers(SyntheticConfig(scale=0.05, n_slots=1), tmp_path / "a-file", 1, bar)
 
 
-def _workers_for(store_parent) -> list[int]:
-    """The pids of the corpus workers whose command line names a store under `store_parent`."""
+def _workers(caller: subprocess.Popen) -> list[psutil.Process]:
+    """The corpus workers `caller` has started."""
+    try:
+        children = psutil.Process(caller.pid).children()
+    except psutil.NoSuchProcess:
+        return []
     found = []
-    for entry in os.listdir("/proc"):
+    for child in children:
         try:
-            command = open(f"/proc/{entry}/cmdline", "rb").read().split(b"\0")
-        except OSError:
-            continue
-        if b"addressee.data.synthetic.parallel" in command and any(str(store_parent).encode() in a for a in command):
-            found.append(int(entry))
+            if "addressee.data.synthetic.parallel" in child.cmdline():
+                found.append(child)
+        except psutil.NoSuchProcess:
+            continue  # it ended just then
     return found
 
 
-@pytest.mark.slow  # starts a process that starts two; finds them in /proc (Linux)
+@pytest.mark.slow  # starts a process that starts two
 def test_a_signal_while_workers_render_leaves_no_store_and_no_worker(tmp_path):
     code = (
         "import signal, sys\n"
@@ -76,14 +80,14 @@ def test_a_signal_while_workers_render_leaves_no_store_and_no_worker(tmp_path):
     )
     caller = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "store")], stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while len(_workers_for(tmp_path)) < 2 and caller.poll() is None and time.monotonic() < deadline:
+    while len(_workers(caller)) < 2 and caller.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    workers = _workers_for(tmp_path)
+    workers = _workers(caller)
     assert len(workers) == 2, "the two workers never ran"
     caller.send_signal(signal.SIGTERM)
     _, err = caller.communicate(timeout=30)
     assert caller.returncode != 0 and "KeyboardInterrupt" in err
-    assert _workers_for(tmp_path) == []  # stopped and reaped by the caller
+    assert not [w for w in workers if w.is_running()]  # stopped and reaped by the caller
     assert os.listdir(tmp_path) == []  # neither the store nor its temporary folder
 
 
