@@ -12,19 +12,19 @@ help:  ## list the targets
 
 # CPU torch first, with pip (docs/dependencies.md): pip finds the CPU wheel where the machine keeps it, and a
 # bare `torch` requirement would pull a multi-GB CUDA build. Then the package and the rest with uv, which
-# resolves the same versions from PyPI as pip would, in parallel (≈ 6 s instead of ≈ 55 s). uv writes no
-# bytecode unless told: without it, and with PYTHONDONTWRITEBYTECODE set (as on CI machines), every process
-# would compile Lightning, MLflow and Hydra from source again — ≈ 13 s more per `python train.py` start.
-# uv compiles only what it installs, so the bytecode of torch and its requirements (sympy, …) comes from
-# compileall on every core (≈ 14 s on 2), not from pip, which compiles on one (≈ 18 s). A few of torch's test
-# helpers are written for a newer Python and do not compile, which pip passes over alike (hence `|| true`:
-# Python reads a file that has no bytecode from its source).
+# resolves the same versions from PyPI as pip would, in parallel (≈ 6 s instead of ≈ 55 s). Then the bytecode,
+# once, by compileall on every core: without it, and with PYTHONDONTWRITEBYTECODE set (as on CI machines),
+# every process would compile torch, Lightning, MLflow and Hydra from source again — ≈ 12 s more per
+# `python train.py` start. The packages' own test suites (`…/tests/`, a third of the compiling), which nothing
+# here imports, are left as source. A few of torch's test helpers are written for a newer Python and do not
+# compile, which pip passes over alike (hence `|| true`: Python reads a file that has no bytecode from its
+# source). The project's own modules are compiled too; Python checks each against its source when importing.
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --no-compile torch==2.13.0 'uv>=0.5,<1'
-	$(BIN)/python -m compileall -q -j0 "$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')" > /dev/null || true
-	$(BIN)/uv pip install -q --compile-bytecode --python $(BIN)/python -e '.[dev]'
+	$(BIN)/uv pip install -q --python $(BIN)/python -e '.[dev]'
 	$(BIN)/uv pip uninstall -q --python $(BIN)/python hydra-optuna-sweeper  # an older venv's (Optuna < 3); none: a no-op
+	$(BIN)/python -m compileall -q -j0 -x '/tests/' "$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')" addressee hydra_plugins > /dev/null || true
 	touch $(STAMP)
 
 install: $(STAMP)  ## create/refresh .venv (torch 2.13.0 CPU, the package, dev tools)
