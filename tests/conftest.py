@@ -5,6 +5,7 @@ tiers (`make test`, `make test-fast`) and the `slow` marker are described in doc
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 #: pytest-xdist runs the suite in worker processes, one per core (pyproject.toml). Each worker, and every
@@ -21,6 +22,20 @@ import pytest  # noqa: E402
 
 # Nothing here imports torch or the project at import time but in a worker: pytest-xdist's controller, which
 # runs no test, loads this file too, and those imports (about 5 s of CPU) would slow the workers it starts.
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_collection(session):
+    """pytest imports each test file with its asserts rewritten and keeps the rewritten bytecode in the tests'
+    __pycache__ (git-ignored), but writes none where Python is told to write none (PYTHONDONTWRITEBYTECODE, as
+    on CI machines): then each worker rewrites every test file on every run, about 2 s of its start. While
+    the files are collected their bytecode is written either way; the tests run with the environment's
+    setting."""
+    dont_write, sys.dont_write_bytecode = sys.dont_write_bytecode, False
+    try:
+        return (yield)
+    finally:
+        sys.dont_write_bytecode = dont_write
 
 
 def tiny_config():
