@@ -9,7 +9,6 @@ import math
 from functools import cache
 
 import numpy as np
-import pyroomacoustics as pra
 import pytest
 
 from addressee.errors import AddresseeError
@@ -43,6 +42,8 @@ def recording(preset: str, azimuth_deg: float, room: str, sound: str = "speech",
     """The `preset` array's channels [M, n] for a second of `sound` at `azimuth_deg`, 1.8 m away and `above`
     metres above the camera, in an anechoic room or one with RT60 0.3 s, with independent noise 20 dB below
     the signal."""
+    import pyroomacoustics as pra  # here: every worker collects every file, and this import takes ~1 s
+
     seed = int(azimuth_deg * 10) % 1000
     source = speech_like(1.0, seed) if sound == "speech" else np.random.default_rng(seed).standard_normal(RATE)
     if room == "anechoic":

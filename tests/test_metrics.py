@@ -3,7 +3,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from sklearn.metrics import f1_score
 
 from addressee.evaluation.metrics import f1_weighted, score, vote
 
@@ -67,6 +66,8 @@ def test_incremental_buckets_by_hand():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_weighted_f1_matches_sklearn(seed):
+    from sklearn.metrics import f1_score  # here: every worker collects every file, and this import takes ~1 s
+
     rng = np.random.default_rng(seed)
     n = int(rng.integers(5, 200))
     labels = pd.Series(rng.choice(CLASSES, n, p=[0.5, 0.3, 0.2]))

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sklearn.metrics import roc_auc_score, roc_curve
 
 from addressee.evaluation.mouth_calibration import (
     labels_of,
@@ -43,6 +42,8 @@ def test_speech_share_and_labels():
 
 
 def test_roc_auc_matches_scikit_learn_ties_included():
+    from sklearn.metrics import roc_auc_score  # here: every worker collects every file, and this import takes ~1 s
+
     rng = np.random.default_rng(1)
     labels = rng.integers(0, 2, 300)
     scores = np.round(rng.normal(labels * 0.7, 1.0), 1)  # rounded: many ties
@@ -53,6 +54,8 @@ def test_roc_auc_matches_scikit_learn_ties_included():
 
 
 def test_the_operating_point_has_the_largest_youden_j():
+    from sklearn.metrics import roc_curve  # here: every worker collects every file, and this import takes ~1 s
+
     rng = np.random.default_rng(2)
     labels = rng.integers(0, 2, 400)
     scores = rng.normal(labels * 1.2, 1.0)
