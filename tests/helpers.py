@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
+import psutil
 import pytest
 from launcher import run_python
 
@@ -77,6 +78,24 @@ def wait_for(
         if time.monotonic() >= deadline:
             pytest.fail(f"timed out after {timeout} s waiting for {what}")
         time.sleep(every)
+
+
+def child_processes(parent: subprocess.Popen, argument: str, recursive: bool = False) -> list[psutil.Process]:
+    """The processes `parent` started (with `recursive`, theirs too) that have `argument` on their command
+    line (`python -m MODULE …`: the module's name); none once `parent` has gone. One that ends while they
+    are listed is left out."""
+    try:
+        children = psutil.Process(parent.pid).children(recursive=recursive)
+    except psutil.NoSuchProcess:
+        return []
+    found = []
+    for child in children:
+        try:
+            if argument in child.cmdline():
+                found.append(child)
+        except psutil.NoSuchProcess:  # it ended just then
+            continue
+    return found
 
 
 def two_people(x=(30, 90), nose: tuple[bool, bool] = (True, True)) -> list[np.ndarray]:

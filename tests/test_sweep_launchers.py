@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import psutil
 import pytest
-from helpers import wait_for
+from helpers import child_processes, wait_for
 from mlflow import MlflowClient
 from omegaconf import OmegaConf
 from sweeper import STABLE_TEST_KEYS, Sweeper
@@ -132,18 +132,6 @@ def test_exp2_report_has_the_binary_scores_of_its_runs(sweeper, tmp_path):
     assert not (tmp_path / "report" / "table2.csv").exists()  # no 3-class runs, no Table II
 
 
-def submitit_jobs(sweep: subprocess.Popen) -> list[psutil.Process]:
-    """The submitit_local job processes a sweep started (`python -m submitit.local._local FOLDER`)."""
-    found = []
-    for child in psutil.Process(sweep.pid).children(recursive=True):
-        try:
-            if "submitit.local._local" in child.cmdline():
-                found.append(child)
-        except psutil.NoSuchProcess:  # a job that ended since the listing
-            continue
-    return found
-
-
 @pytest.mark.slow
 def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(sweeper):
     """submitit_local, two jobs at once: one gets SIGTERM then SIGKILL (what SLURM sends at a time limit or
@@ -159,7 +147,7 @@ def test_a_job_killed_by_the_scheduler_is_marked_killed_and_redone(sweeper):
     wait_for(lambda: len(list(journals.glob("*/*/metrics.jsonl"))) == 2, 180, "both jobs' metrics.jsonl",
              process=process)  # fmt: skip
     # the job that started last, as a scheduler would stop one: it has only begun, so it is still training
-    job = max(submitit_jobs(process), key=lambda p: p.create_time())
+    job = max(child_processes(process, "submitit.local._local", recursive=True), key=lambda p: p.create_time())
     job.send_signal(signal.SIGTERM)
     try:
         job.wait(timeout=3)  # the grace a scheduler gives (SLURM's KillWait) before SIGKILL

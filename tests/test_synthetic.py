@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 import pandas as pd
-import psutil
 import pytest
+from helpers import child_processes
 from tqdm import tqdm
 
 from addressee.data.store import SequenceStore
@@ -53,20 +53,7 @@ def test_a_worker_process_failing_fails_the_generation_with_its_reason(tmp_path)
         render_in_workers(SyntheticConfig(scale=0.05, n_slots=1), tmp_path / "a-file", 1, bar)
 
 
-def _workers(caller: subprocess.Popen) -> list[psutil.Process]:
-    """The corpus workers `caller` has started."""
-    try:
-        children = psutil.Process(caller.pid).children()
-    except psutil.NoSuchProcess:
-        return []
-    found = []
-    for child in children:
-        try:
-            if "addressee.data.synthetic.parallel" in child.cmdline():
-                found.append(child)
-        except psutil.NoSuchProcess:
-            continue  # it ended just then
-    return found
+WORKER = render_in_workers.__module__  # a corpus worker runs `python -m` this module
 
 
 @pytest.mark.slow  # starts a process that starts two
@@ -80,9 +67,9 @@ def test_a_signal_while_workers_render_leaves_no_store_and_no_worker(tmp_path):
     )
     caller = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "store")], stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while len(_workers(caller)) < 2 and caller.poll() is None and time.monotonic() < deadline:
+    while len(child_processes(caller, WORKER)) < 2 and caller.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    workers = _workers(caller)
+    workers = child_processes(caller, WORKER)
     assert len(workers) == 2, "the two workers never ran"
     caller.send_signal(signal.SIGTERM)
     _, err = caller.communicate(timeout=30)
