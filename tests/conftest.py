@@ -4,9 +4,13 @@ tiers (`make test`, `make test-fast`) and the `slow` marker are described in doc
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 #: pytest-xdist runs the suite in worker processes, one per core (pyproject.toml). Each worker, and every
 #: process it starts, gets one CPU thread: two workers' thread pools on the same two cores slow each other
@@ -19,6 +23,9 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     torch.set_num_threads(1)
 
 import pytest  # noqa: E402
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 # Nothing here imports torch or the project at import time but in a worker: pytest-xdist's controller, which
 # runs no test, loads this file too, and those imports (about 5 s of CPU) would slow the workers it starts.
@@ -36,6 +43,47 @@ def pytest_collection(session):
         return (yield)
     finally:
         sys.dont_write_bytecode = dont_write
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_cmdline_main(config):
+    """A pytest-xdist worker leaves without the interpreter's teardown once its session is over. By then it
+    has sent every result to the controller and run every fixture's teardown and pytest's own cleanup; what
+    is left is freeing the modules it imported (torch, Lightning, MLflow), some seconds the controller waits
+    for before it reports."""
+    code = yield
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(int(code))
+    return code
+
+
+def composed_once(compose: Callable[..., DictConfig]) -> Callable[..., DictConfig]:
+    """`addressee.config._hydra_compose` for the tests: each config composed once per worker and handed out as
+    a deep copy (≈ 4 ms, against ≈ 150 ms to compose; a fast-tier run composes about 250 times, 70 of them a
+    config it had composed before). conf/ does not change while the tests run, and a composition that fails
+    is not kept, so each refusal is Hydra's own, every time. Hydra's own node (`with_hydra`), which holds the
+    working folder and the time of the call, is composed every time."""
+
+    composed: dict[tuple, DictConfig] = {}
+
+    @functools.wraps(compose)
+    def once(config_name: str, overrides: list[str], with_hydra: bool = False) -> DictConfig:
+        if with_hydra:
+            return compose(config_name, overrides, with_hydra)
+        key = (config_name, tuple(overrides))
+        if key not in composed:
+            composed[key] = compose(config_name, overrides)
+        return copy.deepcopy(composed[key])
+
+    return once
+
+
+def pytest_configure(config):
+    import addressee.config  # omegaconf, no torch: about 0.1 s
+
+    addressee.config._hydra_compose = composed_once(addressee.config._hydra_compose)
 
 
 def tiny_config():
