@@ -111,14 +111,16 @@ def _video(path: Path, codec: str):
 class _Ffv1Video:
     """FFV1 through PyAV: each rendered frame is encoded once, as a key frame, and its packet repeated for
     every window it is held over (the pauses), so that the frames decoded are those of encoding every
-    window, in less than half the time."""
+    window, in less than half the time. The pixels are stored as bgr0 (blue, green, red and a padding byte that
+    FFV1 does not code), not as the bgra of OpenCV's FFV1 writer: the same frames decoded, 15–25 % less
+    time to encode (docs/benchmarks.md, "Preprocessing")."""
 
     def __init__(self, path: Path):
         import av
 
         self.container = av.open(str(path), "w")
         self.stream = self.container.add_stream("ffv1", rate=Fraction(1000, FRAME_MS))
-        self.stream.width, self.stream.height, self.stream.pix_fmt = WIDTH, HEIGHT, "bgra"
+        self.stream.width, self.stream.height, self.stream.pix_fmt = WIDTH, HEIGHT, "bgr0"
         self.stream.codec_context.gop_size = 1  # every frame a key frame: one can be repeated as it is
         self.windows = 0
 
@@ -127,7 +129,7 @@ class _Ffv1Video:
             return
         import av
 
-        frame = av.VideoFrame.from_ndarray(image_bgr, format="bgr24").reformat(format="bgra")
+        frame = av.VideoFrame.from_ndarray(image_bgr, format="bgr24").reformat(format="bgr0")
         frame.pts = self.windows
         (packet,) = self.stream.encode(frame)  # FFV1 hands each frame's packet over at once
         data, time_base = bytes(packet), packet.time_base
