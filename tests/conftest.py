@@ -50,7 +50,8 @@ def pytest_cmdline_main(config):
     """A pytest-xdist worker leaves without the interpreter's teardown once its session is over. By then it
     has sent every result to the controller and run every fixture's teardown and pytest's own cleanup; what
     is left is freeing the modules it imported (torch, Lightning, MLflow), some seconds the controller waits
-    for before it reports."""
+    for before it reports. The worker's fork server (launcher.py), if it started one, reads the end of its
+    input then and exits on its own, as it does when a worker is killed."""
     code = yield
     if os.environ.get("PYTEST_XDIST_WORKER"):
         sys.stdout.flush()
