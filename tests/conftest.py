@@ -62,10 +62,11 @@ def pytest_cmdline_main(config):
 
 def composed_once(compose: Callable[..., DictConfig]) -> Callable[..., DictConfig]:
     """`addressee.config._hydra_compose` for the tests: each config composed once per worker and handed out as
-    a deep copy (≈ 4 ms, against ≈ 150 ms to compose; a fast-tier run composes about 250 times, 70 of them a
-    config it had composed before). conf/ does not change while the tests run, and a composition that fails
-    is not kept, so each refusal is Hydra's own, every time. Hydra's own node (`with_hydra`), which holds the
-    working folder and the time of the call, is composed every time."""
+    a deep copy (≈ 4 ms, against ≈ 150 ms to compose; the fast tier's two workers composed 251 times, 72 of
+    them a config the same worker had composed before). conf/ does not change while the tests run, the
+    interpolations that read the environment or the clock are resolved when read, not when composed, and a
+    composition that fails is not kept, so each refusal is Hydra's own, every time. A config with Hydra's
+    own node (`with_hydra`, which holds the working folder) is composed every time."""
 
     composed: dict[tuple, DictConfig] = {}
 
