@@ -126,3 +126,37 @@ def test_onnx_export_runs_in_onnxruntime(tmp_path: Path):
     (got,) = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"images": x.numpy()})
     with torch.no_grad():
         assert np.abs(got - vit(x).numpy()).max() <= 1e-5
+
+
+@pytest.mark.parametrize(("embed_dim", "num_heads"), [(42, 6), (64, 4)])  # heads padded 7 → 16; 16, none
+def test_the_training_attention_equals_the_plain_one_bit_for_bit(embed_dim: int, num_heads: int, monkeypatch):
+    """While training on the CPU in fp32 the attention calls the flash kernel and its backward itself
+    (padded_attention.py): the logits and every gradient are those of F.scaled_dot_product_attention's
+    path, exactly; in eval mode that path is taken."""
+    import addressee.models.blocks.vit as vit_module
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    vit = VisionTransformer(embed_dim=embed_dim, num_heads=num_heads, num_classes=5)
+    x, grad = torch.randn(3, 3, 50, 50), torch.randn(3, 5)
+    calls: list[str] = []
+    for name in ("self_attention", "class_token_attention"):
+        real = getattr(vit_module, name)
+        monkeypatch.setattr(vit_module, name, lambda *a, _real=real, _name=name: calls.append(_name) or _real(*a))
+
+    def step(train: bool) -> list[torch.Tensor]:
+        vit.train(train).zero_grad()
+        images = x.clone().requires_grad_()
+        logits = vit(images)
+        logits.backward(grad)
+        return [logits.detach(), images.grad, *(p.grad for p in vit.parameters())]
+
+    fast = step(True)
+    assert calls == ["self_attention"] * 5 + ["class_token_attention"]  # depth 6: the last block's class token
+    evaluated = step(False)
+    assert len(calls) == 6  # eval mode: F.scaled_dot_product_attention
+    monkeypatch.setattr(vit_module, "padded_available", lambda x: False)
+    plain = step(True)
+    assert len(calls) == 6
+    assert all(torch.equal(a, b) for a, b in zip(fast, plain, strict=True))
+    assert all(torch.equal(a, b) for a, b in zip(fast, evaluated, strict=True))  # no dropout: the same function

@@ -24,6 +24,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from addressee.models.blocks.padded_attention import class_token_attention, padded_available, self_attention
+
 LAYER_NORM_EPS = 1e-6
 
 
@@ -100,8 +102,12 @@ class Attention(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Tokens [N, T, E] → [N, T, E], by `scaled_dot_product_attention` (the fused kernel where there is one),
-        each head padded with zeros to `padded_head_dim` (see there; the scale stays head_dim^-0.5)."""
-        pad = padded_head_dim(self.head_dim) - self.head_dim
+        each head padded with zeros to `padded_head_dim` (see there; the scale stays head_dim^-0.5). While
+        training on a CPU in fp32, the same kernel with fewer copies around it (padded_attention.py)."""
+        width = padded_head_dim(self.head_dim)
+        if self.training and padded_available(x):
+            return self.proj(self_attention(self.qkv(x), self.num_heads, width, self.scale))
+        pad = width - self.head_dim
         q, k, v = self._qkv(x, pad)
         return self._merge(F.scaled_dot_product_attention(q, k, v, scale=self.scale))
 
@@ -110,10 +116,13 @@ class Attention(nn.Module):
         of the class token only (keys and values of every token). What the last block needs, since only
         the class token reaches the head."""
         n, t, e = x.shape
-        d, pad = self.head_dim, padded_head_dim(self.head_dim) - self.head_dim
+        d, width = self.head_dim, padded_head_dim(self.head_dim)
         weight, bias = self.qkv.weight, self.qkv.bias
-        q = F.linear(x[:, :1], weight[:e], bias[:e]).reshape(n, 1, self.num_heads, d)
-        kv = F.linear(x, weight[e:], bias[e:]).reshape(n, t, 2, self.num_heads, d)
+        q, kv = F.linear(x[:, :1], weight[:e], bias[:e]), F.linear(x, weight[e:], bias[e:])
+        if self.training and padded_available(x):  # the same kernel, fewer copies (padded_attention.py)
+            return self.proj(class_token_attention(q, kv, self.num_heads, width, self.scale))
+        pad = width - d
+        q, kv = q.reshape(n, 1, self.num_heads, d), kv.reshape(n, t, 2, self.num_heads, d)
         if pad:
             q, kv = F.pad(q, (0, pad)), F.pad(kv, (0, pad))
         k, v = kv.permute(2, 0, 3, 1, 4).unbind(0)
