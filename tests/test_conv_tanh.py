@@ -92,3 +92,20 @@ def test_the_fused_path_draws_the_same_masks_from_the_same_seed(faces):
     first = net(faces)
     torch.manual_seed(3)
     assert torch.equal(net(faces), first)
+
+
+def test_dropout_mask_is_the_uniforms_formula_bit_for_bit_and_hands_back_a_channels_last_gradient():
+    """dropout_mask's one-mask autograd function gives x · (u ≥ p) · 1/(1 − p) and its gradient exactly,
+    from the same uniforms; on a channels-last input its gradient is channels-last whatever comes back."""
+    x = torch.randn(4, 16, 6, 6).contiguous(memory_format=torch.channels_last).requires_grad_(True)
+    plain = x.detach().clone().requires_grad_(True)
+    grad = torch.randn(4, 16, 6, 6)  # contiguous, as a flatten's backward gives it
+    torch.manual_seed(5)
+    out = dropout_mask(x, 0.3)
+    torch.manual_seed(5)
+    want = plain * (torch.rand_like(plain) >= 0.3) * (1.0 / (1.0 - 0.3))
+    assert torch.equal(out, want)
+    out.backward(grad)
+    want.backward(grad)
+    assert torch.equal(x.grad, plain.grad)
+    assert x.grad.is_contiguous(memory_format=torch.channels_last)

@@ -13,7 +13,9 @@ in that step are slower than they need to be:
   of the convolutions' backward passes.
 - `nn.Dropout` draws its mask with `bernoulli_`, about 3× slower than `rand_like` on the CPU.
   `dropout_mask` draws uniforms and keeps those ≥ p. The keep probability and the 1/(1 − p) scaling are
-  the same, but the random stream is not: a seed gives other masks than `nn.Dropout` would.
+  the same, but the random stream is not: a seed gives other masks than `nn.Dropout` would. Its mask is
+  one float tensor made in place from the uniforms, and its backward hands the max-pool before it a
+  channels-last gradient.
 
 These are used only on the CPU, in fp32, outside autocast, while training. Evaluation, export and
 explanation run the plain `nn.Sequential`. The two paths agree within float32 rounding
@@ -65,11 +67,32 @@ def conv_tanh(x: torch.Tensor, conv: torch.nn.Conv2d) -> torch.Tensor:
     return _ConvTanh.apply(x, conv.weight, conv.bias)
 
 
+class _Dropout(torch.autograd.Function):
+    """x · m, m = 1/(1 − p) where a uniform drawn for the element is ≥ p, else 0: one float mask, made in
+    place from the uniforms, multiplied forward and backward. The backward's gradient is made channels-last
+    when x is (the max-pool before it runs ≈ 5× faster backward on a channels-last gradient; the one
+    coming back through the flatten after the last dropout is not)."""
+
+    @staticmethod
+    def forward(ctx: Any, x: torch.Tensor, p: float) -> torch.Tensor:
+        mask = torch.rand_like(x).ge_(p).mul_(1.0 / (1.0 - p))
+        ctx.save_for_backward(mask)
+        ctx.channels_last = x.dim() == 4 and x.is_contiguous(memory_format=torch.channels_last)
+        return x * mask
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
+        (mask,) = ctx.saved_tensors
+        if ctx.channels_last:
+            grad = grad.contiguous(memory_format=torch.channels_last)
+        return grad * mask, None
+
+
 def dropout_mask(x: torch.Tensor, p: float) -> torch.Tensor:
-    """Inverted dropout: each element kept with probability 1 − p and scaled by 1/(1 − p)."""
+    """Inverted dropout: each element kept with probability 1 − p and scaled by 1/(1 − p). The same
+    values, bit for bit, as x · (uniform ≥ p) · 1/(1 − p) from the same uniforms."""
     if p == 0:
         return x
     if p == 1:
         return x * 0
-    keep = torch.rand_like(x) >= p
-    return x * keep * (1.0 / (1.0 - p))
+    return _Dropout.apply(x, p)
