@@ -45,7 +45,7 @@ def _padded(source: torch.Tensor, parts: int, heads: int, width: int) -> torch.T
     n, t, features = source.shape
     d = features // (parts * heads)
     out = source.new_zeros(n, t, parts, heads, width)
-    out[..., :d] = source.view(n, t, parts, heads, d)
+    out[..., :d] = source.reshape(n, t, parts, heads, d)
     return out
 
 
