@@ -54,8 +54,8 @@ def _unpadded_into(out: torch.Tensor, part: int, grad: torch.Tensor) -> None:
     out[:, :, part] = grad.transpose(1, 2)[..., : out.shape[-1]]
 
 
-def _merged(out: torch.Tensor, d: int) -> torch.Tensor:
-    """The kernel's output [N, heads, T, width] → [N, T, heads · d], the padding dropped."""
+def merged_heads(out: torch.Tensor, d: int) -> torch.Tensor:
+    """Per-head outputs [N, heads, T, ≥ d] → [N, T, heads · d], a padding after each head's d dropped."""
     n, h, t, _ = out.shape
     return out[..., :d].transpose(1, 2).reshape(n, t, h * d)
 
@@ -69,7 +69,7 @@ class _SelfAttention(torch.autograd.Function):
         out, logsumexp = _FLASH(q, k, v, 0.0, False, scale=scale)
         ctx.save_for_backward(q, k, v, out, logsumexp)
         ctx.heads, ctx.scale = heads, scale
-        return _merged(out, qkv.shape[-1] // (3 * heads))
+        return merged_heads(out, qkv.shape[-1] // (3 * heads))
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
@@ -93,7 +93,7 @@ class _ClassTokenAttention(torch.autograd.Function):
         out, logsumexp = _FLASH(query, k, v, 0.0, False, scale=scale)
         ctx.save_for_backward(query, k, v, out, logsumexp)
         ctx.heads, ctx.scale = heads, scale
-        return _merged(out, q.shape[-1] // heads)
+        return merged_heads(out, q.shape[-1] // heads)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:

@@ -24,7 +24,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from addressee.models.blocks.padded_attention import class_token_attention, padded_available, self_attention
+from addressee.models.blocks.padded_attention import (
+    class_token_attention,
+    merged_heads,
+    padded_available,
+    self_attention,
+)
 
 LAYER_NORM_EPS = 1e-6
 
@@ -97,8 +102,7 @@ class Attention(nn.Module):
 
     def _merge(self, x: torch.Tensor) -> torch.Tensor:
         """Per-head outputs [N, heads, T, ≥ head_dim] → projected tokens [N, T, E] (a padding is dropped)."""
-        n, h, t, _ = x.shape
-        return self.proj(x[..., : self.head_dim].transpose(1, 2).reshape(n, t, h * self.head_dim))
+        return self.proj(merged_heads(x, self.head_dim))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Tokens [N, T, E] → [N, T, E], by `scaled_dot_product_attention` (the fused kernel where there is one),
