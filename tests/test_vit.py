@@ -160,3 +160,31 @@ def test_the_training_attention_equals_the_plain_one_bit_for_bit(embed_dim: int,
     assert len(calls) == 6
     assert all(torch.equal(a, b) for a, b in zip(fast, plain, strict=True))
     assert all(torch.equal(a, b) for a, b in zip(fast, evaluated, strict=True))  # no dropout: the same function
+
+
+def test_the_padded_buffers_are_reused_and_never_written_while_a_backward_needs_them():
+    """The training attention keeps its zero-padded q/k/v from step to step (padded_attention.Pads): a
+    second step reuses them and gives the first step's answer; two forwards before either backward
+    (two graphs alive) each get buffers of their own, so both backwards are still exact."""
+    from addressee.models.blocks import padded_attention
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    vit = VisionTransformer(num_classes=5).train()
+    x, grad = torch.randn(2, 3, 50, 50), torch.randn(2, 5)
+    pads = padded_attention.pads_of(vit.blocks[0].attn)
+
+    def gradients(*logits: torch.Tensor) -> list[torch.Tensor]:
+        vit.zero_grad()
+        for out in logits:
+            out.backward(grad)
+        return [p.grad.clone() for p in vit.parameters()]
+
+    first = gradients(vit(x))
+    kept = {key: buffer.data_ptr() for key, buffer in pads.free.items()}
+    assert len(kept) == 2  # the block's padded q, k, v and its padded gradient, given back after the backward
+    second = gradients(vit(x))
+    assert {key: buffer.data_ptr() for key, buffer in pads.free.items()} == kept  # the same memory again
+    assert all(torch.equal(a, b) for a, b in zip(first, second, strict=True))
+    both = gradients(vit(x), vit(x))  # the second forward must not overwrite the first one's saved tensors
+    assert all(torch.allclose(2 * a, b, rtol=1e-5, atol=1e-7) for a, b in zip(first, both, strict=True))

@@ -28,6 +28,7 @@ from addressee.models.blocks.padded_attention import (
     class_token_attention,
     merged_heads,
     padded_available,
+    pads_of,
     self_attention,
 )
 
@@ -110,7 +111,7 @@ class Attention(nn.Module):
         training on a CPU in fp32, the same kernel with fewer copies around it (padded_attention.py)."""
         width = padded_head_dim(self.head_dim)
         if self.training and padded_available(x):
-            return self.proj(self_attention(self.qkv(x), self.num_heads, width, self.scale))
+            return self.proj(self_attention(self.qkv(x), pads_of(self), self.num_heads, width, self.scale))
         pad = width - self.head_dim
         q, k, v = self._qkv(x, pad)
         return self._merge(F.scaled_dot_product_attention(q, k, v, scale=self.scale))
@@ -124,7 +125,7 @@ class Attention(nn.Module):
         weight, bias = self.qkv.weight, self.qkv.bias
         q, kv = F.linear(x[:, :1], weight[:e], bias[:e]), F.linear(x, weight[e:], bias[e:])
         if self.training and padded_available(x):  # the same kernel, fewer copies (padded_attention.py)
-            return self.proj(class_token_attention(q, kv, self.num_heads, width, self.scale))
+            return self.proj(class_token_attention(q, kv, pads_of(self), self.num_heads, width, self.scale))
         pad = width - d
         q, kv = q.reshape(n, 1, self.num_heads, d), kv.reshape(n, t, 2, self.num_heads, d)
         if pad:
