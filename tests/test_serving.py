@@ -270,6 +270,38 @@ def test_speaker_switch_pause_and_sliding_windows(pose_run):
     assert [e.window_end_ms for e in sliding] == [800, 960, 1120, 1280, 1440]
 
 
+def test_a_speaker_named_late_has_the_frames_since_speech_encoded_in_one_pass(tmp_path, monkeypatch):
+    """A speaker named 640 ms after the speech began (a speech tracker's decision, backdated): the frames
+    kept since then are encoded in one pass of the encoder, with the estimates of encoding them one by one."""
+    import addressee.serving.stream as stream_module
+
+    run = make_run(tmp_path / "run", "intermediate")
+    rng = np.random.default_rng(0)
+    images = {80.0 * k: rng.integers(0, 256, (96, 128, 3), dtype=np.uint8) for k in range(16)}
+
+    def stream() -> tuple[list, list[int]]:
+        est = StreamingEstimator.from_run(run)
+        est.keep_frames(1000.0)
+        passes: list[int] = []
+        real = est.stages.encode_many
+        est.stages.encode_many = lambda faces, poses: passes.append(len(faces)) or real(faces, poses)
+        out = []
+        for t, image in images.items():
+            out += est.push(image, t, two_people())
+            if t == 640.0:
+                out += est.speech("left", 0.0, backdate=True)
+        return out + est.close(), passes
+
+    together, passes = stream()
+    assert passes[0] == 8 and set(passes[1:]) == {1}  # 0–600 ms at once (grid 40, 120, …, 600), then one a frame
+    monkeypatch.setattr(stream_module, "unencoded", lambda *args: [])
+    alone, single = stream()
+    assert set(single) == {1} and sum(single) == sum(passes)
+    assert [e.window_end_ms for e in together] == [e.window_end_ms for e in alone] and len(together) == 2
+    for a, b in zip(together, alone, strict=True):
+        assert a.prediction == b.prediction and all(abs(a.probs[c] - b.probs[c]) <= 1e-5 for c in a.probs)
+
+
 @pytest.mark.slow
 def test_a_two_hour_stream_keeps_memory_flat(pose_run):
     """A camera at 5 fps for two hours (36,000 frames, each shown at two or three 80 ms grid times),

@@ -28,7 +28,7 @@ TIMED_CALLS = 100_000
 
 
 class Stages:
-    """`pose(image)`, `encode(face, pose)` and `decide(embeddings)` for `model`, with the seconds and calls
+    """`pose(image)`, `encode_many(faces, poses)` and `decide(embeddings)` for `model`, with the seconds and calls
     each took (`seconds`, `counts`, `timings_ms`). `pose_source`: what finds the people (MediaPipe with
     the `mediapipe` settings, built when first needed, unless given)."""
 
@@ -65,13 +65,16 @@ class Stages:
         self.done("pose", time.perf_counter() - start)
         return people
 
-    def encode(self, face: np.ndarray, pose: np.ndarray) -> torch.Tensor:
-        """One frame's embedding from the speaker's face uint8 [50, 50, 3] and pose [18, 3]."""
+    def encode_many(self, faces: list[np.ndarray], poses: list[np.ndarray]) -> list[torch.Tensor]:
+        """Several frames' embeddings in one pass of the encoder (faces uint8 [50, 50, 3], poses [18, 3]):
+        its weights are read once for all of them. Each frame counts as one call of the pass's mean time."""
         start = time.perf_counter()
         with torch.inference_mode():
-            embedding = self.encoder(torch.from_numpy(face[None]), torch.from_numpy(pose[None]))[0]
-        self.done("encode", time.perf_counter() - start)
-        return embedding
+            embeddings = self.encoder(torch.from_numpy(np.stack(faces)), torch.from_numpy(np.stack(poses)))
+        share = (time.perf_counter() - start) / len(faces)
+        for _ in faces:
+            self.done("encode", share)
+        return list(embeddings.unbind(0))
 
     def decide(self, embeddings: list[torch.Tensor]) -> np.ndarray:
         """A window's class probabilities from its frames' embeddings, in order."""

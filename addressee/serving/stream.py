@@ -38,8 +38,9 @@ from addressee.evaluation.vote import RunningVote
 from addressee.grid import FRAME_MS
 from addressee.models.loading import load_network
 from addressee.models.protocol import Network
-from addressee.perception.vision.frame import MISSING_POSE, SIDES, speaker_frame
+from addressee.perception.vision.frame import MISSING_POSE, SIDES
 from addressee.perception.who_speaks.found import SpeechEvent
+from addressee.serving.encoding import encode_frames, unencoded
 from addressee.serving.faults import Faults
 from addressee.serving.runtime import ExportedModel
 from addressee.serving.stages import PoseSource, Stages
@@ -277,6 +278,7 @@ class StreamingEstimator:
         now = self.last_ms if before_ms is None or math.isinf(before_ms) else before_ms
         for utterance in list(self.utterances):
             limit = utterance.certain()
+            self._encode_together(utterance, limit, horizon)
             while (limit is None or utterance.taken < limit) and utterance.grid_ms(utterance.taken) < horizon:
                 self._take(utterance, self._shown_at(utterance.grid_ms(utterance.taken)))
                 out += self.windows.regular(utterance, now)
@@ -306,15 +308,13 @@ class StreamingEstimator:
     def _encode(self, frame: Frame, side: int) -> tuple[torch.Tensor | None, str]:
         """The frame's embedding for the speaker at `side` (computed once per frame and side)."""
         if side not in frame.encoded:
-            if frame.people is None:
-                frame.people = self.stages.pose(frame.image)
-            cut = speaker_frame(frame.image, frame.people, side)
-            if cut.reason is not None:
-                frame.encoded[side] = (None, cut.reason)
-            else:
-                assert cut.face is not None and cut.pose is not None  # no reason: speaker_frame found both
-                frame.encoded[side] = (self.stages.encode(cut.face, cut.pose), "")
+            encode_frames(self.stages, [frame], side)
         return frame.encoded[side]
+
+    def _encode_together(self, utterance: OpenUtterance, limit: int | None, horizon: float) -> None:
+        """The frames this advance samples for `utterance` and has not encoded, in one pass (encoding.py)."""
+        if len(frames := unencoded(utterance, limit, horizon, self._shown_at)) > 1:
+            encode_frames(self.stages, frames, utterance.side)
 
     def _encode_ahead(self, frame: Frame) -> None:
         """Encode a new frame at once when it will probably be sampled (an open utterance's next grid time
