@@ -17,28 +17,32 @@ module standing in for it is enough). Nothing of theirs is part of this project:
 From the XAE step time it extrapolates one fold (8 epochs over the fold's training sequences) and the
 follow-up paper's protocol (10 folds × 5 seeds): one run at a time on every thread, and in the layout
 `sweep=xae_protocol` runs (`--jobs`, default its `hydra.launcher.n_jobs`: that many runs at once, each
-on cpu_count // jobs threads, timed as that many processes stepping at once).
+on cpu_count // jobs threads, timed as that many processes stepping at once: each warms up, then waits
+for the others, so that their timed steps run side by side and none is timed beside another's start-up).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
 import statistics
 import subprocess
 import sys
+import time
 import warnings
 from pathlib import Path
 
+import lightning as L
 import torch
 
 from addressee.config import compose
 from addressee.training.build import has_fast_bf16
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_train import fit_steps  # noqa: E402
+from bench_train import StepTimer, fit_steps  # noqa: E402
 
 #: (label, train.py overrides): the models as train.py runs them; fp32 unless the row says bf16.
 MODELS = (
@@ -101,11 +105,32 @@ print(json.dumps({"step_s": statistics.median(times[3:]), "batch": b}))
 """
 
 
-def our_step(overrides: list[str], steps: int) -> tuple[float, int, int]:
+WARM_UP, TAIL = 3, 3  # steps before the timed ones; a concurrent worker's untimed steps after them
+
+
+class Together(L.Callback):
+    """A concurrent worker's barrier: after its warm-up it says "ready" on stdout and waits for a line on
+    stdin, so that every worker's timed steps start at once (`concurrent_step`) rather than one worker's
+    beside another's start-up; the wait is not timed."""
+
+    def __init__(self, timer: StepTimer):
+        self.timer = timer
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if batch_idx == WARM_UP:
+            print("ready", flush=True)
+            sys.stdin.readline()
+            self.timer.last = time.perf_counter()
+
+
+def our_step(overrides: list[str], steps: int, together: bool = False) -> tuple[float, int, int]:
     """(median step seconds, batch size, training steps per epoch) of a model through train.py's pieces;
-    the first 3 steps warm up."""
-    timer, cfg, dm = fit_steps(overrides, steps + 3)
-    return statistics.median(timer.times[3:]), int(cfg.data.batch_size), len(dm.train_dataloader())
+    the first 3 steps warm up. `together`: a concurrent worker's, timed from the barrier (`Together`) and
+    stepping `TAIL` more untimed steps, so that the others' last timed steps still run beside its own."""
+    more = TAIL if together else 0
+    timer, cfg, dm = fit_steps(overrides, WARM_UP + steps + more, (lambda t: [Together(t)]) if together else None)
+    timed = timer.times[WARM_UP : WARM_UP + steps]
+    return statistics.median(timed), int(cfg.data.batch_size), len(dm.train_dataloader())
 
 
 def protocol_jobs() -> int:
@@ -119,10 +144,20 @@ def protocol_jobs() -> int:
 
 def concurrent_step(jobs: int, steps: int, overrides: list[str]) -> float:
     """The median XAE step (seconds) of `jobs` processes training at once, each on cpu_count // jobs
-    threads, as the protocol's sweep runs them (joblib's workers)."""
+    threads, as the protocol's sweep runs them (joblib's workers). Each warms up, then waits until all
+    have (`Together`): their timed steps run side by side, as two runs of the sweep do all through."""
     threads = str(max(1, (os.cpu_count() or 1) // jobs))
     command = [sys.executable, __file__, "--xae-step", "--steps", str(steps), "--threads", threads, *overrides]
-    running = [subprocess.Popen(command, stdout=subprocess.PIPE, text=True) for _ in range(jobs)]
+    running = [subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for _ in range(jobs)]
+    for process in running:  # each says "ready" after its warm-up (or ends, having failed)
+        assert process.stdout is not None and process.stdin is not None
+        while (line := process.stdout.readline()) and line.strip() != "ready":
+            pass
+    for process in running:
+        assert process.stdin is not None
+        with contextlib.suppress(BrokenPipeError):  # (one that failed has closed its end)
+            process.stdin.write("go\n")
+            process.stdin.flush()
     outputs = [process.communicate()[0] for process in running]
     if any(process.returncode for process in running):
         raise SystemExit("a concurrent XAE step measurement failed")
@@ -162,7 +197,7 @@ def main(argv: list[str]) -> None:
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     warnings.filterwarnings("ignore")
     if args.xae_step:  # one worker of concurrent_step: the XAE step alone, as JSON
-        print(json.dumps({"step_s": our_step([*overrides, "model=xae"], args.steps)[0]}))
+        print(json.dumps({"step_s": our_step([*overrides, "model=xae"], args.steps, together=True)[0]}))
         return
     print(f"{torch.get_num_threads()} CPU threads, torch {torch.__version__}; sequences/s = batch / median step")
     rows = {}

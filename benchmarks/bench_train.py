@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import lightning as L
@@ -71,18 +72,21 @@ class StepTimer(L.Callback):
         self.last = now
 
 
-def fit_steps(overrides: list[str], steps: int | None) -> tuple[StepTimer, DictConfig, AddresseeDataModule]:
+def fit_steps(
+    overrides: list[str], steps: int | None, callbacks: Callable[[StepTimer], list[L.Callback]] | None = None
+) -> tuple[StepTimer, DictConfig, AddresseeDataModule]:
     """Train the model of `overrides` for `steps` optimisation steps (None: one whole epoch) with the run's
     own pieces and its own Trainer settings (conf/trainer), validation and logging left out: the steps'
-    timer, the composed config and the datamodule."""
+    timer, the composed config and the datamodule. `callbacks`: more callbacks, made from the timer."""
     limit = f"trainer.limit_train_batches={steps}" if steps else "trainer.limit_train_batches=null"
     run = [*overrides, "trainer.max_epochs=1", limit, "trainer.limit_val_batches=0"]
     cfg = compose([*run, "trainer.enable_progress_bar=false", "logger=none", "callbacks/stopping=none"])
     native_precision(cfg)  # trainer=cpu_fast: fp32 where the CPU has no fast bf16, as train.py does
     L.seed_everything(cfg.seed, verbose=False)
     dm, module, timer = build_datamodule(cfg, quiet=True), build_module(cfg), StepTimer()
+    every = [timer, *(callbacks(timer) if callbacks else [])]
     with tempfile.TemporaryDirectory() as out:
-        build_trainer(cfg, [timer], False, Path(out)).fit(module, datamodule=dm)
+        build_trainer(cfg, every, False, Path(out)).fit(module, datamodule=dm)
     return timer, cfg, dm
 
 
