@@ -24,6 +24,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from addressee.models.blocks.onednn_linear import Linear, linear
 from addressee.models.blocks.padded_attention import (
     class_token_attention,
     merged_heads,
@@ -89,8 +90,8 @@ class Attention(nn.Module):
         self.num_heads = num_heads
         self.head_dim = dim // num_heads
         self.scale = self.head_dim**-0.5
-        self.qkv = nn.Linear(dim, 3 * dim)
-        self.proj = nn.Linear(dim, dim)
+        self.qkv = Linear(dim, 3 * dim)  # nn.Linear that trains on oneDNN's products (onednn_linear.py)
+        self.proj = Linear(dim, dim)
 
     def _qkv(self, x: torch.Tensor, pad: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Tokens [N, T, E] → q, k, v, each [N, heads, T, head_dim + pad] (`pad` zeros after each head's values)."""
@@ -123,7 +124,8 @@ class Attention(nn.Module):
         n, t, e = x.shape
         d, width = self.head_dim, padded_head_dim(self.head_dim)
         weight, bias = self.qkv.weight, self.qkv.bias
-        q, kv = F.linear(x[:, :1], weight[:e], bias[:e]), F.linear(x, weight[e:], bias[e:])
+        product = linear if self.training else F.linear  # onednn_linear.py, as the Linear layers train
+        q, kv = product(x[:, :1], weight[:e], bias[:e]), product(x, weight[e:], bias[e:])
         if self.training and padded_available(x):  # the same kernel, fewer copies (padded_attention.py)
             return self.proj(class_token_attention(q, kv, pads_of(self), self.num_heads, width, self.scale))
         pad = width - d
@@ -147,9 +149,9 @@ class Mlp(nn.Module):
 
     def __init__(self, dim: int, hidden: int):
         super().__init__()
-        self.fc1 = nn.Linear(dim, hidden)
+        self.fc1 = Linear(dim, hidden)
         self.act = nn.GELU()
-        self.fc2 = nn.Linear(hidden, dim)
+        self.fc2 = Linear(hidden, dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc2(self.act(self.fc1(x)))
