@@ -41,10 +41,10 @@ def unencoded(
     that are not encoded for its speaker yet (each once; `shown_at`: the frame on screen at a time).
     Empty when fewer than two samples are due (a stream's usual push): nothing to encode together."""
     k = utterance.taken
-    if (limit is not None and k + 1 >= limit) or utterance.grid_ms(k + 1) >= horizon_ms:
+    if not utterance.due(k + 1, limit, horizon_ms):
         return []
     frames: list[Frame] = []
-    while (limit is None or k < limit) and utterance.grid_ms(k) < horizon_ms:
+    while utterance.due(k, limit, horizon_ms):
         frame = shown_at(utterance.grid_ms(k))
         if frame is not None and utterance.side not in frame.encoded and all(f is not frame for f in frames):
             frames.append(frame)

@@ -279,7 +279,7 @@ class StreamingEstimator:
         for utterance in list(self.utterances):
             limit = utterance.certain()
             self._encode_together(utterance, limit, horizon)
-            while (limit is None or utterance.taken < limit) and utterance.grid_ms(utterance.taken) < horizon:
+            while utterance.due(utterance.taken, limit, horizon):
                 self._take(utterance, self._shown_at(utterance.grid_ms(utterance.taken)))
                 out += self.windows.regular(utterance, now)
             if utterance.end_ms is not None and utterance.taken >= utterance.n_frames(utterance.end_ms):

@@ -120,6 +120,11 @@ class OpenUtterance:
         self.windows += 1
         return Estimate(now, self.speaker, self.id, self.windows - 1, start_ms, end_ms, prediction, probs, vote, reason)
 
+    def due(self, k: int, limit: int | None, horizon_ms: float) -> bool:
+        """Whether grid sample `k` is taken by an advance to `horizon_ms`: shown before it, and within
+        `limit` (`certain()`) where that is known."""
+        return (limit is None or k < limit) and self.grid_ms(k) < horizon_ms
+
     def certain(self) -> int | None:
         """How many grid samples surely belong to the utterance (None: every one so far)."""
         if self.end_ms is not None:
