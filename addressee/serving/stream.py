@@ -170,7 +170,7 @@ class StreamingEstimator:
         for utterance in list(self.utterances):
             limit = utterance.certain()
             k = max(utterance.taken, math.ceil((start_ms - utterance.grid_ms(0)) / FRAME_MS))
-            if (limit is None or k < limit) and start_ms <= utterance.grid_ms(k) < end_ms:
+            if utterance.due(k, limit, end_ms) and start_ms <= utterance.grid_ms(k):
                 return True
         return False
 
